@@ -1,0 +1,59 @@
+"""Cheap fills of the missing pixels: starting points for the iterative solvers
+and the "nearest neighbour" baseline.
+
+- :func:`push_pull_fill` -- the pull-push pyramid of Gortler et al. (1996):
+  averages of the rendered pixels in ever larger blocks fill the holes, every
+  hole from the finest level that has a sample near it. O(N), and smooth enough
+  that CG on the spline system starts with the low frequencies already right.
+- :func:`nearest_fill` -- each missing pixel takes the value of the nearest
+  rendered one (Euclidean distance transform).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+
+def _downsample_sum(a: np.ndarray) -> np.ndarray:
+    """2 x 2 block sums over the last two axes (odd sizes padded with zeros)."""
+    h, w = a.shape[-2:]
+    ph, pw = h % 2, w % 2
+    if ph or pw:
+        pad = [(0, 0)] * (a.ndim - 2) + [(0, ph), (0, pw)]
+        a = np.pad(a, pad)
+    return a[..., 0::2, 0::2] + a[..., 1::2, 0::2] + a[..., 0::2, 1::2] + a[..., 1::2, 1::2]
+
+
+def _upsample(a: np.ndarray, shape) -> np.ndarray:
+    """Double the last two axes (bilinear-like: repeat, then a [1, 2, 1] / 4 blur)."""
+    up = np.repeat(np.repeat(a, 2, axis=-2), 2, axis=-1)[..., : shape[0], : shape[1]]
+    for axis in (-1, -2):
+        up = ndimage.correlate1d(up, np.array([0.25, 0.5, 0.25], dtype=up.dtype), axis=axis, mode="nearest")
+    return up
+
+
+def push_pull_fill(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Fill ``values`` (``(C, H, W)``) outside ``mask`` (``(H, W)``) by pull-push.
+
+    Rendered pixels keep their values exactly.
+    """
+    weight = mask.astype(values.dtype)
+    level_values = [values * weight]
+    level_weights = [weight]
+    while min(level_weights[-1].shape) > 1 and not np.all(level_weights[-1] > 0):
+        level_values.append(_downsample_sum(level_values[-1]))
+        level_weights.append(_downsample_sum(level_weights[-1]))
+    v, wgt = level_values[-1], level_weights[-1]
+    coarse = np.where(wgt > 0, v / np.maximum(wgt, 1e-12), v.sum(axis=(-2, -1), keepdims=True) / max(wgt.sum(), 1e-12))
+    for v, wgt in zip(reversed(level_values[:-1]), reversed(level_weights[:-1])):
+        up = _upsample(coarse, wgt.shape)
+        confidence = np.minimum(wgt, 1.0)
+        coarse = np.where(wgt > 0, v / np.maximum(wgt, 1e-12), 0) * confidence + (1 - confidence) * up
+    return np.where(mask, values, coarse).astype(values.dtype, copy=False)
+
+
+def nearest_fill(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Each missing pixel copies its nearest rendered pixel (``(C, H, W)`` stack)."""
+    _, (iy, ix) = ndimage.distance_transform_edt(~mask, return_indices=True)
+    return values[..., iy, ix]

@@ -1,0 +1,401 @@
+"""Linear operators shared by the recovery methods.
+
+Every operator works on stacks of images shaped ``(C, H, W)`` (axis -2 is the
+image row, ``y``; axis -1 the column, ``x``) and comes with its exact adjoint,
+so that each method can be written as the paper writes it. The adjoint pairs
+are checked by dot tests in ``tests/test_linops.py``.
+
+Contents
+--------
+- finite differences: forward gradient with Neumann boundary and its adjoint
+  (``grad``/``grad_adjoint``), the symmetrised gradient used by TGV;
+- "valid" correlations with short kernels and their adjoints (full
+  convolutions), the building blocks of the B-spline operators;
+- the cubic B-spline synthesis filter ``B`` and the exact Beppo-Levi (BL2)
+  Gram ``H3`` of the cubic B-spline basis, used by SS.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from scipy import ndimage
+
+# ---------------------------------------------------------------------------
+# helpers along one axis
+
+
+def _take(a: np.ndarray, axis: int, start: int, stop: int | None) -> np.ndarray:
+    index = [slice(None)] * a.ndim
+    index[axis] = slice(start, stop)
+    return a[tuple(index)]
+
+
+def correlate_valid(a: np.ndarray, taps, axis: int) -> np.ndarray:
+    """``out[k] = sum_t taps[t] * a[k + t]``; the output is ``len(taps) - 1`` shorter."""
+    n_out = a.shape[axis] - len(taps) + 1
+    out = None
+    for t, tap in enumerate(taps):
+        if tap == 0:
+            continue
+        piece = _take(a, axis, t, t + n_out)
+        if out is None:
+            out = piece * a.dtype.type(tap)
+        else:
+            out += a.dtype.type(tap) * piece
+    return out
+
+
+def correlate_valid_adjoint(d: np.ndarray, taps, axis: int) -> np.ndarray:
+    """Adjoint of :func:`correlate_valid` (a full convolution)."""
+    shape = list(d.shape)
+    n_out = shape[axis]
+    shape[axis] = n_out + len(taps) - 1
+    out = np.zeros(shape, dtype=d.dtype)
+    for t, tap in enumerate(taps):
+        if tap == 0:
+            continue
+        view = _take(out, axis, t, t + n_out)
+        view += d.dtype.type(tap) * d
+    return out
+
+
+def correlate_same(a: np.ndarray, taps, axis: int) -> np.ndarray:
+    """Centred correlation with zeros outside the array (a Toeplitz section).
+
+    For a symmetric kernel this operator is self-adjoint.
+    """
+    half = len(taps) // 2
+    out = a * a.dtype.type(taps[half])
+    n = a.shape[axis]
+    for t, tap in enumerate(taps):
+        shift = t - half
+        if shift == 0 or tap == 0 or abs(shift) >= n:
+            continue
+        if shift > 0:
+            _take(out, axis, 0, n - shift)[...] += a.dtype.type(tap) * _take(a, axis, shift, None)
+        else:
+            _take(out, axis, -shift, None)[...] += a.dtype.type(tap) * _take(a, axis, 0, n + shift)
+    return out
+
+
+# ---------------------------------------------------------------------------
+# gradient, divergence, symmetrised gradient
+
+
+def grad(x: np.ndarray) -> np.ndarray:
+    """Forward differences with Neumann boundary: returns ``(2, *x.shape)``.
+
+    Component 0 is the horizontal difference ``x[i, j+1] - x[i, j]``, component
+    1 the vertical one; both are zero on the last column/row.
+    """
+    g = np.zeros((2,) + x.shape, dtype=x.dtype)
+    np.subtract(x[..., :, 1:], x[..., :, :-1], out=g[0][..., :, :-1])
+    np.subtract(x[..., 1:, :], x[..., :-1, :], out=g[1][..., :-1, :])
+    return g
+
+
+def grad_adjoint(g: np.ndarray) -> np.ndarray:
+    """Adjoint of :func:`grad` (minus the discrete divergence)."""
+    gx, gy = g[0], g[1]
+    out = np.zeros(gx.shape, dtype=g.dtype)
+    out[..., :, :-1] -= gx[..., :, :-1]
+    out[..., :, 1:] += gx[..., :, :-1]
+    out[..., :-1, :] -= gy[..., :-1, :]
+    out[..., 1:, :] += gy[..., :-1, :]
+    return out
+
+
+def sym_grad(w: np.ndarray) -> np.ndarray:
+    """Symmetrised gradient of a vector field ``w`` shaped ``(2, ...)``.
+
+    Backward differences (the adjoint pattern of :func:`grad`), so that
+    ``sym_grad(grad(x))`` is the discrete Hessian. Returns ``(3, ...)``:
+    ``[d_x w_x, d_y w_y, (d_y w_x + d_x w_y) / 2]``; the off-diagonal entry
+    counts twice in the Frobenius norm (see :func:`sym_weights`).
+    """
+    wx, wy = w[0], w[1]
+    e = np.empty((3,) + wx.shape, dtype=w.dtype)
+    e[0] = -grad_adjoint_component(wx, axis=-1)
+    e[1] = -grad_adjoint_component(wy, axis=-2)
+    e[2] = -0.5 * (grad_adjoint_component(wx, axis=-2) + grad_adjoint_component(wy, axis=-1))
+    return e
+
+
+def sym_grad_adjoint(e: np.ndarray) -> np.ndarray:
+    """Adjoint of :func:`sym_grad` with respect to the weighted inner product
+    ``<e, f> = e0 f0 + e1 f1 + 2 e2 f2``."""
+    w = np.empty((2,) + e.shape[1:], dtype=e.dtype)
+    w[0] = -(grad_component(e[0], axis=-1) + grad_component(e[2], axis=-2))
+    w[1] = -(grad_component(e[1], axis=-2) + grad_component(e[2], axis=-1))
+    return w
+
+
+def sym_weights(dtype=np.float32) -> np.ndarray:
+    """Weights of the symmetric-tensor inner product used by TGV."""
+    return np.array([1.0, 1.0, 2.0], dtype=dtype)
+
+
+def grad_component(x: np.ndarray, axis: int) -> np.ndarray:
+    """One component of :func:`grad` (forward difference along ``axis``)."""
+    g = np.zeros_like(x)
+    n = x.shape[axis]
+    np.subtract(_take(x, axis, 1, None), _take(x, axis, 0, n - 1), out=_take(g, axis, 0, n - 1))
+    return g
+
+
+def grad_adjoint_component(g: np.ndarray, axis: int) -> np.ndarray:
+    """Adjoint of :func:`grad_component` (a backward difference, negated)."""
+    n = g.shape[axis]
+    out = np.zeros_like(g)
+    inner = _take(g, axis, 0, n - 1)
+    _take(out, axis, 0, n - 1)[...] -= inner
+    _take(out, axis, 1, None)[...] += inner
+    return out
+
+
+# ---------------------------------------------------------------------------
+# cubic B-spline operators
+
+#: samples of the cubic B-spline at the integers: x = B c
+BSPLINE3 = (1.0 / 6.0, 4.0 / 6.0, 1.0 / 6.0)
+#: Gram sequences <beta_k, beta_k(. - m)> = beta_{2k+1}(m) for k = 1, 2, 3
+GRAM1 = (1.0 / 6.0, 4.0 / 6.0, 1.0 / 6.0)
+GRAM2 = tuple(v / 120.0 for v in (1.0, 26.0, 66.0, 26.0, 1.0))
+GRAM3 = tuple(v / 5040.0 for v in (1.0, 120.0, 1191.0, 2416.0, 1191.0, 120.0, 1.0))
+FIRST_DIFFERENCE = (-1.0, 1.0)
+SECOND_DIFFERENCE = (1.0, -2.0, 1.0)
+
+
+def _odd_pad(c: np.ndarray, axis: int) -> np.ndarray:
+    """Point-reflect one sample at both ends: ``c[-1] = 2 c[0] - c[1]``.
+
+    Linear functions extend linearly, so ``B`` reproduces them exactly up to
+    the image border.
+    """
+    n = c.shape[axis]
+    first = _take(c, axis, 0, 1)
+    last = _take(c, axis, n - 1, n)
+    if n > 1:
+        before = 2 * first - _take(c, axis, 1, 2)
+        after = 2 * last - _take(c, axis, n - 2, n - 1)
+    else:
+        before, after = first, last
+    return np.concatenate([before, c, after], axis=axis)
+
+
+def _odd_pad_adjoint(p: np.ndarray, axis: int) -> np.ndarray:
+    n = p.shape[axis] - 2
+    out = _take(p, axis, 1, n + 1).copy()
+    before = _take(p, axis, 0, 1)
+    after = _take(p, axis, n + 1, n + 2)
+    if n > 1:
+        _take(out, axis, 0, 1)[...] += 2 * before
+        _take(out, axis, 1, 2)[...] -= before
+        _take(out, axis, n - 1, n)[...] += 2 * after
+        _take(out, axis, n - 2, n - 1)[...] -= after
+    else:
+        out += before + after
+    return out
+
+
+def bspline_synthesis_reference(c: np.ndarray) -> np.ndarray:
+    """``x = B c``: samples at the pixel centres of the cubic spline with
+    coefficients ``c`` (separable filter [1, 4, 1] / 6, point-reflected ends)."""
+    for axis in (-1, -2):
+        c = correlate_valid(_odd_pad(c, axis), BSPLINE3, axis)
+    return c
+
+
+def bspline_synthesis_adjoint_reference(x: np.ndarray) -> np.ndarray:
+    """``B^T x``, the exact adjoint of :func:`bspline_synthesis_reference`."""
+    for axis in (-2, -1):
+        x = _odd_pad_adjoint(correlate_valid_adjoint(x, BSPLINE3, axis), axis)
+    return x
+
+
+def difference_gram(v: np.ndarray, diff, gram, axis: int) -> np.ndarray:
+    """``D^T G D v`` along ``axis``: a "valid" difference ``D``, then the Gram
+    section ``G``, then ``D^T``; zero where the axis is too short for ``D``."""
+    if v.shape[axis] < len(diff):
+        return np.zeros_like(v)
+    d = correlate_same(correlate_valid(v, diff, axis), gram, axis)
+    return correlate_valid_adjoint(d, diff, axis)
+
+
+def bl2_gram_reference(c: np.ndarray) -> np.ndarray:
+    """``H3 c``: the Beppo-Levi energy ``||f||^2_BL2`` of ``f = sum c_k beta3(. - k)``
+    as a quadratic form, ``c^T H3 c``.
+
+    ``f_xx = sum (D2x c) beta1 (x) beta3``, so ``<f_xx, f_xx>`` is
+    ``(D2x c)^T (G1 (x) G3) (D2x c)`` with the Gram sequences ``G_k`` of
+    ``beta_k``; likewise ``f_xy`` (first differences, ``G2 (x) G2``) and ``f_yy``.
+    Differences are taken where they are defined ("valid") and Gram matrices are
+    Toeplitz sections, so ``H3`` is symmetric positive semidefinite with exactly
+    the constant and linear functions as its null space, also at the border. In
+    the interior it is the convolution ``a2 (x) a0 + 2 a1 (x) a1 + a0 (x) a2``.
+    """
+    out = correlate_same(difference_gram(c, SECOND_DIFFERENCE, GRAM1, -1), GRAM3, -2)
+    out += correlate_same(difference_gram(c, SECOND_DIFFERENCE, GRAM1, -2), GRAM3, -1)
+    out += 2 * difference_gram(difference_gram(c, FIRST_DIFFERENCE, GRAM2, -1), FIRST_DIFFERENCE, GRAM2, -2)
+    return out
+
+
+def _diagonal_by_probing(apply, n: int, bandwidth: int) -> np.ndarray:
+    """Diagonal of a banded linear operator on length-``n`` vectors.
+
+    Applies it to combs whose teeth are further apart than the band, so each
+    tooth's response at its own position is one diagonal entry.
+    """
+    spacing = min(n, 2 * bandwidth + 1)
+    combs = np.zeros((spacing, n))
+    for offset in range(spacing):
+        combs[offset, offset::spacing] = 1.0
+    response = apply(combs)
+    return (response * combs).sum(axis=0)
+
+
+def _diag_of_1d_terms(n: int):
+    """Diagonals of the three 1-D factors of ``H3``: ``D2^T G1 D2``, ``D1^T G2 D1``, ``G3``."""
+    return (
+        _diagonal_by_probing(lambda v: difference_gram(v, SECOND_DIFFERENCE, GRAM1, -1), n, 4),
+        _diagonal_by_probing(lambda v: difference_gram(v, FIRST_DIFFERENCE, GRAM2, -1), n, 4),
+        _diagonal_by_probing(lambda v: correlate_same(v, GRAM3, -1), n, 4),
+    )
+
+
+def bl2_gram_diagonal(shape) -> np.ndarray:
+    """The diagonal of :func:`bl2_gram` for an ``(H, W)`` grid (float64)."""
+    h, w = shape
+    d2y, d1y, g3y = _diag_of_1d_terms(h)
+    d2x, d1x, g3x = _diag_of_1d_terms(w)
+    return np.outer(g3y, d2x) + 2 * np.outer(d1y, d1x) + np.outer(d2y, g3x)
+
+
+def bspline_data_diagonal(weights: np.ndarray) -> np.ndarray:
+    """The diagonal of ``B^T diag(weights) B`` for an ``(H, W)`` weight image.
+
+    ``B = By (x) Bx`` is separable, so the squared entries are too:
+    ``diag = (By o By)^T w (Bx o Bx)``.
+    """
+    # B along one axis is the filter [1, 4, 1] / 6 with the first and last rows
+    # equal to identity rows (the point reflection makes them so).
+    def apply_squared_adjoint(a, axis):
+        n = a.shape[axis]
+        k = np.array(BSPLINE3) ** 2
+        if n == 1:
+            return a.copy()
+        padded = correlate_valid_adjoint(_take(a, axis, 1, n - 1), k, axis)
+        _take(padded, axis, 0, 1)[...] += _take(a, axis, 0, 1)
+        _take(padded, axis, n - 1, n)[...] += _take(a, axis, n - 1, n)
+        return padded
+
+    return apply_squared_adjoint(apply_squared_adjoint(weights.astype(np.float64), 0), 1)
+
+
+# ---------------------------------------------------------------------------
+# fast separable application
+#
+# Each 1-D factor above is a Toeplitz (convolution) matrix except in a 3 x 3
+# block at either end. The fast path applies the convolution in one pass
+# (scipy.ndimage along rows, shifted slices down columns) and then adds the
+# small corner corrections. The references above define the operators; the
+# tests check the fast path against them.
+
+_CORNER = 3
+_SMALL = 4 * _CORNER
+
+
+def _dense_1d(apply_1d, n: int) -> np.ndarray:
+    eye = np.eye(n)
+    return np.stack([apply_1d(eye[k][None, None, :])[0, 0] for k in range(n)], axis=1)
+
+
+_REFERENCE_1D = {
+    "B": lambda v: correlate_valid(_odd_pad(v, -1), BSPLINE3, -1),
+    "A0": lambda v: correlate_same(v, GRAM3, -1),
+    "A1": lambda v: difference_gram(v, FIRST_DIFFERENCE, GRAM2, -1),
+    "A2": lambda v: difference_gram(v, SECOND_DIFFERENCE, GRAM1, -1),
+}
+
+
+@lru_cache(maxsize=64)
+def _axis_operator(name: str, n: int, transpose: bool):
+    """``(taps, top, bottom, dense)`` of a 1-D factor on a length-``n`` axis."""
+    if n <= _SMALL:
+        dense = _dense_1d(_REFERENCE_1D[name], n)
+        return None, None, None, (dense.T if transpose else dense).astype(np.float32)
+    size = _SMALL + 4
+    dense = _dense_1d(_REFERENCE_1D[name], size)
+    if transpose:
+        dense = dense.T
+    half = size // 2
+    row = dense[half]
+    band = np.flatnonzero(np.abs(row) > 0)
+    reach = int(max(abs(band - half)))
+    taps = row[half - reach: half + reach + 1]
+    toeplitz = sum(t * np.eye(size, k=k - reach) for k, t in enumerate(taps))
+    correction = dense - toeplitz
+    top = correction[:_CORNER, :_CORNER].astype(np.float32)
+    bottom = correction[-_CORNER:, -_CORNER:].astype(np.float32)
+    assert np.allclose(correction[_CORNER:-_CORNER], 0) and np.allclose(correction[:, _CORNER:-_CORNER], 0)
+    return taps.astype(np.float32), top, bottom, None
+
+
+def _correlate_columns(a: np.ndarray, taps: np.ndarray) -> np.ndarray:
+    """Centred correlation down axis -2 with zero padding, by shifted row blocks."""
+    half = len(taps) // 2
+    n = a.shape[-2]
+    out = a * taps[half]
+    scratch = np.empty_like(a)
+    for k, tap in enumerate(taps):
+        s = k - half
+        if s == 0 or tap == 0:
+            continue
+        if s > 0:
+            buf = np.multiply(a[..., s:, :], tap, out=scratch[..., : n - s, :])
+            out[..., : n - s, :] += buf
+        else:
+            buf = np.multiply(a[..., : n + s, :], tap, out=scratch[..., : n + s, :])
+            out[..., -s:, :] += buf
+    return out
+
+
+def apply_axis(name: str, a: np.ndarray, axis: int, *, transpose: bool = False) -> np.ndarray:
+    """Apply the 1-D factor ``name`` (``B``, ``A0``, ``A1``, ``A2``) along ``axis`` (-1 or -2)."""
+    n = a.shape[axis]
+    taps, top, bottom, dense = _axis_operator(name, n, transpose)
+    if dense is not None:
+        moved = np.moveaxis(a, axis, -1)
+        return np.moveaxis(moved @ dense.astype(a.dtype).T, -1, axis)
+    if axis == -1:
+        out = ndimage.correlate1d(a, taps.astype(a.dtype), axis=-1, mode="constant")
+        out[..., :_CORNER] += a[..., :_CORNER] @ top.T.astype(a.dtype)
+        out[..., -_CORNER:] += a[..., -_CORNER:] @ bottom.T.astype(a.dtype)
+    else:
+        out = _correlate_columns(a, taps.astype(a.dtype))
+        out[..., :_CORNER, :] += np.einsum("ij,...jw->...iw", top.astype(a.dtype), a[..., :_CORNER, :])
+        out[..., -_CORNER:, :] += np.einsum("ij,...jw->...iw", bottom.astype(a.dtype), a[..., -_CORNER:, :])
+    return out
+
+
+def bspline_synthesis(c: np.ndarray) -> np.ndarray:
+    """``x = B c``: samples at the pixel centres of the cubic spline with
+    coefficients ``c`` (separable filter [1, 4, 1] / 6, point-reflected ends)."""
+    return apply_axis("B", apply_axis("B", c, -2), -1)
+
+
+def bspline_synthesis_adjoint(x: np.ndarray) -> np.ndarray:
+    """``B^T x``, the exact adjoint of :func:`bspline_synthesis`."""
+    return apply_axis("B", apply_axis("B", x, -1, transpose=True), -2, transpose=True)
+
+
+def bl2_gram(c: np.ndarray) -> np.ndarray:
+    """``H3 c`` (see :func:`bl2_gram_reference` for its definition), as six
+    separable passes: ``H3 = A2x A0y + 2 A1x A1y + A0x A2y`` where ``A0`` is the
+    Gram section of ``beta3`` and ``A1 = D1^T G2 D1``, ``A2 = D2^T G1 D2``."""
+    out = apply_axis("A2", apply_axis("A0", c, -2), -1)
+    out += 2 * apply_axis("A1", apply_axis("A1", c, -2), -1)
+    out += apply_axis("A0", apply_axis("A2", c, -2), -1)
+    return out

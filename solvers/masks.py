@@ -1,0 +1,243 @@
+"""Pixel distributions: which M of the N = H x W pixels are rendered (Sec. 4.1).
+
+Every function returns a boolean ``(H, W)`` mask with exactly the requested
+number of ``True`` pixels, ``M = round(fraction * N)`` (at least one), except
+:func:`grid_mask`, whose count is fixed by the lattice.
+
+- :func:`random_mask` -- M distinct pixels drawn uniformly (seeded).
+- :func:`lps_order` / :func:`lps_mask` -- Anderson's linear pixel shuffle: a
+  low-discrepancy *ordering* of all pixels; the mask for M pixels is the first M
+  of it, so a render can be refined by rendering the next pixels of the same
+  ordering without re-rendering any.
+- :func:`poisson_mask` -- blue noise (Poisson disk), very even, not progressive.
+- :func:`grid_mask` -- a regular lattice, one pixel per ``factor x factor`` block,
+  the layout of an upscaled low-resolution frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+DISTRIBUTIONS = ("lps", "random", "poisson", "grid")
+
+
+def _check_shape(shape) -> tuple[int, int]:
+    try:
+        h, w = (int(v) for v in shape)
+    except (TypeError, ValueError):
+        raise ValueError(f"shape must be (height, width), got {shape!r}") from None
+    if h < 1 or w < 1:
+        raise ValueError(f"image size must be at least 1 x 1, got {w} x {h}")
+    return h, w
+
+
+def pixel_count(shape, fraction: float) -> int:
+    """Number of pixels a mask of ``fraction`` keeps: ``round(fraction * N)``, at least 1."""
+    h, w = _check_shape(shape)
+    fraction = float(fraction)
+    if not (0.0 < fraction <= 1.0) or not np.isfinite(fraction):
+        raise ValueError(f"fraction must be in (0, 1], got {fraction}")
+    return max(1, min(h * w, int(round(fraction * h * w))))
+
+
+def random_mask(shape, fraction: float, *, seed: int = 0) -> np.ndarray:
+    """Exactly ``pixel_count(shape, fraction)`` distinct pixels, uniformly at random."""
+    h, w = _check_shape(shape)
+    m = pixel_count(shape, fraction)
+    rng = np.random.default_rng(seed)
+    chosen = rng.choice(h * w, size=m, replace=False)
+    mask = np.zeros(h * w, dtype=bool)
+    mask[chosen] = True
+    return mask.reshape(h, w)
+
+
+def narayana_numbers(limit: int) -> list[int]:
+    """G0=0, G1=1, G2=1, G(n+1) = G(n) + G(n-2), up to the first term >= ``limit``."""
+    g = [0, 1, 1]
+    while g[-1] < limit:
+        g.append(g[-1] + g[-3])
+    return g
+
+
+def lps_order(shape, *, offset: int = 0) -> np.ndarray:
+    """Anderson's linear pixel shuffle: every pixel's flat index, in visiting order.
+
+    On the ``G x G`` square, ``G = G(n)`` the smallest term of the sequence
+    G(n+1) = G(n) + G(n-2) with ``G >= max(H, W)``, pixel ``(p, q)`` gets the
+    rank ``T = (p G(n-2) + q G(n-1)) mod G``. Each rank class is a shifted
+    rank-1 lattice, and the classes ``T < t`` together are evenly spread for
+    every ``t`` (the multipliers are consecutive terms of a sequence whose ratio
+    tends to the supergolden ratio, so no short lattice vector exists). Ties
+    within a class are broken by the second, equally spread key
+    ``(p G(n-1)) mod G``, a one-dimensional shuffle of the class. Pixels outside
+    ``H x W`` are skipped. ``offset`` rotates the ranks (a different but equally
+    good ordering, e.g. one per animation frame).
+
+    Returns
+    -------
+    order : (H*W,) int64 array
+        ``order[:M]`` are the pixels of the M-pixel mask, for every M.
+    """
+    h, w = _check_shape(shape)
+    g = narayana_numbers(max(h, w, 3))
+    n = len(g) - 1
+    size, a, b = g[n], g[n - 2], g[n - 1]
+    p, q = np.meshgrid(np.arange(h, dtype=np.int64), np.arange(w, dtype=np.int64), indexing="ij")
+    rank = (p * a + q * b + int(offset)) % size
+    tie = (p * b) % size
+    # lexsort sorts by the last key first; the flat index makes the order total
+    flat = np.arange(h * w, dtype=np.int64)
+    return flat[np.lexsort((flat, tie.ravel(), rank.ravel()))]
+
+
+def lps_mask(shape, fraction: float | None = None, *, count: int | None = None, offset: int = 0) -> np.ndarray:
+    """The first M pixels of :func:`lps_order` (give ``fraction`` or ``count``)."""
+    h, w = _check_shape(shape)
+    if (fraction is None) == (count is None):
+        raise ValueError("give exactly one of fraction and count")
+    m = pixel_count(shape, fraction) if count is None else int(count)
+    if not 1 <= m <= h * w:
+        raise ValueError(f"count must be in [1, {h * w}], got {m}")
+    mask = np.zeros(h * w, dtype=bool)
+    mask[lps_order(shape, offset=offset)[:m]] = True
+    return mask.reshape(h, w)
+
+
+def mask_from_order(order: np.ndarray, shape, count: int) -> np.ndarray:
+    """Mask of the first ``count`` entries of a pixel ordering."""
+    h, w = _check_shape(shape)
+    mask = np.zeros(h * w, dtype=bool)
+    mask[np.asarray(order)[:count]] = True
+    return mask.reshape(h, w)
+
+
+def _maximal_poisson_set(shape, radius: float, rng: np.random.Generator) -> np.ndarray:
+    """A maximal set of pixels no two closer than ``radius`` (parallel dart throwing).
+
+    Each round draws candidates among the still-free pixels in a random order,
+    keeps the candidates that no earlier-ranked candidate of the round is near,
+    and blocks the disk around the kept ones; rounds go on until no pixel is free.
+    """
+    h, w = shape
+    reach = int(np.ceil(radius)) - 1
+    yy, xx = np.mgrid[-reach:reach + 1, -reach:reach + 1]
+    disk = (yy ** 2 + xx ** 2) < radius ** 2
+    chosen = np.zeros((h, w), dtype=bool)
+    free = np.ones((h, w), dtype=bool)
+    batch = max(64, int(h * w / max(radius, 1.0) ** 2 / 4))
+    while True:
+        candidates = np.flatnonzero(free)
+        if candidates.size == 0:
+            return chosen
+        candidates = rng.permutation(candidates)[:batch]
+        points = np.column_stack(np.unravel_index(candidates, (h, w))).astype(float)
+        pairs = cKDTree(points).query_pairs(radius - 1e-9, output_type="ndarray")
+        rejected = np.zeros(len(candidates), dtype=bool)
+        # a candidate loses to any earlier-ranked neighbour (conservative, parallel)
+        if len(pairs):
+            rejected[pairs.max(axis=1)] = True
+        keep = candidates[~rejected]
+        new = np.zeros(h * w, dtype=bool)
+        new[keep] = True
+        new = new.reshape(h, w)
+        chosen |= new
+        free &= ~ndimage.binary_dilation(new, structure=disk) if reach > 0 else ~new
+
+
+def _poisson_exact(shape, m: int, rng: np.random.Generator) -> np.ndarray:
+    h, w = shape
+    n = h * w
+    # the densest random packing of radius r holds about 0.7 n / (pi r^2 / 4) points
+    radius = max(1.0, float(np.sqrt(0.7 * n / (np.pi / 4 * m))))
+    mask = _maximal_poisson_set(shape, radius, rng)
+    for _ in range(6):
+        count = int(mask.sum())
+        if abs(count - m) <= 0.02 * m:
+            break
+        radius = max(1.0, radius * np.sqrt(count / m))
+        mask = _maximal_poisson_set(shape, radius, rng)
+    count = int(mask.sum())
+    if count > m:
+        # drop the most crowded points first: smallest distance to a neighbour
+        pts = np.argwhere(mask)
+        dist, _ = cKDTree(pts).query(pts, k=2)
+        crowd = dist[:, 1] + rng.random(len(pts)) * 1e-3
+        drop = pts[np.argsort(crowd)[: count - m]]
+        mask[drop[:, 0], drop[:, 1]] = False
+    while count < m:
+        # fill the largest voids: pixels farthest from every chosen pixel
+        far = ndimage.distance_transform_edt(~mask)
+        far = far + rng.random(far.shape) * 1e-3
+        need = m - count
+        step = max(1, min(need, int(0.25 * need) + 1))
+        picks = np.argpartition(far.ravel(), -step)[-step:]
+        mask.ravel()[picks] = True
+        count = int(mask.sum())
+    return mask
+
+
+def poisson_mask(shape, fraction: float, *, seed: int = 0) -> np.ndarray:
+    """Blue-noise (Poisson disk) mask with exactly ``pixel_count(shape, fraction)`` pixels.
+
+    A maximal Poisson-disk set is drawn on the pixel grid with the radius that
+    yields about M points, then trimmed (most crowded points first) or filled
+    (largest voids first) to exactly M. Above half the pixels the *missing*
+    pixels are drawn as the Poisson-disk set, so the holes are spread evenly.
+    Not progressive: masks of different fractions are unrelated.
+    """
+    h, w = _check_shape(shape)
+    m = pixel_count(shape, fraction)
+    rng = np.random.default_rng(seed)
+    n = h * w
+    if m == n:
+        return np.ones((h, w), dtype=bool)
+    if m > n // 2:
+        return ~_poisson_exact((h, w), n - m, rng)
+    return _poisson_exact((h, w), m, rng)
+
+
+def grid_mask(shape, factor: int) -> np.ndarray:
+    """One pixel per ``factor x factor`` block: rows and columns ``k * factor + (factor - 1) // 2``.
+
+    This is where the pixels of a ``ceil(H / factor) x ceil(W / factor)``
+    low-resolution frame land on the full-resolution grid (for even factors
+    the low-resolution pixel centre lies half a pixel up-left of the chosen
+    pixel's centre).
+    """
+    h, w = _check_shape(shape)
+    factor = int(factor)
+    if factor < 1:
+        raise ValueError(f"grid factor must be a positive integer, got {factor}")
+    mask = np.zeros((h, w), dtype=bool)
+    o = (factor - 1) // 2
+    rows = np.arange(min(o, h - 1), h, factor)
+    cols = np.arange(min(o, w - 1), w, factor)
+    mask[np.ix_(rows, cols)] = True
+    return mask
+
+
+def grid_factor_for_fraction(fraction: float, *, tolerance: float = 0.02) -> int:
+    """The lattice factor ``k`` whose fraction ``1 / k^2`` is ``fraction``."""
+    fraction = float(fraction)
+    if not (0.0 < fraction <= 1.0):
+        raise ValueError(f"fraction must be in (0, 1], got {fraction}")
+    k = max(1, int(round(1.0 / np.sqrt(fraction))))
+    if abs(1.0 / k ** 2 - fraction) > tolerance * fraction:
+        options = ", ".join(f"{1 / j ** 2:.4g} (factor {j})" for j in range(1, 5))
+        raise ValueError(f"a grid keeps 1/k^2 of the pixels; {fraction} is none of {options}, ...")
+    return k
+
+
+def make_mask(shape, fraction: float, distribution: str = "lps", *, seed: int = 0) -> np.ndarray:
+    """Dispatch on ``distribution`` (one of :data:`DISTRIBUTIONS`)."""
+    if distribution == "lps":
+        return lps_mask(shape, fraction, offset=seed)
+    if distribution == "random":
+        return random_mask(shape, fraction, seed=seed)
+    if distribution == "poisson":
+        return poisson_mask(shape, fraction, seed=seed)
+    if distribution == "grid":
+        return grid_mask(shape, grid_factor_for_fraction(fraction))
+    raise ValueError(f"unknown distribution {distribution!r}; choose one of {', '.join(DISTRIBUTIONS)}")

@@ -1,0 +1,137 @@
+"""SS: the variational spline of Sec. 3.3 (after Xu, Alvarado and Entezari 2012).
+
+Find the spline ``f = sum_k c_k beta3(. - k)`` that minimises
+
+    lambda ||f||^2_BL2 + sum_m (f(k_m) - y_m)^2                       (eq. 14)
+
+with ``||f||^2_BL2 = <f_xx, f_xx> + 2 <f_xy, f_xy> + <f_yy, f_yy>`` (eq. 13).
+
+Discretisation: the cubic B-spline basis itself (``x = B c``, ``B`` the
+separable filter [1, 4, 1] / 6) with the *exact* BL2 Gram ``H3`` of ``beta3``
+(see :func:`solvers.linops.bl2_gram`), which leads to the normal equations
+
+    (B^T S^T S B + lambda H3) c = B^T S^T y,      x = B c.
+
+(The paper's interpolating basis ``beta_I = beta3 - beta3'' / 6`` has no finite
+BL2 Gram, since ``beta3'''`` jumps; measured here the B-spline basis was also
+about 1 dB better.) Constants and linear functions have zero BL2 energy, so a
+linear ramp is reproduced exactly, up to the image border.
+
+Solver: conjugate gradients with ``H3`` and ``B`` applied as short separable
+filters (never as matrices), a Jacobi preconditioner (the diagonal is exact and
+cheap), every channel at once with its own step sizes, in float32, started from
+a pull-push fill of the rendered pixels. Stopping rule: the preconditioned CG
+stops when ``||r_k|| <= tol * ||b||`` for every channel (``r`` the residual of
+the normal equations, ``b`` the right-hand side), or after ``maxiter`` steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import linops
+from .fill import push_pull_fill
+from .parallel import map_row_slabs
+
+
+#: rows each side of a slab that the normal operator needs (its reach is 3)
+_HALO = 8
+
+
+def _normal_operator_local(c, mask_f, lam):
+    out = linops.bspline_synthesis_adjoint(mask_f * linops.bspline_synthesis(c))
+    out += lam * linops.bl2_gram(c)
+    return out
+
+
+def _normal_operator(mask_f: np.ndarray, lam: float, workers):
+    lam = np.float32(lam)
+
+    def apply(c):
+        return map_row_slabs(lambda cc, mm: _normal_operator_local(cc, mm, lam), (c, mask_f),
+                             halo=_HALO, workers=workers)
+    return apply
+
+
+def ss_recover(
+    values: np.ndarray,
+    mask: np.ndarray,
+    *,
+    lam: float = 1e-2,
+    tol: float = 1e-4,
+    maxiter: int = 1000,
+    x0: np.ndarray | None = None,
+    workers: int | None = None,
+    callback=None,
+) -> np.ndarray:
+    """Recover a ``(C, H, W)`` stack from the pixels where ``mask`` is True.
+
+    Parameters
+    ----------
+    values : (C, H, W) float array
+        Rendered values; entries outside ``mask`` are ignored.
+    mask : (H, W) bool array
+        True where a pixel was rendered.
+    lam : float, optional
+        Weight of the BL2 energy (``lambda`` of eq. 14). Small values interpolate
+        the rendered pixels (1e-3 to 1e-2 were best on noise-free renders); larger
+        values smooth Monte-Carlo noise.
+    tol : float, optional
+        Relative residual of the normal equations at which CG stops.
+    maxiter : int, optional
+        Largest number of CG steps.
+    x0 : (C, H, W) array, optional
+        Starting image; default a pull-push fill.
+    workers : int, optional
+        Threads for the filters (default: ``CVR_THREADS`` or the CPU count).
+    callback : callable, optional
+        Called as ``callback(iteration, relative_residual)`` after each step;
+        returning True stops the solver.
+
+    Returns
+    -------
+    (C, H, W) float32 array
+    """
+    values = np.asarray(values, dtype=np.float32)
+    mask = np.asarray(mask, dtype=bool)
+    mask_f = mask.astype(np.float32)
+    data = np.where(mask, values, np.float32(0))
+    apply = _normal_operator(mask_f, lam, workers)
+
+    b = linops.bspline_synthesis_adjoint(mask_f * data)
+    start = push_pull_fill(data, mask) if x0 is None else np.asarray(x0, dtype=np.float32)
+    # c ~ B^-1 x0 to first order: (2 I - B) x0
+    c = 2 * start - linops.bspline_synthesis(start)
+
+    diagonal = linops.bspline_data_diagonal(mask_f) + lam * linops.bl2_gram_diagonal(mask.shape)
+    inv_diag = (1.0 / np.maximum(diagonal, 1e-12)).astype(np.float32)
+
+    def per_channel_dot(u, v):
+        return np.einsum("chw,chw->c", u, v, dtype=np.float64).reshape(-1, 1, 1)
+
+    r = b - apply(c)
+    b_norm = np.sqrt(per_channel_dot(b, b)) + 1e-30
+    z = inv_diag * r
+    p = z.copy()
+    rz = per_channel_dot(r, z)
+    for iteration in range(1, maxiter + 1):
+        ap = apply(p)
+        curvature = per_channel_dot(p, ap)
+        alpha = np.where(curvature > 0, rz / np.where(curvature > 0, curvature, 1), 0).astype(np.float32)
+        c += alpha * p
+        r -= alpha * ap
+        rel = np.sqrt(per_channel_dot(r, r)) / b_norm
+        worst = float(rel.max())
+        if callback is not None and callback(iteration, worst):
+            break
+        if worst <= tol:
+            break
+        z = inv_diag * r
+        rz_new = per_channel_dot(r, z)
+        active = rel > tol
+        # channels that already converged stop moving
+        beta = np.where(active & (rz > 0), rz_new / np.where(rz > 0, rz, 1), 0).astype(np.float32)
+        p = z + beta * p
+        p *= active.astype(np.float32)
+        rz = rz_new
+    return linops.bspline_synthesis(c)

@@ -1,0 +1,120 @@
+"""TGV: second-order total generalized variation (Bredies, Kunisch, Pock 2010),
+beyond the paper.
+
+Solves
+
+    min_{x, w}  alpha1 ||grad x - w||_1 + alpha0 ||E w||_1
+    subject to  ||S x - y||_2 <= eps
+
+where ``E w`` is the symmetrised gradient of the vector field ``w``. Where the
+image is smooth, ``w`` follows its gradient and only the change of slope costs
+(no staircasing on ramps); at an edge ``w`` lets go and the jump costs like TV.
+Both norms are isotropic and colour-coupled (see :mod:`solvers.tv`).
+
+``huber`` > 0 replaces the second-order norm by its Huber smoothing (quadratic
+below ``huber``, linear above): small curvature is then penalised like the
+spline energy of SS, large curvature like TGV; measured on smooth volume renders
+it was worth several dB over plain TGV (README table) at no cost on edges. The
+default ``huber=0.02`` is in units of pixel-value change per pixel squared.
+
+Solver: adaptive PDHG (:mod:`solvers.pdhg`) on ``(x, w)``, stopped by its
+primal-dual residual rule at ``tol``; started from the SS solution (a convex
+problem, so the start changes the time, not the minimiser).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import data_constraint, linops
+from .pdhg import pdhg
+from .ss import ss_recover
+
+# E w is stored as (e_xx, e_yy, sqrt(2) e_xy), so that its Euclidean norm is the
+# Frobenius norm of the symmetric tensor and PDHG can pair it plainly.
+_OFF_DIAGONAL = np.array([1.0, 1.0, np.sqrt(2.0)], dtype=np.float32).reshape(3, 1, 1, 1)
+
+
+def _sym_grad(w):
+    return linops.sym_grad(w) * _OFF_DIAGONAL
+
+
+def _sym_grad_adjoint(q):
+    # linops.sym_grad_adjoint(e) is E^T diag(1, 1, 2) e
+    return linops.sym_grad_adjoint(q / (_OFF_DIAGONAL * _OFF_DIAGONAL) * _OFF_DIAGONAL)
+
+
+def _project_coupled(v: np.ndarray, radius: float) -> np.ndarray:
+    magnitude = np.sqrt((v * v).sum(axis=(0, 1), keepdims=True))
+    return v / np.maximum(1.0, magnitude / radius)
+
+
+def tgv_recover(
+    values: np.ndarray,
+    mask: np.ndarray,
+    *,
+    alpha: tuple[float, float] = (1.0, 2.0),
+    huber: float = 0.02,
+    eps: float = 0.0,
+    tol: float = 1e-4,
+    maxiter: int = 5000,
+    x0: np.ndarray | None = None,
+    callback=None,
+) -> np.ndarray:
+    """Recover a ``(C, H, W)`` stack from the pixels where ``mask`` is True.
+
+    Parameters
+    ----------
+    values, mask
+        As for :func:`solvers.tv.tv_recover`.
+    alpha : (float, float), optional
+        ``(alpha1, alpha0)``: weights of the first- and second-order terms. With
+        exact data only their ratio matters; 2 is the usual choice.
+    huber : float, optional
+        Huber threshold of the second-order term; 0 gives plain TGV.
+    eps, tol, maxiter, callback
+        As for :func:`solvers.tv.tv_recover`.
+    x0 : (C, H, W) array, optional
+        Starting image; default the SS recovery.
+    """
+    alpha1, alpha0 = (float(a) for a in alpha)
+    if alpha1 <= 0 or alpha0 <= 0:
+        raise ValueError(f"TGV weights must be positive, got {alpha}")
+    if huber < 0:
+        raise ValueError(f"huber must be >= 0, got {huber}")
+    values = np.asarray(values, dtype=np.float32)
+    mask = np.asarray(mask, dtype=bool)
+    data = np.where(mask, values, np.float32(0))
+    x = ss_recover(data, mask) if x0 is None else np.asarray(x0, dtype=np.float32).copy()
+    x = data_constraint.project(x, data, mask, eps)
+    w = linops.grad(x)
+    p = np.zeros_like(w)
+    q = np.zeros((3,) + x.shape, dtype=np.float32)
+    scale = float(np.abs(data).max()) if data.size else 1.0
+
+    def K(primal):
+        xx, ww = primal
+        return linops.grad(xx) - ww, _sym_grad(ww)
+
+    def KT(dual):
+        pp, qq = dual
+        return linops.grad_adjoint(pp), _sym_grad_adjoint(qq) - pp
+
+    def prox_g(primal, tau):
+        xx, ww = primal
+        return data_constraint.project(xx, data, mask, eps), ww
+
+    def prox_fstar(dual, sigma):
+        pp, qq = dual
+        if huber > 0:
+            # conjugate of the Huber function: a ball plus a quadratic term
+            qq = qq / (1.0 + sigma * huber / alpha0)
+        return _project_coupled(pp, alpha1), _project_coupled(qq, alpha0)
+
+    (x, _), _, _ = pdhg(
+        (x, w), (p, q),
+        K=K, KT=KT, prox_g=prox_g, prox_fstar=prox_fstar,
+        norm_K2=12.0, tol=tol, maxiter=maxiter, scale=scale,
+        callback=None if callback is None else (lambda k, primal: callback(k, primal[0])),
+    )
+    return x

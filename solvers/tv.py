@@ -1,0 +1,104 @@
+"""TV: total-variation recovery (Sec. 3.2).
+
+Solves
+
+    min_x ||x||_TV   subject to   ||S x - y||_2 <= eps                   (eq. 11)
+
+with the anisotropic norm of the paper (eq. 10),
+``||x||_TV = sum |x[i, j+1] - x[i, j]| + |x[i+1, j] - x[i, j]|`` summed over
+channels, or the isotropic, colour-coupled one,
+``sum_ij sqrt(sum_c (dx x_c)^2 + (dy x_c)^2)`` (vectorial TV: edges are shared
+by the channels, so colour edges do not split).
+
+Default: ``norm="isotropic"``. Measured on the benchmark images (README table),
+it was the better of the two on every image and fraction, by 0.3-1.5 dB: the
+anisotropic norm favours axis-aligned edges and leaves blocky diagonals.
+
+Solver: adaptive primal-dual hybrid gradient (:mod:`solvers.pdhg`), run until
+its primal and dual residuals fall below ``tol`` (that rule, not an iteration
+budget, ends it; ``maxiter`` is a safety net), started from a pull-push fill.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import data_constraint, linops
+from .fill import push_pull_fill
+from .pdhg import pdhg
+
+NORMS = ("isotropic", "anisotropic")
+
+
+def project_dual_ball(p: np.ndarray, norm: str, radius: float = 1.0) -> np.ndarray:
+    """Project dual variables ``(K, C, H, W)`` onto the unit ball of the dual norm."""
+    if norm == "anisotropic":
+        return np.clip(p, -radius, radius)
+    magnitude = np.sqrt((p * p).sum(axis=(0, 1), keepdims=True))
+    return p / np.maximum(1.0, magnitude / radius)
+
+
+def tv_norm(x: np.ndarray, norm: str = "isotropic") -> float:
+    """``||x||_TV`` of a ``(C, H, W)`` stack."""
+    g = linops.grad(x.astype(np.float64))
+    if norm == "anisotropic":
+        return float(np.abs(g).sum())
+    return float(np.sqrt((g * g).sum(axis=(0, 1))).sum())
+
+
+def tv_recover(
+    values: np.ndarray,
+    mask: np.ndarray,
+    *,
+    norm: str = "isotropic",
+    eps: float = 0.0,
+    tol: float = 1e-4,
+    maxiter: int = 5000,
+    x0: np.ndarray | None = None,
+    callback=None,
+) -> np.ndarray:
+    """Recover a ``(C, H, W)`` stack from the pixels where ``mask`` is True.
+
+    Parameters
+    ----------
+    values : (C, H, W) float array
+        Rendered values; entries outside ``mask`` are ignored.
+    mask : (H, W) bool array
+        True where a pixel was rendered.
+    norm : {"isotropic", "anisotropic"}, optional
+        Which TV (see the module docstring).
+    eps : float, optional
+        Allowed RMS deviation from each rendered value (the noise level of the
+        pixels); 0 keeps them exactly.
+    tol : float, optional
+        Relative primal-dual residual at which the solver stops.
+    maxiter : int, optional
+        Safety limit on the number of iterations.
+    x0 : (C, H, W) array, optional
+        Starting image; default a pull-push fill.
+    callback : callable, optional
+        ``callback(iteration, x)`` after each step; returning True stops.
+    """
+    if norm not in NORMS:
+        raise ValueError(f"unknown TV norm {norm!r}; choose one of {', '.join(NORMS)}")
+    values = np.asarray(values, dtype=np.float32)
+    mask = np.asarray(mask, dtype=bool)
+    data = np.where(mask, values, np.float32(0))
+    x = push_pull_fill(data, mask) if x0 is None else np.asarray(x0, dtype=np.float32).copy()
+    x = data_constraint.project(x, data, mask, eps)
+    y = np.zeros((2,) + x.shape, dtype=np.float32)
+    scale = float(np.abs(data).max()) if data.size else 1.0
+
+    x, _, _ = pdhg(
+        x, y,
+        K=linops.grad,
+        KT=linops.grad_adjoint,
+        prox_g=lambda v, tau: data_constraint.project(v, data, mask, eps),
+        prox_fstar=lambda v, sigma: project_dual_ball(v, norm),
+        norm_K2=8.0,
+        tol=tol,
+        maxiter=maxiter,
+        scale=scale,
+        callback=callback,
+    )
+    return x
