@@ -18,7 +18,7 @@ it was worth several dB over plain TGV (README table) at no cost on edges. The
 default ``huber=0.02`` is in units of pixel-value change per pixel squared.
 
 Solver: adaptive PDHG (:mod:`solvers.pdhg`) on ``(x, w)``, stopped by its
-primal-dual residual rule at ``tol``; started from the SS solution (a convex
+objective rule at ``tol`` (relative decrease over 25 steps); started from the SS solution (a convex
 problem, so the start changes the time, not the minimiser).
 """
 
@@ -90,7 +90,17 @@ def tgv_recover(
     w = linops.grad(x)
     p = np.zeros_like(w)
     q = np.zeros((3,) + x.shape, dtype=np.float32)
-    scale = float(np.abs(data).max()) if data.size else 1.0
+
+    def huber_norm(v, threshold):
+        magnitude = np.sqrt((v.astype(np.float64) ** 2).sum(axis=(0, 1)))
+        if threshold <= 0:
+            return float(magnitude.sum())
+        return float(np.where(magnitude <= threshold, magnitude ** 2 / (2 * threshold),
+                              magnitude - threshold / 2).sum())
+
+    def objective(primal):
+        xx, ww = primal
+        return alpha1 * huber_norm(linops.grad(xx) - ww, 0) + alpha0 * huber_norm(_sym_grad(ww), huber)
 
     def K(primal):
         xx, ww = primal
@@ -114,7 +124,7 @@ def tgv_recover(
     (x, _), _, _ = pdhg(
         (x, w), (p, q),
         K=K, KT=KT, prox_g=prox_g, prox_fstar=prox_fstar,
-        norm_K2=12.0, tol=tol, maxiter=maxiter, scale=scale,
+        norm_K2=12.0, objective=objective, tol=tol, maxiter=maxiter,
         callback=None if callback is None else (lambda k, primal: callback(k, primal[0])),
     )
     return x

@@ -15,8 +15,9 @@ it was the better of the two on every image and fraction, by 0.3-1.5 dB: the
 anisotropic norm favours axis-aligned edges and leaves blocky diagonals.
 
 Solver: adaptive primal-dual hybrid gradient (:mod:`solvers.pdhg`), run until
-its primal and dual residuals fall below ``tol`` (that rule, not an iteration
-budget, ends it; ``maxiter`` is a safety net), started from a pull-push fill.
+the TV norm stops falling (relative decrease below ``tol`` over 25 steps: that
+rule, not an iteration budget, ends it; ``maxiter`` is a safety net), started
+from a pull-push fill.
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ def tv_recover(
         Allowed RMS deviation from each rendered value (the noise level of the
         pixels); 0 keeps them exactly.
     tol : float, optional
-        Relative primal-dual residual at which the solver stops.
+        Relative decrease of the TV norm over 25 steps at which the solver stops.
     maxiter : int, optional
         Safety limit on the number of iterations.
     x0 : (C, H, W) array, optional
@@ -87,8 +88,6 @@ def tv_recover(
     x = push_pull_fill(data, mask) if x0 is None else np.asarray(x0, dtype=np.float32).copy()
     x = data_constraint.project(x, data, mask, eps)
     y = np.zeros((2,) + x.shape, dtype=np.float32)
-    scale = float(np.abs(data).max()) if data.size else 1.0
-
     x, _, _ = pdhg(
         x, y,
         K=linops.grad,
@@ -96,9 +95,9 @@ def tv_recover(
         prox_g=lambda v, tau: data_constraint.project(v, data, mask, eps),
         prox_fstar=lambda v, sigma: project_dual_ball(v, norm),
         norm_K2=8.0,
+        objective=lambda v: tv_norm(v, norm),
         tol=tol,
         maxiter=maxiter,
-        scale=scale,
         callback=callback,
     )
     return x

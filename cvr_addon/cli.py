@@ -1,0 +1,228 @@
+"""The ``cvr`` command: masks, recovery, evaluation and the demo, from files.
+
+Other tools and farm scripts call it, so its arguments are a contract:
+
+    cvr mask --size WxH --fraction F --distribution {lps,random,poisson,grid} [--seed N] -o MASK.png
+    cvr recover SPARSE --mask MASK -o OUT [--method M] [method options]
+    cvr recover LOWRES --scale K -o OUT [--method M] [method options]
+    cvr eval REFERENCE CANDIDATE [--error-image ERR.png]
+    cvr demo [-o DIR]
+
+Bad input ends with a non-zero exit status and one line naming the problem;
+no output file is left behind (files are written under a temporary name and
+renamed). Nothing here imports ``bpy``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import solvers
+from ..solvers import image_io
+from ..solvers.masks import DISTRIBUTIONS, grid_factor_for_fraction
+
+#: command-line flags of the method options, and the option each one sets
+METHOD_FLAGS = {
+    "lam": ("--lam", float, "SS: weight of the BL2 spline energy (default 1e-2)"),
+    "eps": ("--eps", float, "TV/TGV/CS: allowed RMS deviation from each rendered value (default 0)"),
+    "tol": ("--tol", float, "stopping tolerance of the method's solver (see its docstring)"),
+    "maxiter": ("--maxiter", int, "safety limit on the solver's iterations"),
+    "norm": ("--tv-norm", str, "TV: isotropic (default) or anisotropic"),
+    "huber": ("--huber", float, "TGV: Huber threshold of the second-order term (default 0.02)"),
+    "blur": ("--blur", float, "CS-Wavelet: Fourier-domain blur std (default 20)"),
+    "workers": ("--threads", int, "SS: worker threads (default: CVR_THREADS or the CPU count)"),
+}
+
+
+class CommandError(Exception):
+    """A user-facing error: printed as one line, exit status 2."""
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must look like 1920x1080, got {text!r}") from None
+    if w < 1 or h < 1:
+        raise argparse.ArgumentTypeError(f"size must be positive, got {text!r}")
+    return w, h
+
+
+def _fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"fraction must be a number, got {text!r}") from None
+    if not 0.0 < value <= 1.0:
+        raise argparse.ArgumentTypeError(f"fraction must be in (0, 1], got {value}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _method_options(args) -> dict:
+    allowed = solvers.method_options(args.method)
+    options = {}
+    for option, (flag, _, _) in METHOD_FLAGS.items():
+        value = getattr(args, option)
+        if value is None:
+            continue
+        if option not in allowed:
+            raise CommandError(f"{flag} does not apply to method {args.method!r}")
+        options[option] = value
+    return options
+
+
+# ---------------------------------------------------------------------------
+# subcommands
+
+
+def command_mask(args) -> None:
+    w, h = args.size
+    try:
+        if args.distribution == "grid":
+            mask = solvers.grid_mask((h, w), grid_factor_for_fraction(args.fraction))
+        else:
+            mask = solvers.make_mask((h, w), args.fraction, args.distribution, seed=args.seed)
+    except ValueError as error:
+        raise CommandError(str(error)) from None
+    image_io.write_mask(args.output, mask)
+    print(f"{args.output}: {int(mask.sum())} of {w * h} pixels ({mask.mean():.4f}), {args.distribution}")
+
+
+def command_recover(args) -> None:
+    options = _method_options(args)
+    values, names, _ = image_io.read_image(args.input)
+    start = time.perf_counter()
+    if args.scale is not None:
+        recovered = solvers.upscale(values, args.scale, args.method, **options)
+    else:
+        mask = image_io.read_mask(args.mask)
+        if mask.shape != values.shape[:2]:
+            raise CommandError(f"{args.input} is {values.shape[1]}x{values.shape[0]} but the mask "
+                               f"{args.mask} is {mask.shape[1]}x{mask.shape[0]}")
+        recovered = solvers.recover(values, mask, args.method, **options)
+    seconds = time.perf_counter() - start
+    image_io.write_image(args.output, recovered, names)
+    print(f"{args.output}: recovered with {args.method} in {seconds:.2f} s")
+
+
+def command_eval(args) -> None:
+    reference, _, _ = image_io.read_image(args.reference)
+    candidate, _, _ = image_io.read_image(args.candidate)
+    if reference.shape != candidate.shape:
+        raise CommandError(f"{args.reference} is {reference.shape[1]}x{reference.shape[0]}x{reference.shape[2]} "
+                           f"but {args.candidate} is {candidate.shape[1]}x{candidate.shape[0]}x{candidate.shape[2]}")
+    if args.error_image:
+        image_io.write_image(args.error_image, solvers.error_image(reference, candidate), ["Y"])
+    print(json.dumps(solvers.evaluate(reference, candidate, data_range=args.data_range)))
+
+
+def command_demo(args) -> None:
+    from ..solvers import fill, synthetic
+
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    size = (args.size, args.size)
+    reference = synthetic.volume_image(size)
+    mask = solvers.lps_mask(size, args.fraction)
+    sparse = np.where(mask[..., None], reference, 0.0)
+    start = time.perf_counter()
+    recovered = solvers.recover(sparse, mask, args.method)
+    seconds = time.perf_counter() - start
+    nearest = np.moveaxis(fill.nearest_fill(np.moveaxis(sparse, -1, 0), mask), 0, -1)
+    for name, image in (("reference", reference), ("sparse", sparse), ("recovered", recovered)):
+        image_io.write_image(out / f"{name}.png", image)
+    image_io.write_image(out / "recovered.exr", recovered)
+    image_io.write_image(out / "error.png", solvers.error_image(reference, recovered), ["Y"])
+    scores = solvers.evaluate(reference, recovered)
+    print(f"demo: {size[1]}x{size[0]} volume rendering, {mask.mean():.0%} of the pixels (LPS), "
+          f"recovered with {args.method} in {seconds:.2f} s")
+    print(f"PSNR {scores['psnr']:.2f} dB (nearest-neighbour fill: {solvers.psnr(reference, nearest):.2f} dB), "
+          f"SSIM {scores['ssim']:.4f}, mean CIELUV dE {scores['delta_e_luv_mean']:.3f}")
+    print(f"wrote {out}/reference.png sparse.png recovered.png recovered.exr error.png")
+
+
+# ---------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="cvr", description="Compressive rendering: render a fraction of "
+                                     "the pixels, recover the rest.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    mask = sub.add_parser("mask", help="write a pixel mask", description="Write a mask image: white pixels "
+                          "are rendered.")
+    mask.add_argument("--size", type=_parse_size, required=True, metavar="WxH", help="frame size, e.g. 1920x1080")
+    mask.add_argument("--fraction", type=_fraction, required=True, help="fraction of pixels kept, in (0, 1]")
+    mask.add_argument("--distribution", choices=DISTRIBUTIONS, default="lps",
+                      help="lps (progressive low discrepancy, default), random, poisson (blue noise), "
+                      "grid (1/k^2 lattice)")
+    mask.add_argument("--seed", type=int, default=0, help="random/poisson seed; LPS ordering offset")
+    mask.add_argument("-o", "--output", required=True, type=Path, help="mask image to write (PNG)")
+    mask.set_defaults(run=command_mask)
+
+    recover = sub.add_parser("recover", help="recover a frame from its rendered pixels",
+                             description="Recover the missing pixels of SPARSE (only the pixels the mask marks "
+                             "are read, whatever the others hold), or upscale a low-resolution frame.")
+    recover.add_argument("input", type=Path, metavar="SPARSE", help="image holding the rendered pixels")
+    source = recover.add_mutually_exclusive_group(required=True)
+    source.add_argument("--mask", type=Path, help="mask image: nonzero means rendered")
+    source.add_argument("--scale", type=_positive_int, metavar="K", help="upscale a full low-resolution frame by K")
+    recover.add_argument("-o", "--output", required=True, type=Path, help="output image; format from extension")
+    recover.add_argument("--method", choices=list(solvers.METHODS), default="ss", help="recovery method "
+                         "(default ss)")
+    for option, (flag, kind, text) in METHOD_FLAGS.items():
+        recover.add_argument(flag, dest=option, type=kind, default=None, help=text)
+    recover.set_defaults(run=command_recover)
+
+    evaluate = sub.add_parser("eval", help="compare a candidate with a reference",
+                              description="Print one JSON object with psnr, ssim and delta_e_luv_mean.")
+    evaluate.add_argument("reference", type=Path)
+    evaluate.add_argument("candidate", type=Path)
+    evaluate.add_argument("--error-image", type=Path, help="write the CIELUV error image (dE 0..20 -> black..white)")
+    evaluate.add_argument("--data-range", type=float, default=1.0, help="peak value for PSNR/SSIM (default 1)")
+    evaluate.set_defaults(run=command_eval)
+
+    demo = sub.add_parser("demo", help="recover a built-in image from a fraction of its pixels",
+                          description="Recover a built-in volume rendering from 20%% of its pixels and write "
+                          "the images and the scores.")
+    demo.add_argument("-o", "--output", default="demo_out", help="folder for the images (default demo_out)")
+    demo.add_argument("--fraction", type=_fraction, default=0.2)
+    demo.add_argument("--method", choices=list(solvers.METHODS), default="ss")
+    demo.add_argument("--size", type=_positive_int, default=512)
+    demo.set_defaults(run=command_demo)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        args.run(args)
+    except (CommandError, ValueError, TypeError, image_io.ImageIOError, OSError) as error:
+        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        print(f"cvr {args.command}: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"cvr {args.command}: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,176 @@
+"""Image files through OpenImageIO.
+
+- EXR (and other float formats: HDR, float TIFF) hold scene-linear values and
+  are read and written as they are, every channel with its name ("Combined.R",
+  "Depth.Z", ...).
+- PNG, JPEG and 8/16-bit TIFF are display-referred: their colour channels are
+  decoded from the sRGB transfer function to linear on reading and encoded on
+  writing (alpha and non-colour channels are left linear).
+- Writes go to a temporary name beside the target and are renamed into place,
+  so a failed or interrupted write never leaves a partial file.
+
+OpenImageIO is found as the ``OpenImageIO`` module (inside Blender, or the PyPI
+``OpenImageIO`` wheel on a farm node), or else as the copy bundled inside an
+installed ``bpy`` wheel, located without importing ``bpy``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+DISPLAY_FORMATS = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".tga", ".webp"}
+FLOAT_FORMATS = {".exr", ".hdr"}
+
+
+class ImageIOError(OSError):
+    """An image could not be read or written (the message names the file and the reason)."""
+
+
+_module = None
+
+
+def _bundled_site_packages():
+    spec = importlib.util.find_spec("bpy")
+    if spec is None or not spec.origin:
+        return None
+    root = Path(spec.origin).parent
+    for candidate in sorted(root.glob("*/python/lib/python3*/site-packages")):
+        if (candidate / "OpenImageIO").is_dir():
+            return candidate
+    return None
+
+
+def oiio():
+    """The OpenImageIO module (imported on first use)."""
+    global _module
+    if _module is not None:
+        return _module
+    try:
+        _module = importlib.import_module("OpenImageIO")
+    except ImportError:
+        bundled = _bundled_site_packages()
+        if bundled is None:
+            raise ImageIOError(
+                "OpenImageIO is not available: install it (pip install OpenImageIO) or the bpy module") from None
+        sys.path.append(str(bundled))
+        _module = importlib.import_module("OpenImageIO")
+    return _module
+
+
+def srgb_to_linear(v: np.ndarray) -> np.ndarray:
+    v = np.asarray(v, dtype=np.float32)
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def linear_to_srgb(v: np.ndarray) -> np.ndarray:
+    v = np.clip(np.asarray(v, dtype=np.float32), 0.0, 1.0)
+    return np.where(v <= 0.0031308, v * 12.92, 1.055 * np.power(v, 1 / 2.4) - 0.055).astype(np.float32)
+
+
+def default_channel_names(count: int) -> list[str]:
+    return {1: ["Y"], 2: ["Y", "A"], 3: ["R", "G", "B"], 4: ["R", "G", "B", "A"]}.get(
+        count, [f"C{k}" for k in range(count)])
+
+
+def colour_channels(names) -> list[int]:
+    """Indices of the channels that carry display colour (R, G, B, or *.R ...)."""
+    return [k for k, name in enumerate(names) if name.split(".")[-1] in ("R", "G", "B", "Y")]
+
+
+def read_image(path) -> tuple[np.ndarray, list[str], dict]:
+    """Read ``path``: ``(pixels (H, W, C) float32 linear, channel names, attributes)``."""
+    path = Path(path)
+    if not path.is_file():
+        raise ImageIOError(f"{path}: no such file")
+    io = oiio()
+    image = io.ImageInput.open(str(path))
+    if image is None:
+        raise ImageIOError(f"{path}: cannot read this image ({io.geterror().strip() or 'unknown format'})")
+    try:
+        spec = image.spec()
+        pixels = image.read_image(0, 0, 0, spec.nchannels, "float")
+        if pixels is None:
+            raise ImageIOError(f"{path}: the file is damaged or truncated ({image.geterror().strip()})")
+        names = list(spec.channelnames) or default_channel_names(spec.nchannels)
+        attributes = {a.name: a.value for a in spec.extra_attribs}
+        display = spec.format.basetype not in (io.FLOAT, io.HALF, io.DOUBLE)
+    finally:
+        image.close()
+    pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
+    if display:
+        for k in colour_channels(names):
+            pixels[..., k] = srgb_to_linear(pixels[..., k])
+    return pixels, names, attributes
+
+
+def _temporary_name(path: Path) -> Path:
+    return path.with_name(f".{path.stem}.partial-{os.getpid()}{path.suffix}")
+
+
+def write_image(path, pixels, channel_names=None, attributes=None, *, bit_depth: int | None = None) -> Path:
+    """Write ``pixels`` ((H, W) or (H, W, C), linear) to ``path``; the format follows the extension.
+
+    EXR is written as 32-bit float (``bit_depth=16`` for half) with ZIP compression;
+    display formats as 8-bit (``bit_depth=16`` for PNG/TIFF), sRGB-encoded.
+    """
+    path = Path(path)
+    pixels = np.asarray(pixels, dtype=np.float32)
+    if pixels.ndim == 2:
+        pixels = pixels[..., None]
+    if pixels.ndim != 3:
+        raise ValueError(f"pixels must be (H, W) or (H, W, C), got shape {pixels.shape}")
+    h, w, c = pixels.shape
+    names = list(channel_names) if channel_names else default_channel_names(c)
+    if len(names) != c:
+        raise ValueError(f"{c} channels but {len(names)} names")
+    suffix = path.suffix.lower()
+    io = oiio()
+    if suffix in DISPLAY_FORMATS:
+        pixels = pixels.copy()
+        for k in colour_channels(names):
+            pixels[..., k] = linear_to_srgb(pixels[..., k])
+        pixels = np.clip(pixels, 0, 1)
+        fmt = io.UINT16 if bit_depth == 16 and suffix in (".png", ".tif", ".tiff") else io.UINT8
+    else:
+        fmt = io.HALF if bit_depth == 16 else io.FLOAT
+    spec = io.ImageSpec(w, h, c, fmt)
+    spec.channelnames = tuple(names)
+    if suffix == ".exr":
+        spec.attribute("compression", "zip")
+    for key, value in (attributes or {}).items():
+        spec.attribute(str(key), value if isinstance(value, (int, float)) else str(value))
+    if not path.parent.is_dir():
+        raise ImageIOError(f"{path}: the folder {path.parent} does not exist")
+    temporary = _temporary_name(path)
+    out = io.ImageOutput.create(str(path))
+    if out is None:
+        raise ImageIOError(f"{path}: no writer for '{suffix}' files ({io.geterror().strip()})")
+    try:
+        if not out.open(str(temporary), spec):
+            raise ImageIOError(f"{path}: cannot write ({out.geterror().strip()})")
+        ok = out.write_image(np.ascontiguousarray(pixels))
+        out.close()
+        if not ok:
+            raise ImageIOError(f"{path}: writing failed ({out.geterror().strip()})")
+        os.replace(temporary, path)
+    finally:
+        if temporary.exists():
+            temporary.unlink()
+    return path
+
+
+def read_mask(path) -> np.ndarray:
+    """A mask image: True where any channel is nonzero."""
+    pixels, _, _ = read_image(path)
+    return np.any(pixels != 0, axis=-1)
+
+
+def write_mask(path, mask) -> Path:
+    """Write a boolean mask as an 8-bit single-channel image (0 / 255)."""
+    return write_image(path, np.asarray(mask, dtype=np.float32), ["mask"])
