@@ -201,10 +201,10 @@ def poisson_mask(shape, fraction: float, *, seed: int = 0) -> np.ndarray:
 def grid_mask(shape, factor: int) -> np.ndarray:
     """One pixel per ``factor x factor`` block: rows and columns ``k * factor + (factor - 1) // 2``.
 
-    This is where the pixels of a ``ceil(H / factor) x ceil(W / factor)``
-    low-resolution frame land on the full-resolution grid (for even factors
-    the low-resolution pixel centre lies half a pixel up-left of the chosen
-    pixel's centre).
+    For a frame ``factor`` times the size of a low-resolution one this is where
+    the low-resolution pixels land (for even factors their centres lie half a
+    pixel up-left of the chosen pixels' centres); other sizes keep the lattice
+    points that fall inside.
     """
     h, w = _check_shape(shape)
     factor = int(factor)

@@ -1,0 +1,67 @@
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from cvr.solvers import masks
+
+
+def block_count_spread(mask, block=8):
+    h, w = mask.shape
+    counts = mask[: h // block * block, : w // block * block].reshape(h // block, block, w // block, block)
+    return counts.sum(axis=(1, 3)).std()
+
+
+@pytest.mark.parametrize("shape", [(37, 53), (64, 64), (1, 17), (120, 31)])
+@pytest.mark.parametrize("fraction", [0.01, 0.2, 0.5, 0.8, 1.0])
+@pytest.mark.parametrize("distribution", ["lps", "random", "poisson"])
+def test_exact_counts(shape, fraction, distribution):
+    mask = masks.make_mask(shape, fraction, distribution, seed=3)
+    assert mask.shape == shape and mask.dtype == bool
+    assert mask.sum() == max(1, round(fraction * shape[0] * shape[1]))
+
+
+def test_lps_order_is_a_permutation_and_progressive():
+    shape = (45, 70)
+    order = masks.lps_order(shape)
+    assert np.array_equal(np.sort(order), np.arange(shape[0] * shape[1]))
+    for small, large in [(0.1, 0.2), (0.2, 0.5), (0.5, 0.9)]:
+        a, b = masks.lps_mask(shape, small), masks.lps_mask(shape, large)
+        assert not (a & ~b).any(), "a smaller LPS mask must be a prefix of a larger one"
+
+
+@pytest.mark.parametrize("fraction", [0.05, 0.2, 0.25, 0.5])
+def test_lps_is_more_even_than_random(fraction):
+    shape = (128, 96)
+    lps = masks.lps_mask(shape, fraction)
+    rnd = masks.random_mask(shape, fraction, seed=0)
+    assert block_count_spread(lps) < 0.5 * block_count_spread(rnd)
+    lps_gap = cKDTree(np.argwhere(lps)).query(np.argwhere(lps), k=2)[0][:, 1].min()
+    rnd_gap = cKDTree(np.argwhere(rnd)).query(np.argwhere(rnd), k=2)[0][:, 1].min()
+    assert lps_gap >= rnd_gap
+
+
+def test_poisson_is_blue_noise():
+    shape = (96, 96)
+    poisson = masks.poisson_mask(shape, 0.1, seed=1)
+    rnd = masks.random_mask(shape, 0.1, seed=1)
+    assert block_count_spread(poisson) < 0.6 * block_count_spread(rnd)
+
+
+def test_random_is_seeded():
+    assert np.array_equal(masks.random_mask((30, 40), 0.3, seed=5), masks.random_mask((30, 40), 0.3, seed=5))
+    assert not np.array_equal(masks.random_mask((30, 40), 0.3, seed=5), masks.random_mask((30, 40), 0.3, seed=6))
+
+
+def test_grid_mask_is_the_lattice():
+    mask = masks.grid_mask((9, 10), 3)
+    assert mask.sum() == 3 * 3  # rows 1, 4, 7 and columns 1, 4, 7
+    assert mask[1, 1] and mask[4, 7] and not mask[0, 0]
+    assert masks.grid_factor_for_fraction(0.25) == 2
+    with pytest.raises(ValueError, match="1/k"):
+        masks.grid_factor_for_fraction(0.2)
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.1, 1.5, float("nan")])
+def test_bad_fractions(bad):
+    with pytest.raises(ValueError, match="fraction"):
+        masks.lps_mask((10, 10), bad)
