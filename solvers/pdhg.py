@@ -18,8 +18,9 @@ by less than ``tol`` (relative) since the previous check, or after ``maxiter``
 steps. The TV and TGV minimisers are not unique (any monotone fill of a hole
 between two values has the same TV), so the residuals above stall long after the
 objective has converged; the objective is what the model asks to minimise.
-Measured on the benchmark images, stopping at ``tol = 1e-4`` per 25 steps left
-the objective within 3e-4 of its value after 20 000 steps.
+Measured for TV on a 256x256 volume rendering at 25% LPS, the objective after
+400 steps (where ``tol = 1e-4`` per 25 steps stops) was within 3e-4 of its
+value after 3200 steps, and the PSNR within 0.02 dB.
 """
 
 from __future__ import annotations

@@ -13,8 +13,10 @@ Both norms are isotropic and colour-coupled (see :mod:`solvers.tv`).
 
 ``huber`` > 0 replaces the second-order norm by its Huber smoothing (quadratic
 below ``huber``, linear above): small curvature is then penalised like the
-spline energy of SS, large curvature like TGV; measured on smooth volume renders
-it was worth several dB over plain TGV (README table) at no cost on edges. The
+spline energy of SS, large curvature like TGV. Measured at 256x256 with LPS masks it
+scored 69.4 vs 65.9 dB (smooth volume, 20% kept) and 80.9 vs 77.1 dB (50%) over
+plain TGV, and 37.26 vs 37.30 dB on the hard-edged isosurface: a gain on smooth
+images at no cost on edges. The
 default ``huber=0.02`` is in units of pixel-value change per pixel squared.
 
 Solver: adaptive PDHG (:mod:`solvers.pdhg`) on ``(x, w)``, stopped by its

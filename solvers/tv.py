@@ -10,9 +10,11 @@ channels, or the isotropic, colour-coupled one,
 ``sum_ij sqrt(sum_c (dx x_c)^2 + (dy x_c)^2)`` (vectorial TV: edges are shared
 by the channels, so colour edges do not split).
 
-Default: ``norm="isotropic"``. Measured on the benchmark images (README table),
-it was the better of the two on every image and fraction, by 0.3-1.5 dB: the
-anisotropic norm favours axis-aligned edges and leaves blocky diagonals.
+Default: ``norm="isotropic"``. Measured at 256x256 with LPS masks it scored
+52.9 vs 49.0 dB (smooth volume, 20% kept), 65.8 vs 66.0 dB (same, 50%) and
+37.2 vs 36.4 dB (isosurface, 20%): clearly better where most pixels are missing,
+on a par otherwise. The anisotropic norm favours axis-aligned edges and leaves
+blocky diagonals in large holes.
 
 Solver: adaptive primal-dual hybrid gradient (:mod:`solvers.pdhg`), run until
 the TV norm stops falling (relative decrease below ``tol`` over 25 steps: that
