@@ -1,0 +1,1 @@
+"""bpy floor: sparse rendering in Cycles and background jobs (issue "Sparse rendering in Cycles")."""
