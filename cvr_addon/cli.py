@@ -25,7 +25,7 @@ import numpy as np
 
 from .. import solvers
 from ..solvers import image_io
-from ..solvers.masks import DISTRIBUTIONS, grid_factor_for_fraction
+from ..solvers.masks import DISTRIBUTIONS
 
 #: command-line flags of the method options, and the option each one sets
 METHOD_FLAGS = {
@@ -94,10 +94,7 @@ def _method_options(args) -> dict:
 def command_mask(args) -> None:
     w, h = args.size
     try:
-        if args.distribution == "grid":
-            mask = solvers.grid_mask((h, w), grid_factor_for_fraction(args.fraction))
-        else:
-            mask = solvers.make_mask((h, w), args.fraction, args.distribution, seed=args.seed)
+        mask = solvers.make_mask((h, w), args.fraction, args.distribution, seed=args.seed)
     except ValueError as error:
         raise CommandError(str(error)) from None
     image_io.write_mask(args.output, mask)

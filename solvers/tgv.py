@@ -42,8 +42,8 @@ def _sym_grad(w):
 
 
 def _sym_grad_adjoint(q):
-    # linops.sym_grad_adjoint(e) is E^T diag(1, 1, 2) e
-    return linops.sym_grad_adjoint(q / (_OFF_DIAGONAL * _OFF_DIAGONAL) * _OFF_DIAGONAL)
+    # linops.sym_grad_adjoint(e) is E^T diag(1, 1, 2) e, and diag(1, 1, sqrt 2) = diag(1, 1, 2) / _OFF_DIAGONAL
+    return linops.sym_grad_adjoint(q / _OFF_DIAGONAL)
 
 
 def _project_coupled(v: np.ndarray, radius: float) -> np.ndarray:
