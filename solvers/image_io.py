@@ -84,7 +84,11 @@ def colour_channels(names) -> list[int]:
 
 
 def read_image(path) -> tuple[np.ndarray, list[str], dict]:
-    """Read ``path``: ``(pixels (H, W, C) float32 linear, channel names, attributes)``."""
+    """Read ``path``: ``(pixels (H, W, C) float32 linear, channel names, attributes)``.
+
+    A multi-part EXR (Blender writes one part per pass) is read whole: the
+    channels of every part of the first part's size, in file order.
+    """
     path = Path(path)
     if not path.is_file():
         raise ImageIOError(f"{path}: no such file")
@@ -92,17 +96,26 @@ def read_image(path) -> tuple[np.ndarray, list[str], dict]:
     image = io.ImageInput.open(str(path))
     if image is None:
         raise ImageIOError(f"{path}: cannot read this image ({io.geterror().strip() or 'unknown format'})")
+    parts, names = [], []
     try:
         spec = image.spec()
-        pixels = image.read_image(0, 0, 0, spec.nchannels, "float")
-        if pixels is None:
-            raise ImageIOError(f"{path}: the file is damaged or truncated ({image.geterror().strip()})")
-        names = list(spec.channelnames) or default_channel_names(spec.nchannels)
         attributes = {a.name: a.value for a in spec.extra_attribs}
         display = spec.format.basetype not in (io.FLOAT, io.HALF, io.DOUBLE)
+        subimage = 0
+        while image.seek_subimage(subimage, 0):
+            part = image.spec()
+            if (part.width, part.height) == (spec.width, spec.height):
+                pixels = image.read_image(subimage, 0, 0, part.nchannels, "float")
+                if pixels is None:
+                    raise ImageIOError(f"{path}: the file is damaged or truncated ({image.geterror().strip()})")
+                parts.append(np.asarray(pixels, dtype=np.float32).reshape(part.height, part.width, part.nchannels))
+                names += list(part.channelnames) or default_channel_names(part.nchannels)
+            subimage += 1
     finally:
         image.close()
-    pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
+    if not parts:
+        raise ImageIOError(f"{path}: the file is damaged or truncated ({io.geterror().strip()})")
+    pixels = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=-1)
     if display:
         for k in colour_channels(names):
             pixels[..., k] = srgb_to_linear(pixels[..., k])

@@ -1,0 +1,82 @@
+"""The ``grid`` back-end: a regular lattice as a low-resolution render.
+
+For a lattice of one pixel per ``k x k`` block (``solvers.masks.grid_mask``),
+the frame is rendered at ``W/k x H/k`` with the scene's pixel filter narrowed
+``k`` times, so every low-resolution pixel is filtered exactly as its
+full-resolution pixel would be; for even ``k`` the camera is shifted by half a
+full-resolution pixel so that pixel is the lattice's. Cycles always makes a box
+filter one pixel wide, so a box is replaced by a Blackman-Harris filter one
+full-resolution pixel wide (measured closest to a full-resolution box render:
+mean difference 0.0026 against 0.0015 between two box renders, k = 3, 64
+samples; a Gaussian gave 0.0031). It needs no OSL, so it
+works on every Cycles device. The shift is set on a copy of the camera.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .camera_view import view_plane
+from .render_output import render_layers
+
+
+class GridUnavailable(ValueError):
+    """The frame cannot be rendered as a low-resolution lattice."""
+
+
+def lattice_offset(factor: int) -> int:
+    return (factor - 1) // 2
+
+
+def check_grid(shape, factor: int) -> None:
+    h, w = shape
+    if factor < 1 or w % factor or h % factor:
+        raise GridUnavailable(f"the grid back-end needs the frame size ({w}x{h}) divisible by the lattice "
+                              f"factor {factor}: change the resolution, the fraction, or use the camera back-end")
+
+
+def render_pixels(setup, indices: np.ndarray, shape, *, factor: int):
+    """Render the lattice pixels ``indices`` of ``setup.scene``; returns ``(values (M, C), channel names)``."""
+    scene = setup.scene
+    h, w = shape
+    check_grid(shape, factor)
+    offset = lattice_offset(factor)
+    rows, cols = indices // w, indices % w
+    if np.any((rows - offset) % factor) or np.any((cols - offset) % factor):
+        raise GridUnavailable("the grid back-end renders regular lattices only (distribution 'grid')")
+    if scene.render.engine != "CYCLES":
+        raise GridUnavailable("the grid back-end needs Cycles (its one-pixel box filter); "
+                              "use the mask back-end for other engines")
+
+    plane = view_plane(scene)
+    camera = setup.use_camera_copy().data
+    # The low-resolution pixel centre lies at k (i + 1/2) full pixels, the lattice
+    # pixel's at k i + offset + 1/2: move the view by the difference.
+    delta = offset + 0.5 - factor / 2.0
+    if delta:
+        step = 1e-2
+        camera.shift_x += step
+        camera.shift_y += step
+        moved = view_plane(scene)
+        camera.shift_x -= step
+        camera.shift_y -= step
+        per_shift_x = (moved.left - plane.left) / step
+        per_shift_y = (moved.top - plane.top) / step
+        camera.shift_x += delta * (plane.right - plane.left) / w / per_shift_x
+        camera.shift_y -= delta * (plane.top - plane.bottom) / h / per_shift_y
+
+    render = scene.render
+    render.resolution_percentage = 100
+    render.resolution_x, render.resolution_y = w // factor, h // factor
+    render.use_border = False
+    if scene.cycles.pixel_filter_type == "BOX":
+        scene.cycles.pixel_filter_type = "BLACKMAN_HARRIS"
+        scene.cycles.filter_width = 1.0 / factor
+    else:
+        scene.cycles.filter_width = scene.cycles.filter_width / factor
+    # denoising at low resolution would blur across k full pixels at once
+    scene.cycles.use_denoising = False
+
+    pixels, channels = render_layers(setup, "lattice")
+    lowres = pixels.reshape(h // factor, w // factor, -1)
+    return lowres[(rows - offset) // factor, (cols - offset) // factor].copy(), channels

@@ -1,0 +1,44 @@
+"""Recover every pass of a sparse render into full frames.
+
+Each pass is recovered on its own (colour channels of one pass together), so
+a method never couples, say, depth with colour. Passes whose values must not be
+blended (depth, object and material indices, Cryptomatte) are filled from the
+nearest rendered pixel instead: an interpolated depth between a foreground and
+the background (1e10) is no depth at all.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import solvers
+from ..solvers import fill
+from .render_output import pass_groups
+
+NEAREST_PASSES = ("Depth", "Z", "IndexOB", "IndexMA", "CryptoObject", "CryptoMaterial", "CryptoAsset")
+
+
+def _keeps_values(group: str) -> bool:
+    name = group.rsplit(".", 1)[-1]
+    return any(name.startswith(prefix) for prefix in NEAREST_PASSES)
+
+
+def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str = "ss", **options) -> np.ndarray:
+    """``(H, W, C)`` recovered frame of every channel of ``pixels`` (rendered where ``mask``)."""
+    out = np.empty(pixels.shape, dtype=np.float32)
+    for group, index in pass_groups(channels).items():
+        stack = pixels[..., index]
+        if _keeps_values(group):
+            out[..., index] = np.moveaxis(fill.nearest_fill(np.moveaxis(stack, -1, 0), mask), 0, -1)
+        else:
+            out[..., index] = solvers.recover(stack, mask, method, **options)
+    return out
+
+
+def combined_channels(channels, layer: str | None = None) -> list[int]:
+    """Indices of the Combined RGBA (or RGB) channels of ``layer`` (default: the first layer)."""
+    for group, index in pass_groups(channels).items():
+        view_layer, _, name = group.rpartition(".")
+        if name == "Combined" and (layer is None or view_layer == layer):
+            return index
+    raise KeyError("the render has no Combined pass")

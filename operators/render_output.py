@@ -1,0 +1,55 @@
+"""Render the scene once and read back every pass of every view layer.
+
+The render is written as a 32-bit multilayer EXR into the caller's temporary
+folder (the only way ``bpy`` hands over all passes without a UI) and read with
+OpenImageIO. Compositing and the sequencer are switched off for it: they would
+work on the rendered pixels as if they were a picture, which a compact render
+is not. Every setting touched is recorded in the :class:`SceneChanges`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..solvers import image_io
+
+
+class RenderCancelled(RuntimeError):
+    """Blender's render was cancelled (Esc, or the render job was stopped)."""
+
+
+def render_layers(setup, name: str) -> tuple[np.ndarray, list[str]]:
+    """Render ``setup.scene`` at its current settings; return ``(pixels (H, W, C), channel names)``."""
+    import bpy
+
+    scene = setup.scene
+    render = scene.render
+    settings = render.image_settings
+    if hasattr(settings, "media_type"):  # Blender 5.0 and later
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    settings.exr_codec = "ZIP"
+    path = setup.folder / f"{name}.exr"
+    render.filepath = str(path)
+    render.use_file_extension = False
+    render.use_overwrite = True
+    render.use_placeholder = False
+    render.use_compositing = False
+    render.use_sequencer = False
+    result = bpy.ops.render.render(write_still=True, scene=scene.name)
+    if "FINISHED" not in result:
+        raise RenderCancelled(f"the render of {scene.name!r} was cancelled")
+    if not path.exists():
+        raise RuntimeError(f"Blender finished the render of {scene.name!r} but wrote no image")
+    pixels, channels, _ = image_io.read_image(path)
+    return pixels, channels
+
+
+def pass_groups(channels) -> dict[str, list[int]]:
+    """Channel indices per pass: ``"ViewLayer.Combined.R"`` belongs to ``"ViewLayer.Combined"``."""
+    groups: dict[str, list[int]] = {}
+    for index, channel in enumerate(channels):
+        group = channel.rsplit(".", 1)[0] if "." in channel else channel
+        groups.setdefault(group, []).append(index)
+    return groups

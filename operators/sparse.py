@@ -1,0 +1,265 @@
+"""Render only the chosen pixels of a frame: :func:`render_sparse` and :func:`refine`.
+
+A pixel's journey: a mask or an ordering from ``solvers.masks`` picks the
+pixels; a back-end renders them (``camera``: a compact render through an OSL
+camera, cost proportional to the pixel count; ``grid``: a low-resolution
+render for regular lattices, on any Cycles device; ``mask``: the full frame,
+for evaluation and for what the others cannot reproduce); the values come back
+scattered into full-frame arrays for every pass of every view layer, ready for
+``solvers.recover``. The back-ends change a temporary copy of the scene,
+removed before these functions return or raise; the scene itself is never
+edited.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .. import solvers
+from ..solvers import masks
+from . import camera_backend, grid_backend, mask_backend
+from .camera_view import UnsupportedCamera, scene_camera, view_plane
+from .render_output import pass_groups
+from .scene_state import render_copy
+
+BACKENDS = ("auto", "camera", "grid", "mask")
+
+#: GPU back-ends of Cycles that run OSL (and so the sparse camera)
+OSL_DEVICES = ("NONE", "OPTIX")
+
+
+class SparseRenderError(ValueError):
+    """The sparse render cannot run as asked; the message names the fix. The scene is unchanged."""
+
+
+@dataclass
+class SparseRender:
+    """Rendered pixels of one frame, scattered into the full frame.
+
+    ``pixels`` is ``(H, W, C)`` float32 holding every channel of every pass
+    (names in ``channels``, e.g. ``"ViewLayer.Combined.R"``), zero where
+    ``mask`` is False. ``order`` is the pixel ordering the mask is the first
+    ``count`` pixels of, when there is one (LPS): :func:`refine` continues it.
+    """
+
+    pixels: np.ndarray
+    channels: list
+    mask: np.ndarray
+    backend: str
+    frame: int
+    seconds: float
+    #: pixels rendered by the call that made this object (refine: the new ones only)
+    rendered: int
+    order: np.ndarray | None = None
+    notes: list = field(default_factory=list)
+
+    @property
+    def count(self) -> int:
+        return int(self.mask.sum())
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.mask.shape
+
+    def passes(self) -> dict:
+        """``{pass name: (H, W, c) array}``, e.g. ``"ViewLayer.Combined"`` -> RGBA."""
+        return {name: self.pixels[..., idx] for name, idx in pass_groups(self.channels).items()}
+
+
+def frame_shape(scene) -> tuple[int, int]:
+    """``(H, W)`` of the frame Blender renders: resolution times percentage."""
+    render = scene.render
+    scale = render.resolution_percentage / 100.0
+    return max(1, int(render.resolution_y * scale)), max(1, int(render.resolution_x * scale))
+
+
+def _camera_problem(scene) -> str | None:
+    """Why the sparse camera cannot reproduce this scene's render, or None."""
+    try:
+        view_plane(scene)
+    except UnsupportedCamera as error:
+        return str(error)
+    if scene.render.use_multiview:
+        return "stereoscopy/multi-view is on: the sparse camera renders one view; use the mask back-end"
+    if scene.render.use_motion_blur and scene.cycles.rolling_shutter_type != "NONE":
+        return ("rolling shutter times each sample by its row, which a compact render scrambles: "
+                "switch Rolling Shutter off or use the grid or mask back-end")
+    if scene.cycles.device == "GPU":
+        import bpy
+
+        addon = bpy.context.preferences.addons.get("cycles")
+        kind = addon.preferences.compute_device_type if addon else "NONE"
+        if kind not in OSL_DEVICES:
+            return (f"Cycles renders on {kind}, which has no OSL and so no custom cameras: set Device to CPU "
+                    "(or OptiX), or use the grid back-end (regular lattices) or the mask back-end")
+    return None
+
+
+def choose_backend(scene, requested: str, lattice_factor: int | None) -> tuple[str, list]:
+    """The back-end that renders this scene, and notes on why (raises for an impossible request)."""
+    if requested not in BACKENDS:
+        raise SparseRenderError(f"unknown back-end {requested!r}; choose one of {', '.join(BACKENDS)}")
+    scene_camera(scene)
+    shape = frame_shape(scene)
+    cycles = scene.render.engine == "CYCLES"
+    grid_problem = None
+    if lattice_factor is None:
+        grid_problem = "the grid back-end renders regular lattices only (distribution 'grid')"
+    elif not cycles:
+        grid_problem = f"the grid back-end needs Cycles, the scene renders with {scene.render.engine}"
+    else:
+        try:
+            grid_backend.check_grid(shape, lattice_factor)
+            view_plane(scene)
+        except (grid_backend.GridUnavailable, UnsupportedCamera) as error:
+            grid_problem = str(error)
+    camera_problem = (f"the camera back-end needs Cycles, the scene renders with {scene.render.engine}: "
+                      "use the mask back-end") if not cycles else _camera_problem(scene)
+
+    if requested == "camera" and camera_problem:
+        raise SparseRenderError(camera_problem)
+    if requested == "grid" and grid_problem:
+        raise SparseRenderError(grid_problem)
+    if requested != "auto":
+        return requested, []
+    if grid_problem is None:
+        return "grid", []
+    if camera_problem is None:
+        return "camera", []
+    return "mask", [f"rendering the full frame (mask back-end, no time saved): {camera_problem}"]
+
+
+def _render(scene, indices, backend: str, lattice_factor, samples, report):
+    shape = frame_shape(scene)
+    if report:
+        report(f"rendering {len(indices)} of {shape[0] * shape[1]} pixels ({backend} back-end)")
+    with render_copy(scene) as setup:
+        if samples is not None:
+            if scene.render.engine == "CYCLES":
+                setup.scene.cycles.samples = int(samples)
+            elif hasattr(scene, "eevee"):
+                setup.scene.eevee.taa_render_samples = int(samples)
+        if backend == "camera":
+            return camera_backend.render_pixels(setup, indices, shape)
+        if backend == "grid":
+            return grid_backend.render_pixels(setup, indices, shape, factor=lattice_factor)
+        return mask_backend.render_pixels(setup, indices, shape)
+
+
+def _selection(shape, fraction, distribution, seed, mask, order):
+    """``(indices in render order, ordering or None, lattice factor or None)``."""
+    h, w = shape
+    if mask is not None:
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != shape:
+            raise SparseRenderError(f"the mask is {mask.shape[1]}x{mask.shape[0]} but the frame renders at {w}x{h}")
+        indices = np.flatnonzero(mask.ravel())
+        factor = int(round(np.sqrt(h * w / max(len(indices), 1))))
+        lattice = factor if factor > 1 and np.array_equal(mask, masks.grid_mask(shape, factor)) else None
+        return indices, None, lattice
+    if fraction is None:
+        raise SparseRenderError("give a fraction of pixels, a mask or an ordering")
+    if not 0.0 < fraction <= 1.0:
+        raise SparseRenderError(f"the fraction of pixels must be in (0, 1], got {fraction}")
+    if order is not None:
+        order = np.asarray(order, dtype=np.int64).ravel()
+        if len(order) != h * w or len(np.unique(order)) != h * w:
+            raise SparseRenderError(f"the ordering must list each of the {h * w} pixels once")
+    elif distribution == "lps":
+        order = masks.lps_order(shape, offset=seed)
+    if order is not None:
+        return order[: masks.pixel_count(shape, fraction)], order, None
+    try:
+        chosen = solvers.make_mask(shape, fraction, distribution, seed=seed)
+    except ValueError as error:
+        raise SparseRenderError(str(error)) from None
+    lattice = masks.grid_factor_for_fraction(fraction) if distribution == "grid" else None
+    return np.flatnonzero(chosen.ravel()), None, lattice
+
+
+def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "lps", seed: int = 0,
+                  mask=None, order=None, backend: str = "auto", samples: int | None = None,
+                  report: Callable[[str], None] | None = None) -> SparseRender:
+    """Render a fraction of the pixels of ``scene``'s current frame.
+
+    Parameters
+    ----------
+    scene : bpy.types.Scene
+    fraction : float, optional
+        Fraction of the frame's pixels to render, in (0, 1].
+    distribution : {"lps", "random", "poisson", "grid"}, optional
+        How the pixels are chosen (``solvers.masks``); LPS is progressive.
+    seed : int, optional
+        Random/Poisson seed, LPS ordering offset.
+    mask : (H, W) bool array, optional
+        Render exactly these pixels (overrides ``fraction`` and ``distribution``).
+    order : (H*W,) int array, optional
+        A pixel ordering; the first ``fraction`` of it is rendered.
+    backend : {"auto", "camera", "grid", "mask"}, optional
+        ``auto`` picks ``grid`` for regular lattices, else ``camera`` where
+        the OSL camera reproduces the scene camera, else ``mask``.
+    samples : int, optional
+        Samples per pixel for this render (default: the scene's).
+    report : callable, optional
+        Called with a line of text at each stage.
+
+    Returns
+    -------
+    SparseRender
+    """
+    start = time.perf_counter()
+    shape = frame_shape(scene)
+    indices, ordering, lattice = _selection(shape, fraction, distribution, seed, mask, order)
+    chosen, notes = choose_backend(scene, backend, lattice)
+    for note in notes:
+        if report:
+            report(note)
+    values, channels = _render(scene, indices, chosen, lattice, samples, report)
+    pixels = np.zeros((shape[0] * shape[1], values.shape[1]), dtype=np.float32)
+    pixels[indices] = values
+    selected = np.zeros(shape[0] * shape[1], dtype=bool)
+    selected[indices] = True
+    return SparseRender(pixels=pixels.reshape(*shape, -1), channels=list(channels), mask=selected.reshape(shape),
+                        backend=chosen, frame=scene.frame_current, seconds=time.perf_counter() - start,
+                        rendered=len(indices), order=ordering, notes=notes)
+
+
+def refine(scene, previous: SparseRender, fraction: float, *, backend: str = "auto", samples: int | None = None,
+           report: Callable[[str], None] | None = None) -> SparseRender:
+    """Render more pixels of ``previous``'s ordering and merge them: nothing is rendered twice.
+
+    ``fraction`` is the new total fraction; the pixels ``previous.count`` up to
+    it of the ordering are rendered (with the camera back-end where possible)
+    and added to a copy of ``previous``.
+    """
+    start = time.perf_counter()
+    if previous.order is None:
+        raise SparseRenderError("progressive refinement continues an ordering: render with distribution 'lps' "
+                                "(or an explicit order) first")
+    shape = frame_shape(scene)
+    if shape != previous.shape:
+        raise SparseRenderError(f"the frame renders at {shape[1]}x{shape[0]} now, the earlier pixels are "
+                                f"{previous.shape[1]}x{previous.shape[0]}")
+    if scene.frame_current != previous.frame:
+        raise SparseRenderError(f"the earlier pixels are of frame {previous.frame}, the scene is at frame "
+                                f"{scene.frame_current}")
+    total = masks.pixel_count(shape, fraction)
+    if total <= previous.count:
+        raise SparseRenderError(f"{previous.count} pixels are rendered already; ask for a larger fraction "
+                                f"than {previous.count / (shape[0] * shape[1]):.4f}")
+    indices = previous.order[previous.count: total]
+    chosen, notes = choose_backend(scene, backend, None)
+    values, channels = _render(scene, indices, chosen, None, samples, report)
+    if list(channels) != list(previous.channels):
+        raise SparseRenderError("the view layer passes changed since the earlier pixels were rendered")
+    pixels = previous.pixels.reshape(-1, len(channels)).copy()
+    pixels[indices] = values
+    selected = previous.mask.ravel().copy()
+    selected[indices] = True
+    return SparseRender(pixels=pixels.reshape(*shape, -1), channels=list(channels), mask=selected.reshape(shape),
+                        backend=chosen, frame=previous.frame, seconds=time.perf_counter() - start,
+                        rendered=len(indices), order=previous.order, notes=notes)

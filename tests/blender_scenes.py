@@ -1,0 +1,141 @@
+"""Tiny Cycles scenes for the rendering tests, and a fingerprint of a scene's state."""
+
+from __future__ import annotations
+
+import math
+
+
+def emission_plane_scene(width=48, height=36, samples=8):
+    """A fresh scene: an emissive plane whose colour varies with x and y (and a checker), seen from above."""
+    import bpy
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_denoising = False
+    scene.cycles.use_adaptive_sampling = False
+    scene.cycles.pixel_filter_type = "BOX"
+    scene.cycles.filter_width = 1.0
+    scene.render.resolution_x = width
+    scene.render.resolution_y = height
+    scene.render.resolution_percentage = 100
+    data = bpy.data.cameras.new("Camera")
+    camera = bpy.data.objects.new("Camera", data)
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    camera.location = (0.3, -0.2, 5.0)
+    camera.rotation_euler = (0.1, -0.05, 0.2)
+
+    mesh = bpy.data.meshes.new("Plane")
+    s = 6.0
+    mesh.from_pydata([(-s, -s, 0), (s, -s, 0), (s, s, 0), (-s, s, 0)], [], [(0, 1, 2, 3)])
+    plane = bpy.data.objects.new("Plane", mesh)
+    scene.collection.objects.link(plane)
+    material = bpy.data.materials.new("Pattern")
+    material.use_nodes = True
+    tree = material.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    emission = tree.nodes.new("ShaderNodeEmission")
+    coords = tree.nodes.new("ShaderNodeTexCoord")
+    separate = tree.nodes.new("ShaderNodeSeparateXYZ")
+    checker = tree.nodes.new("ShaderNodeTexChecker")
+    checker.inputs["Scale"].default_value = 1.5
+    combine = tree.nodes.new("ShaderNodeCombineXYZ")
+    tree.links.new(coords.outputs["Object"], separate.inputs[0])
+    tree.links.new(coords.outputs["Object"], checker.inputs["Vector"])
+    tree.links.new(separate.outputs[0], combine.inputs[0])
+    tree.links.new(separate.outputs[1], combine.inputs[1])
+    tree.links.new(checker.outputs["Fac"], combine.inputs[2])
+    tree.links.new(combine.outputs[0], emission.inputs["Color"])
+    tree.links.new(emission.outputs[0], out.inputs["Surface"])
+    mesh.materials.append(material)
+    return scene
+
+
+def _value(v):
+    if hasattr(v, "name") and hasattr(v, "bl_rna") and hasattr(v, "users"):
+        return ("ID", type(v).__name__, v.name)
+    if hasattr(v, "__len__") and not isinstance(v, str):
+        try:
+            return tuple(round(x, 6) if isinstance(x, float) else x for x in v)
+        except TypeError:
+            return repr(v)
+    return round(v, 6) if isinstance(v, float) else v
+
+
+def _struct_state(struct, depth=0, seen=None):
+    seen = set() if seen is None else seen
+    if struct is None or struct.as_pointer() in seen or depth > 3:
+        return None
+    seen.add(struct.as_pointer())
+    state = {}
+    for prop in struct.bl_rna.properties:
+        name = prop.identifier
+        if name in ("rna_type", "depsgraph"):  # evaluation state, not settings
+            continue
+        try:
+            value = getattr(struct, name)
+        except Exception:
+            continue
+        if prop.type == "POINTER":
+            if value is None:
+                state[name] = None
+            elif hasattr(value, "users"):  # an ID: record which one, not its insides
+                state[name] = _value(value)
+            else:
+                state[name] = _struct_state(value, depth + 1, seen)
+        elif prop.type == "COLLECTION":
+            state[name] = len(value)
+        else:
+            state[name] = _value(value)
+    try:
+        keys = list(struct.keys())
+    except TypeError:  # this type holds no ID properties
+        keys = []
+    if keys:
+        state["__idprops__"] = {k: repr(struct[k]) for k in keys}
+    return state
+
+
+def fingerprint(scene) -> dict:
+    """Everything a sparse render could touch: scene, render, Cycles, view layers, camera, data-block names."""
+    import bpy
+
+    camera = scene.camera
+    state = {
+        "scene": _struct_state(scene),
+        "render": _struct_state(scene.render),
+        "image_settings": _struct_state(scene.render.image_settings),
+        "cycles": _struct_state(scene.cycles),
+        "view_settings": _struct_state(scene.view_settings),
+        "view_layers": [_struct_state(layer) for layer in scene.view_layers],
+        "camera_object": _struct_state(camera) if camera else None,
+        "camera_data": _struct_state(camera.data) if camera else None,
+        "camera_custom": _struct_state(camera.data.cycles_custom) if camera else None,
+        "objects": sorted(o.name for o in scene.objects),
+    }
+    for kind in ("texts", "cameras", "objects", "images", "meshes", "materials", "node_groups", "worlds"):
+        state[kind] = sorted(block.name for block in getattr(bpy.data, kind))
+    return state
+
+
+def diff(before: dict, after: dict, path="") -> list[str]:
+    """Human-readable differences between two fingerprints."""
+    if isinstance(before, dict) and isinstance(after, dict):
+        out = []
+        for key in sorted(set(before) | set(after), key=str):
+            out += diff(before.get(key, "<absent>"), after.get(key, "<absent>"), f"{path}.{key}")
+        return out
+    if isinstance(before, list) and isinstance(after, list) and len(before) == len(after):
+        out = []
+        for i, (a, b) in enumerate(zip(before, after)):
+            out += diff(a, b, f"{path}[{i}]")
+        return out
+    return [] if before == after else [f"{path}: {before!r} -> {after!r}"]
+
+
+def pinhole_fov(scene) -> float:
+    return math.degrees(scene.camera.data.angle)
