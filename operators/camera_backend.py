@@ -93,6 +93,8 @@ def render_pixels(setup, indices: np.ndarray, shape, *, lattice: tuple[int, int]
     shader = setup.adopt(bpy.data.texts, bpy.data.texts.new("cvr_sparse_camera.osl"))
     shader.from_string(SHADER_PATH.read_text())
     camera.type = "CUSTOM"
+    # the view plane carries the shift; Cycles would shift the compact raster too
+    camera.shift_x = camera.shift_y = 0.0
     camera.custom_mode = "INTERNAL"
     _compile(camera, shader, setup.folder)
 

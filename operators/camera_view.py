@@ -11,8 +11,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .errors import SparseRenderError
 
-class UnsupportedCamera(ValueError):
+
+class UnsupportedCamera(SparseRenderError):
     """The scene camera cannot be reproduced by the sparse camera."""
 
 

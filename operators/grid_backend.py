@@ -17,10 +17,11 @@ from __future__ import annotations
 import numpy as np
 
 from .camera_view import view_plane
+from .errors import SparseRenderError
 from .render_output import render_layers
 
 
-class GridUnavailable(ValueError):
+class GridUnavailable(SparseRenderError):
     """The frame cannot be rendered as a low-resolution lattice."""
 
 

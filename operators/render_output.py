@@ -18,10 +18,15 @@ class RenderCancelled(RuntimeError):
     """Blender's render was cancelled (Esc, or the render job was stopped)."""
 
 
-def render_layers(setup, name: str) -> tuple[np.ndarray, list[str]]:
-    """Render ``setup.scene`` at its current settings; return ``(pixels (H, W, C), channel names)``."""
+def run_render(scene) -> set:
+    """Blender's F12 for ``scene``, writing its output file; returns the operator's result."""
     import bpy
 
+    return bpy.ops.render.render(write_still=True, scene=scene.name)
+
+
+def render_layers(setup, name: str) -> tuple[np.ndarray, list[str]]:
+    """Render ``setup.scene`` at its current settings; return ``(pixels (H, W, C), channel names)``."""
     scene = setup.scene
     render = scene.render
     settings = render.image_settings
@@ -37,7 +42,7 @@ def render_layers(setup, name: str) -> tuple[np.ndarray, list[str]]:
     render.use_placeholder = False
     render.use_compositing = False
     render.use_sequencer = False
-    result = bpy.ops.render.render(write_still=True, scene=scene.name)
+    result = run_render(scene)
     if "FINISHED" not in result:
         raise RenderCancelled(f"the render of {scene.name!r} was cancelled")
     if not path.exists():

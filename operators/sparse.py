@@ -23,6 +23,7 @@ from .. import solvers
 from ..solvers import masks
 from . import camera_backend, grid_backend, mask_backend
 from .camera_view import UnsupportedCamera, scene_camera, view_plane
+from .errors import SparseRenderError
 from .render_output import pass_groups
 from .scene_state import render_copy
 
@@ -30,10 +31,6 @@ BACKENDS = ("auto", "camera", "grid", "mask")
 
 #: GPU back-ends of Cycles that run OSL (and so the sparse camera)
 OSL_DEVICES = ("NONE", "OPTIX")
-
-
-class SparseRenderError(ValueError):
-    """The sparse render cannot run as asked; the message names the fix. The scene is unchanged."""
 
 
 @dataclass
