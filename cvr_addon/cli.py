@@ -6,11 +6,13 @@ Other tools and farm scripts call it, so its arguments are a contract:
     cvr recover SPARSE --mask MASK -o OUT [--method M] [method options]
     cvr recover LOWRES --scale K -o OUT [--method M] [method options]
     cvr eval REFERENCE CANDIDATE [--error-image ERR.png]
-    cvr demo [-o DIR]
+    cvr render SCENE.blend -o OUT [--fraction F] [--distribution D] [--method M] [--backend B]
+               [--samples N] [--scale K] [--frames A-B] [--keep-sparse DIR]
+    cvr demo [-o DIR] [--fraction F] [--method M] [--width W] [--height H] [--samples N]
 
 Bad input ends with a non-zero exit status and one line naming the problem;
 no output file is left behind (files are written under a temporary name and
-renamed). Nothing here imports ``bpy``.
+renamed). Only ``render`` and ``demo`` import ``bpy`` (in ``render_commands``).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import numpy as np
 from .. import solvers
 from ..solvers import image_io
 from ..solvers.masks import DISTRIBUTIONS
+from .render_commands import RenderCommandError, add_render_parsers
 
 #: command-line flags of the method options, and the option each one sets
 METHOD_FLAGS = {
@@ -38,6 +41,11 @@ METHOD_FLAGS = {
     "blur": ("--blur", float, "CS-Wavelet: Fourier-domain blur std (default 20)"),
     "workers": ("--threads", int, "SS: worker threads (default: CVR_THREADS or the CPU count)"),
 }
+
+
+def add_method_flags(parser) -> None:
+    for option, (flag, kind, text) in METHOD_FLAGS.items():
+        parser.add_argument(flag, dest=option, type=kind, default=None, help=text)
 
 
 class CommandError(Exception):
@@ -129,29 +137,16 @@ def command_eval(args) -> None:
     print(json.dumps(solvers.evaluate(reference, candidate, data_range=args.data_range)))
 
 
-def command_demo(args) -> None:
-    from ..solvers import fill, synthetic
+def command_render(args) -> None:
+    from .render_commands import command_render as run
 
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
-    size = (args.size, args.size)
-    reference = synthetic.volume_image(size)
-    mask = solvers.lps_mask(size, args.fraction)
-    sparse = np.where(mask[..., None], reference, 0.0)
-    start = time.perf_counter()
-    recovered = solvers.recover(sparse, mask, args.method)
-    seconds = time.perf_counter() - start
-    nearest = np.moveaxis(fill.nearest_fill(np.moveaxis(sparse, -1, 0), mask), 0, -1)
-    for name, image in (("reference", reference), ("sparse", sparse), ("recovered", recovered)):
-        image_io.write_image(out / f"{name}.png", image)
-    image_io.write_image(out / "recovered.exr", recovered)
-    image_io.write_image(out / "error.png", solvers.error_image(reference, recovered), ["Y"])
-    scores = solvers.evaluate(reference, recovered)
-    print(f"demo: {size[1]}x{size[0]} volume rendering, {mask.mean():.0%} of the pixels (LPS), "
-          f"recovered with {args.method} in {seconds:.2f} s")
-    print(f"PSNR {scores['psnr']:.2f} dB (nearest-neighbour fill: {solvers.psnr(reference, nearest):.2f} dB), "
-          f"SSIM {scores['ssim']:.4f}, mean CIELUV dE {scores['delta_e_luv_mean']:.3f}")
-    print(f"wrote {out}/reference.png sparse.png recovered.png recovered.exr error.png")
+    run(args, _method_options(args))
+
+
+def command_demo(args) -> None:
+    from .render_commands import command_demo as run
+
+    run(args)
 
 
 # ---------------------------------------------------------------------------
@@ -183,8 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
     recover.add_argument("-o", "--output", required=True, type=Path, help="output image; format from extension")
     recover.add_argument("--method", choices=list(solvers.METHODS), default="ss", help="recovery method "
                          "(default ss)")
-    for option, (flag, kind, text) in METHOD_FLAGS.items():
-        recover.add_argument(flag, dest=option, type=kind, default=None, help=text)
+    add_method_flags(recover)
     recover.set_defaults(run=command_recover)
 
     evaluate = sub.add_parser("eval", help="compare a candidate with a reference",
@@ -195,14 +189,10 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--data-range", type=float, default=1.0, help="peak value for PSNR/SSIM (default 1)")
     evaluate.set_defaults(run=command_eval)
 
-    demo = sub.add_parser("demo", help="recover a built-in image from a fraction of its pixels",
-                          description="Recover a built-in volume rendering from 20%% of its pixels and write "
-                          "the images and the scores.")
-    demo.add_argument("-o", "--output", default="demo_out", help="folder for the images (default demo_out)")
-    demo.add_argument("--fraction", type=_fraction, default=0.2)
-    demo.add_argument("--method", choices=list(solvers.METHODS), default="ss")
-    demo.add_argument("--size", type=_positive_int, default=512)
-    demo.set_defaults(run=command_demo)
+    add_render_parsers(sub, fraction_type=_fraction, positive_int=_positive_int, add_method_flags=add_method_flags,
+                       methods=list(solvers.METHODS))
+    sub.choices["render"].set_defaults(run=command_render)
+    sub.choices["demo"].set_defaults(run=command_demo)
     return parser
 
 
@@ -211,7 +201,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         args.run(args)
-    except (CommandError, ValueError, TypeError, image_io.ImageIOError, OSError) as error:
+    except (CommandError, RenderCommandError, ValueError, TypeError, image_io.ImageIOError, OSError,
+            RuntimeError) as error:
         message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         print(f"cvr {args.command}: error: {message}", file=sys.stderr)
         return 2

@@ -4,11 +4,15 @@ Everything here needs ``bpy``; it is imported lazily so that the package
 imports where Blender is absent.
 """
 
+from .compressive import CompressiveFrame, render_compressive
+from .errors import SparseRenderError
+from .output import frame_path, write_frame
 from .recovery import combined_channels, recover_channels
 from .render_output import RenderCancelled, pass_groups
-from .sparse import BACKENDS, SparseRender, SparseRenderError, choose_backend, frame_shape, refine, render_sparse
+from .sparse import BACKENDS, SparseRender, choose_backend, frame_shape, refine, render_sparse
 
 __all__ = [
-    "BACKENDS", "RenderCancelled", "SparseRender", "SparseRenderError", "choose_backend", "combined_channels",
-    "frame_shape", "pass_groups", "recover_channels", "refine", "render_sparse",
+    "BACKENDS", "CompressiveFrame", "RenderCancelled", "SparseRender", "SparseRenderError", "choose_backend",
+    "combined_channels", "frame_path", "frame_shape", "pass_groups", "recover_channels", "refine",
+    "render_compressive", "render_sparse", "write_frame",
 ]

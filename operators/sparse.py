@@ -96,12 +96,12 @@ def _camera_problem(scene) -> str | None:
     return None
 
 
-def choose_backend(scene, requested: str, lattice_factor: int | None) -> tuple[str, list]:
+def choose_backend(scene, requested: str, lattice_factor: int | None, shape=None) -> tuple[str, list]:
     """The back-end that renders this scene, and notes on why (raises for an impossible request)."""
     if requested not in BACKENDS:
         raise SparseRenderError(f"unknown back-end {requested!r}; choose one of {', '.join(BACKENDS)}")
     scene_camera(scene)
-    shape = frame_shape(scene)
+    shape = shape or frame_shape(scene)
     cycles = scene.render.engine == "CYCLES"
     grid_problem = None
     if lattice_factor is None:
@@ -130,11 +130,14 @@ def choose_backend(scene, requested: str, lattice_factor: int | None) -> tuple[s
     return "mask", [f"rendering the full frame (mask back-end, no time saved): {camera_problem}"]
 
 
-def _render(scene, indices, backend: str, lattice_factor, samples, report):
-    shape = frame_shape(scene)
+def _render(scene, indices, shape, backend: str, lattice_factor, samples, report):
     if report:
         report(f"rendering {len(indices)} of {shape[0] * shape[1]} pixels ({backend} back-end)")
     with render_copy(scene) as setup:
+        if shape != frame_shape(scene):  # an upscaled frame: same view, more pixels
+            render = setup.scene.render
+            render.resolution_percentage = 100
+            render.resolution_y, render.resolution_x = shape
         if samples is not None:
             if scene.render.engine == "CYCLES":
                 setup.scene.cycles.samples = int(samples)
@@ -180,7 +183,7 @@ def _selection(shape, fraction, distribution, seed, mask, order):
 
 def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "lps", seed: int = 0,
                   mask=None, order=None, backend: str = "auto", samples: int | None = None,
-                  report: Callable[[str], None] | None = None) -> SparseRender:
+                  scale: int = 1, report: Callable[[str], None] | None = None) -> SparseRender:
     """Render a fraction of the pixels of ``scene``'s current frame.
 
     Parameters
@@ -201,6 +204,10 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
         the OSL camera reproduces the scene camera, else ``mask``.
     samples : int, optional
         Samples per pixel for this render (default: the scene's).
+    scale : int, optional
+        The frame is ``scale`` times the scene's resolution (upscaling: with
+        ``distribution="grid"`` and ``fraction=1/scale**2`` the rendered
+        pixels are as many as a render at the scene's resolution).
     report : callable, optional
         Called with a line of text at each stage.
 
@@ -209,13 +216,16 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
     SparseRender
     """
     start = time.perf_counter()
-    shape = frame_shape(scene)
+    if int(scale) != scale or scale < 1:
+        raise SparseRenderError(f"the scale must be a positive integer, got {scale}")
+    h, w = frame_shape(scene)
+    shape = (h * int(scale), w * int(scale))
     indices, ordering, lattice = _selection(shape, fraction, distribution, seed, mask, order)
-    chosen, notes = choose_backend(scene, backend, lattice)
+    chosen, notes = choose_backend(scene, backend, lattice, shape)
     for note in notes:
         if report:
             report(note)
-    values, channels = _render(scene, indices, chosen, lattice, samples, report)
+    values, channels = _render(scene, indices, shape, chosen, lattice, samples, report)
     pixels = np.zeros((shape[0] * shape[1], values.shape[1]), dtype=np.float32)
     pixels[indices] = values
     selected = np.zeros(shape[0] * shape[1], dtype=bool)
@@ -237,10 +247,11 @@ def refine(scene, previous: SparseRender, fraction: float, *, backend: str = "au
     if previous.order is None:
         raise SparseRenderError("progressive refinement continues an ordering: render with distribution 'lps' "
                                 "(or an explicit order) first")
-    shape = frame_shape(scene)
-    if shape != previous.shape:
-        raise SparseRenderError(f"the frame renders at {shape[1]}x{shape[0]} now, the earlier pixels are "
-                                f"{previous.shape[1]}x{previous.shape[0]}")
+    shape = previous.shape
+    h, w = frame_shape(scene)
+    if shape[0] % h or shape[1] % w or shape[0] // h != shape[1] // w:
+        raise SparseRenderError(f"the frame renders at {w}x{h} now, the earlier pixels are "
+                                f"{shape[1]}x{shape[0]}")
     if scene.frame_current != previous.frame:
         raise SparseRenderError(f"the earlier pixels are of frame {previous.frame}, the scene is at frame "
                                 f"{scene.frame_current}")
@@ -249,8 +260,8 @@ def refine(scene, previous: SparseRender, fraction: float, *, backend: str = "au
         raise SparseRenderError(f"{previous.count} pixels are rendered already; ask for a larger fraction "
                                 f"than {previous.count / (shape[0] * shape[1]):.4f}")
     indices = previous.order[previous.count: total]
-    chosen, notes = choose_backend(scene, backend, None)
-    values, channels = _render(scene, indices, chosen, None, samples, report)
+    chosen, notes = choose_backend(scene, backend, None, shape)
+    values, channels = _render(scene, indices, shape, chosen, None, samples, report)
     if list(channels) != list(previous.channels):
         raise SparseRenderError("the view layer passes changed since the earlier pixels were rendered")
     pixels = previous.pixels.reshape(-1, len(channels)).copy()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 
 def emission_plane_scene(width=48, height=36, samples=8):
@@ -34,7 +35,8 @@ def emission_plane_scene(width=48, height=36, samples=8):
     plane = bpy.data.objects.new("Plane", mesh)
     scene.collection.objects.link(plane)
     material = bpy.data.materials.new("Pattern")
-    material.use_nodes = True
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True
     tree = material.node_tree
     tree.nodes.clear()
     out = tree.nodes.new("ShaderNodeOutputMaterial")
@@ -77,7 +79,9 @@ def _struct_state(struct, depth=0, seen=None):
         if name in ("rna_type", "depsgraph"):  # evaluation state, not settings
             continue
         try:
-            value = getattr(struct, name)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)
+                value = getattr(struct, name)
         except Exception:
             continue
         if prop.type == "POINTER":

@@ -86,15 +86,17 @@ def test_bad_input_fails_cleanly(scene, args, words):
     assert not list(folder.glob(".*partial*"))
 
 
-@pytest.mark.parametrize("command", ["mask", "recover", "eval", "demo"])
+@pytest.mark.parametrize("command", ["mask", "recover", "eval", "render", "demo"])
 def test_help(command):
     result = cvr(command, "--help")
     assert result.returncode == 0 and "usage" in result.stdout
 
 
 def test_demo(tmp_path):
-    result = cvr("demo", "-o", tmp_path / "d", "--size", 96)
+    result = cvr("demo", "-o", tmp_path / "d", "--width", 64, "--height", 36, "--samples", 4)
     assert result.returncode == 0, result.stderr
-    assert "PSNR" in result.stdout
-    for name in ("reference.png", "sparse.png", "recovered.png", "error.png"):
+    assert "PSNR" in result.stdout and "time saved" in result.stdout
+    for name in ("full.png", "sparse.png", "recovered.png", "recovered.exr", "error.png"):
         assert (tmp_path / "d" / name).is_file()
+    recovered, names, _ = image_io.read_image(tmp_path / "d" / "recovered.exr")
+    assert recovered.shape[:2] == (36, 64) and "ViewLayer.Combined.R" in names

@@ -1,0 +1,166 @@
+"""``cvr render`` and ``cvr demo``: compressive renders through ``bpy`` (imported here only)."""
+
+from __future__ import annotations
+
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import solvers
+from ..solvers import image_io
+
+
+class RenderCommandError(ValueError):
+    """A user-facing error of ``cvr render``/``cvr demo`` (printed as one line)."""
+
+
+def parse_frames(text: str | None) -> list[int] | None:
+    """``"5"`` or ``"1-10"`` as a list of frames; None for the scene's current frame."""
+    if text is None:
+        return None
+    match = re.fullmatch(r"\s*(-?\d+)\s*(?:-\s*(-?\d+)\s*)?", text)
+    if not match:
+        raise RenderCommandError(f"--frames must look like 12 or 1-10, got {text!r}")
+    first = int(match.group(1))
+    last = int(match.group(2)) if match.group(2) is not None else first
+    if last < first:
+        raise RenderCommandError(f"--frames {text}: the last frame comes before the first")
+    return list(range(first, last + 1))
+
+
+def _bpy():
+    try:
+        import bpy
+    except ImportError:
+        raise RenderCommandError("this command renders with Blender: install the bpy module "
+                                 "(pip install bpy==5.0.1) or run it inside Blender") from None
+    return bpy
+
+
+def _open_blend(path: Path):
+    bpy = _bpy()
+    if not path.is_file():
+        raise RenderCommandError(f"{path}: no such file")
+    if path.suffix.lower() != ".blend":
+        raise RenderCommandError(f"{path}: not a .blend file")
+    try:
+        bpy.ops.wm.open_mainfile(filepath=str(path.resolve()), load_ui=False)
+    except RuntimeError as error:
+        raise RenderCommandError(f"{path}: Blender cannot open it ({str(error).strip().splitlines()[-1]})") from None
+    return bpy.context.scene
+
+
+def _sparse_channels(frame):
+    """Every rendered channel plus the mask, for --keep-sparse."""
+    sparse = frame.sparse
+    pixels = np.concatenate([sparse.pixels, sparse.mask[..., None].astype(np.float32)], axis=-1)
+    return pixels, [*sparse.channels, "Mask.V"]
+
+
+def command_render(args, method_options: dict) -> None:
+    from .. import operators
+
+    scene = _open_blend(Path(args.scene))
+    frames = parse_frames(args.frames) or [scene.frame_current]
+    if len(frames) > 1 and "#" not in str(args.output):
+        raise RenderCommandError("-o needs # where the frame number goes when rendering several frames "
+                                 "(e.g. out_####.exr)")
+    if args.keep_sparse is not None:
+        args.keep_sparse.mkdir(parents=True, exist_ok=True)
+    fraction = args.fraction if args.fraction is not None or args.scale > 1 else 0.25
+    for number in frames:
+        scene.frame_set(number)
+        try:
+            frame = operators.render_compressive(
+                scene, fraction=fraction, distribution=args.distribution, seed=args.seed,
+                method=args.method, options=method_options, backend=args.backend, samples=args.samples,
+                scale=args.scale)
+        except operators.RenderCancelled as error:
+            raise RenderCommandError(str(error)) from None
+        path = operators.frame_path(args.output, number)
+        if not path.parent.is_dir():
+            raise RenderCommandError(f"{path}: the folder {path.parent} does not exist")
+        operators.write_frame(path, frame.recovered, frame.channels, scene)
+        if args.keep_sparse is not None:
+            pixels, names = _sparse_channels(frame)
+            image_io.write_image(args.keep_sparse / f"{path.stem}.sparse.exr", pixels, names)
+        sparse = frame.sparse
+        h, w = sparse.shape
+        print(f"frame {number}: rendered {sparse.count} of {w}x{h} pixels ({sparse.count / (w * h):.1%}, "
+              f"{sparse.backend} back-end) in {frame.render_seconds:.2f} s; recovered with {args.method} in "
+              f"{frame.recovery_seconds:.2f} s -> {path}", flush=True)
+        for note in sparse.notes:
+            print(f"  note: {note}")
+
+
+def command_demo(args) -> None:
+    from .. import operators
+    from ..operators import demo_scene
+
+    _bpy()
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    scene = demo_scene.build_demo_scene(width=args.width, height=args.height, samples=args.samples)
+    print(f"demo: a procedural volume, {args.width}x{args.height}, {args.samples} samples per pixel", flush=True)
+    full = operators.render_sparse(scene, 1.0, backend="mask")
+    print(f"full render: {full.seconds:.1f} s", flush=True)
+    frame = operators.render_compressive(scene, fraction=args.fraction, method=args.method)
+    rgb = operators.combined_channels(full.channels)[:3]
+    reference = full.pixels[..., rgb]
+    recovered = frame.recovered[..., rgb]
+    operators.write_frame(out / "full.png", full.pixels, full.channels, scene)
+    operators.write_frame(out / "sparse.png", frame.sparse.pixels, frame.channels, scene)
+    operators.write_frame(out / "recovered.png", frame.recovered, frame.channels, scene)
+    operators.write_frame(out / "recovered.exr", frame.recovered, frame.channels, scene)
+    image_io.write_image(out / "error.png", solvers.error_image(reference, recovered), ["Y"])
+    total = frame.render_seconds + frame.recovery_seconds
+    peak = float(reference.max())
+    scores = solvers.evaluate(reference, recovered, data_range=peak)
+    print(f"compressive: {frame.sparse.count / frame.sparse.mask.size:.0%} of the pixels "
+          f"({frame.sparse.backend} back-end) rendered in {frame.render_seconds:.1f} s, recovered with "
+          f"{args.method} in {frame.recovery_seconds:.1f} s")
+    print(f"time saved: {1 - total / full.seconds:.0%} ({total:.1f} s instead of {full.seconds:.1f} s); "
+          f"PSNR {scores['psnr']:.2f} dB, SSIM {scores['ssim']:.4f} against the full render "
+          f"(peak {peak:.2f})")
+    print(f"wrote {out}/full.png sparse.png recovered.png recovered.exr error.png")
+
+
+def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, methods) -> None:
+    from ..solvers.masks import DISTRIBUTIONS
+
+    render = sub.add_parser(
+        "render", help="render a .blend compressively and recover the frames",
+        description="Render a fraction of the pixels of each frame of SCENE with Blender (the bpy module), "
+        "recover the rest and write OUT. The .blend file is never modified.")
+    render.add_argument("scene", type=Path, metavar="SCENE.blend")
+    render.add_argument("-o", "--output", required=True, type=Path,
+                        help="output image: .exr keeps every pass, .png/.jpg/.tif the Combined pass through the "
+                        "scene's view transform; # becomes the frame number (out_####.exr)")
+    render.add_argument("--fraction", type=fraction_type, default=None,
+                        help="fraction of the pixels to render (default 0.25; with --scale: 1/K^2)")
+    render.add_argument("--distribution", choices=DISTRIBUTIONS, default="lps", help="pixel distribution")
+    render.add_argument("--seed", type=int, default=0, help="random/poisson seed; LPS ordering offset")
+    render.add_argument("--method", choices=methods, default="ss", help="recovery method (default ss)")
+    render.add_argument("--backend", choices=("auto", "camera", "grid", "mask"), default="auto",
+                        help="auto (default), camera (OSL compact render), grid (low-resolution lattice), "
+                        "mask (full render, no time saved)")
+    render.add_argument("--samples", type=positive_int, help="samples per pixel (default: the scene's)")
+    render.add_argument("--scale", type=positive_int, default=1, metavar="K",
+                        help="upscale: the output is K times the scene's resolution")
+    render.add_argument("--frames", help="frame or range A-B (default: the scene's current frame)")
+    render.add_argument("--keep-sparse", type=Path, metavar="DIR",
+                        help="also write the rendered pixels and the mask (EXR) into DIR")
+    add_method_flags(render)
+
+    demo = sub.add_parser(
+        "demo", help="render the built-in volume scene compressively and compare with its full render",
+        description="Build a procedural volume scene, render it in full and with a fraction of its pixels, "
+        "recover, and write the images, the error image, the time saved and the PSNR.")
+    demo.add_argument("-o", "--output", default="demo_out", help="folder for the images (default demo_out)")
+    demo.add_argument("--fraction", type=fraction_type, default=0.25)
+    demo.add_argument("--method", choices=methods, default="ss")
+    demo.add_argument("--width", type=positive_int, default=960)
+    demo.add_argument("--height", type=positive_int, default=540)
+    demo.add_argument("--samples", type=positive_int, default=32)

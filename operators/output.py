@@ -1,0 +1,85 @@
+"""Write recovered frames: EXR with every pass, display formats through the scene's view transform.
+
+An EXR holds scene-linear values, so every pass is written as it is, each
+channel under its Blender name. A PNG, JPEG or TIFF is a picture: the Combined
+pass goes through the scene's colour management (view transform, look,
+exposure, gamma, display) by Blender itself, as F12 would save it. The user's
+scene is not touched: a temporary scene carries the colour settings and the
+output format, and a temporary image the pixels; both are removed afterwards.
+Files are written under a temporary name and renamed into place.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..solvers import image_io
+from .recovery import combined_channels
+
+
+def frame_path(pattern, frame: int) -> Path:
+    """``#`` runs in ``pattern`` become the zero-padded frame number, as in Blender's output path."""
+    text = str(pattern)
+    if "#" not in text:
+        return Path(text)
+    start = text.rindex("#")
+    end = start
+    while start > 0 and text[start - 1] == "#":
+        start -= 1
+    return Path(text[:start] + str(frame).zfill(end - start + 1) + text[end + 1:])
+
+
+def _copy_colour_settings(source, target) -> None:
+    target.display_settings.display_device = source.display_settings.display_device
+    for prop in source.view_settings.bl_rna.properties:
+        name = prop.identifier
+        if prop.is_readonly or prop.type in ("POINTER", "COLLECTION") or name == "rna_type":
+            continue
+        try:
+            setattr(target.view_settings, name, getattr(source.view_settings, name))
+        except (AttributeError, TypeError, ValueError):
+            pass  # settings that depend on others (a look of another view transform)
+
+
+def write_display_image(path, rgba: np.ndarray, scene) -> Path:
+    """Save linear ``rgba`` (H, W, 3 or 4) to a display format through ``scene``'s colour management."""
+    import bpy
+
+    path = Path(path)
+    formats = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".tif": "TIFF", ".tiff": "TIFF"}
+    suffix = path.suffix.lower()
+    if suffix not in formats:
+        raise image_io.ImageIOError(f"{path}: write .exr, .png, .jpg or .tif")
+    if not path.parent.is_dir():
+        raise image_io.ImageIOError(f"{path}: the folder {path.parent} does not exist")
+    h, w = rgba.shape[:2]
+    if rgba.shape[2] == 3:
+        rgba = np.concatenate([rgba, np.ones((h, w, 1), np.float32)], axis=2)
+    image = bpy.data.images.new("cvr output", w, h, alpha=True, float_buffer=True)
+    settings_scene = bpy.data.scenes.new("cvr output settings")
+    temporary = path.with_name(f".{path.stem}.partial-{os.getpid()}{path.suffix}")
+    try:
+        image.pixels.foreach_set(np.ascontiguousarray(rgba[::-1], dtype=np.float32).ravel())
+        _copy_colour_settings(scene, settings_scene)
+        settings = settings_scene.render.image_settings
+        settings.file_format = formats[suffix]
+        settings.color_mode = "RGBA" if formats[suffix] != "JPEG" else "RGB"
+        image.save_render(str(temporary), scene=settings_scene)
+        os.replace(temporary, path)
+    finally:
+        bpy.data.images.remove(image)
+        bpy.data.scenes.remove(settings_scene)
+        if temporary.exists():
+            temporary.unlink()
+    return path
+
+
+def write_frame(path, pixels: np.ndarray, channels, scene) -> Path:
+    """Write a recovered frame: all passes to EXR, the Combined pass to display formats."""
+    path = Path(path)
+    if path.suffix.lower() == ".exr":
+        return image_io.write_image(path, pixels, channels)
+    return write_display_image(path, pixels[..., combined_channels(channels)], scene)

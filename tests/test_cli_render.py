@@ -1,0 +1,72 @@
+"""`cvr render` on a real .blend file, run as the installed command."""
+
+import hashlib
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from blender_scenes import emission_plane_scene  # noqa: E402
+from test_cli import cvr  # noqa: E402
+from cvr.solvers import image_io, masks  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def blend(tmp_path_factory):
+    scene = emission_plane_scene(width=40, height=30, samples=8)
+    scene.view_layers[0].use_pass_z = True
+    scene.frame_start, scene.frame_end = 1, 3
+    obj = scene.camera
+    obj.keyframe_insert("location", frame=1)
+    obj.location.x += 1.0
+    obj.keyframe_insert("location", frame=3)
+    path = tmp_path_factory.mktemp("blend") / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    return path
+
+
+def digest(path):
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_render_exr_keeps_passes_and_leaves_the_blend_alone(blend, tmp_path):
+    before = (digest(blend), blend.stat().st_mtime_ns)
+    out = tmp_path / "frame_##.exr"
+    result = cvr("render", blend, "-o", out, "--fraction", 0.3, "--frames", "1-2", "--keep-sparse", tmp_path / "sp")
+    assert result.returncode == 0, result.stderr
+    assert "frame 1: rendered 360 of 40x30 pixels" in result.stdout and "camera back-end" in result.stdout
+    frames = [image_io.read_image(tmp_path / f"frame_{n:02d}.exr") for n in (1, 2)]
+    for pixels, names, _ in frames:
+        assert pixels.shape[:2] == (30, 40)
+        assert {"ViewLayer.Combined.R", "ViewLayer.Depth.Z"} <= set(names)
+        assert np.isfinite(pixels).all()
+    assert np.abs(frames[0][0][..., :3] - frames[1][0][..., :3]).mean() > 0.01  # the camera moved
+    sparse, names, _ = image_io.read_image(tmp_path / "sp" / "frame_01.sparse.exr")
+    mask = sparse[..., names.index("Mask.V")] > 0
+    assert np.array_equal(mask, masks.lps_mask((30, 40), 0.3))
+    assert (digest(blend), blend.stat().st_mtime_ns) == before
+
+
+def test_render_png_and_upscale(blend, tmp_path):
+    out = tmp_path / "up.png"
+    result = cvr("render", blend, "-o", out, "--scale", 2)
+    assert result.returncode == 0, result.stderr
+    assert "grid back-end" in result.stdout
+    pixels, _, _ = image_io.read_image(out)
+    assert pixels.shape[:2] == (60, 80)
+
+
+@pytest.mark.parametrize("args,message", [
+    (["missing.blend"], "no such file"),
+    (["{blend}", "--frames", "1-3"], "needs #"),
+    (["{blend}", "--frames", "3-1"], "before the first"),
+    (["{blend}", "--backend", "grid", "--distribution", "random"], "grid"),
+])
+def test_render_errors(blend, tmp_path, args, message):
+    args = [str(a).format(blend=blend) for a in args]
+    out = tmp_path / "out.exr"
+    result = cvr("render", *args, "-o", out)
+    assert result.returncode == 2
+    assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert not out.exists()
