@@ -87,7 +87,13 @@ def render_pixels(setup, indices: np.ndarray, shape, *, lattice: tuple[int, int]
     scene = setup.scene
     h, w = shape
     plane = view_plane(scene)
-    compact = compact_size(len(indices))
+    if lattice is not None:  # the compact image is the lattice itself
+        factor, offset = lattice
+        compact = (len(range(offset, w, factor)), len(range(offset, h, factor)))
+        if compact[0] * compact[1] != len(indices):
+            raise ValueError("the pixels are not the lattice given")
+    else:
+        compact = compact_size(len(indices))
 
     camera = setup.use_camera_copy().data
     shader = setup.adopt(bpy.data.texts, bpy.data.texts.new("cvr_sparse_camera.osl"))
