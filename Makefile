@@ -3,7 +3,7 @@ PYTHON ?= python3.11
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test bench bench-render clean
 
 setup: $(STAMP)
 
@@ -22,6 +22,9 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/recovery.py
+
+bench-render: $(STAMP)
+	$(VENV)/bin/python benchmarks/render.py
 
 clean:
 	rm -rf $(VENV) demo_out bench_out

@@ -4,12 +4,12 @@ For a lattice of one pixel per ``k x k`` block (``solvers.masks.grid_mask``),
 the frame is rendered at ``W/k x H/k`` with the scene's pixel filter narrowed
 ``k`` times, so every low-resolution pixel is filtered exactly as its
 full-resolution pixel would be; for even ``k`` the camera is shifted by half a
-full-resolution pixel so that pixel is the lattice's. Cycles always makes a box
-filter one pixel wide, so a box is replaced by a Blackman-Harris filter one
-full-resolution pixel wide (measured closest to a full-resolution box render:
+full-resolution pixel so that pixel is the lattice's. It needs no OSL, so it
+works on every Cycles device, and with EEVEE (whose filter radius is narrowed
+the same way). Cycles always makes a box filter one pixel wide, so a box is
+replaced by a Blackman-Harris filter one full-resolution pixel wide (measured closest to a full-resolution box render:
 mean difference 0.0026 against 0.0015 between two box renders, k = 3, 64
-samples; a Gaussian gave 0.0031). It needs no OSL, so it
-works on every Cycles device. The shift is set on a copy of the camera.
+samples; a Gaussian gave 0.0031). The shift is set on a copy of the camera.
 """
 
 from __future__ import annotations
@@ -19,6 +19,10 @@ import numpy as np
 from .camera_view import view_plane
 from .errors import SparseRenderError
 from .render_output import render_layers
+
+
+#: engines whose pixel filter can be narrowed (EEVEE is "BLENDER_EEVEE_NEXT" in Blender 4.x)
+GRID_ENGINES = ("CYCLES", "BLENDER_EEVEE", "BLENDER_EEVEE_NEXT")
 
 
 class GridUnavailable(SparseRenderError):
@@ -45,9 +49,9 @@ def render_pixels(setup, indices: np.ndarray, shape, *, factor: int):
     rows, cols = indices // w, indices % w
     if np.any((rows - offset) % factor) or np.any((cols - offset) % factor):
         raise GridUnavailable("the grid back-end renders regular lattices only (distribution 'grid')")
-    if scene.render.engine != "CYCLES":
-        raise GridUnavailable("the grid back-end needs Cycles (its one-pixel box filter); "
-                              "use the mask back-end for other engines")
+    if scene.render.engine not in GRID_ENGINES:
+        raise GridUnavailable(f"the grid back-end needs Cycles or EEVEE, the scene renders with "
+                              f"{scene.render.engine}: use the mask back-end")
 
     plane = view_plane(scene)
     camera = setup.use_camera_copy().data
@@ -70,13 +74,16 @@ def render_pixels(setup, indices: np.ndarray, shape, *, factor: int):
     render.resolution_percentage = 100
     render.resolution_x, render.resolution_y = w // factor, h // factor
     render.use_border = False
-    if scene.cycles.pixel_filter_type == "BOX":
+    if scene.render.engine != "CYCLES":  # EEVEE: one filter, its radius in pixels
+        render.filter_size = render.filter_size / factor
+    elif scene.cycles.pixel_filter_type == "BOX":
         scene.cycles.pixel_filter_type = "BLACKMAN_HARRIS"
         scene.cycles.filter_width = 1.0 / factor
     else:
         scene.cycles.filter_width = scene.cycles.filter_width / factor
-    # denoising at low resolution would blur across k full pixels at once
-    scene.cycles.use_denoising = False
+    if scene.render.engine == "CYCLES":
+        # denoising at low resolution would blur across k full pixels at once
+        scene.cycles.use_denoising = False
 
     pixels, channels = render_layers(setup, "lattice")
     lowres = pixels.reshape(h // factor, w // factor, -1)

@@ -146,6 +146,36 @@ def test_grid_backend_renders_the_lattice_pixels(scene, factor):
     assert_matches_full(scene, sparse)
 
 
+@pytest.mark.parametrize("size", [(48, 36), (47, 35)])
+def test_camera_backend_on_a_lattice_computes_its_mapping(scene, size, monkeypatch):
+    scene.render.resolution_x, scene.render.resolution_y = size
+    sizes = []
+    original = render_output.run_render
+
+    def spy(render_scene):
+        sizes.append((render_scene.render.resolution_x, render_scene.render.resolution_y))
+        return original(render_scene)
+
+    monkeypatch.setattr(render_output, "run_render", spy)
+    sparse = operators.render_sparse(scene, 1 / 9, distribution="grid", backend="camera")
+    assert np.array_equal(sparse.mask, masks.grid_mask(sparse.shape, 3))
+    assert sizes == [(len(range(1, size[0], 3)), len(range(1, size[1], 3)))]
+    monkeypatch.undo()
+    assert_matches_full(scene, sparse)
+
+
+def test_grid_backend_with_eevee(scene):
+    scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (4, 2, 0) else "BLENDER_EEVEE_NEXT"
+    scene.eevee.taa_render_samples = 16
+    full = operators.render_sparse(scene, 1.0, backend="mask").pixels[..., :3]
+    sparse = operators.render_sparse(scene, 1 / 4, distribution="grid")
+    assert sparse.backend == "grid"
+    m = sparse.mask
+    error = np.abs(sparse.pixels[m][:, :3] - full[m]).mean()
+    misplaced = np.abs(sparse.pixels[m][:, :3] - np.roll(full, 1, axis=1)[m]).mean()
+    assert error < 0.15 * misplaced, (error, misplaced)  # measured 0.009 against 0.10
+
+
 def test_progressive_refinement_renders_only_new_pixels(scene, monkeypatch):
     rendered = []
     original = camera_backend.render_pixels
