@@ -52,6 +52,10 @@ def _open_blend(path: Path):
     return bpy.context.scene
 
 
+def _progress(text: str) -> None:
+    print(f"  {text}", flush=True)
+
+
 def _sparse_channels(frame):
     """Every rendered channel plus the mask, for --keep-sparse."""
     sparse = frame.sparse
@@ -76,7 +80,7 @@ def command_render(args, method_options: dict) -> None:
             frame = operators.render_compressive(
                 scene, fraction=fraction, distribution=args.distribution, seed=args.seed,
                 method=args.method, options=method_options, backend=args.backend, samples=args.samples,
-                scale=args.scale)
+                scale=args.scale, report=_progress)
         except operators.RenderCancelled as error:
             raise RenderCommandError(str(error)) from None
         path = operators.frame_path(args.output, number)
@@ -106,7 +110,7 @@ def command_demo(args) -> None:
     print(f"demo: a procedural volume, {args.width}x{args.height}, {args.samples} samples per pixel", flush=True)
     full = operators.render_sparse(scene, 1.0, backend="mask")
     print(f"full render: {full.seconds:.1f} s", flush=True)
-    frame = operators.render_compressive(scene, fraction=args.fraction, method=args.method)
+    frame = operators.render_compressive(scene, fraction=args.fraction, method=args.method, report=_progress)
     rgb = operators.combined_channels(full.channels)[:3]
     reference = full.pixels[..., rgb]
     recovered = frame.recovered[..., rgb]
