@@ -160,6 +160,8 @@ def _selection(shape, fraction, distribution, seed, mask, order):
         if mask.shape != shape:
             raise SparseRenderError(f"the mask is {mask.shape[1]}x{mask.shape[0]} but the frame renders at {w}x{h}")
         indices = np.flatnonzero(mask.ravel())
+        if len(indices) == 0:
+            raise SparseRenderError("the mask selects no pixels")
         factor = int(round(np.sqrt(h * w / max(len(indices), 1))))
         lattice = factor if factor > 1 and np.array_equal(mask, masks.grid_mask(shape, factor)) else None
         return indices, None, lattice
@@ -169,7 +171,7 @@ def _selection(shape, fraction, distribution, seed, mask, order):
         raise SparseRenderError(f"the fraction of pixels must be in (0, 1], got {fraction}")
     if order is not None:
         order = np.asarray(order, dtype=np.int64).ravel()
-        if len(order) != h * w or len(np.unique(order)) != h * w:
+        if len(order) != h * w or not np.array_equal(np.sort(order), np.arange(h * w)):
             raise SparseRenderError(f"the ordering must list each of the {h * w} pixels once")
     elif distribution == "lps":
         order = masks.lps_order(shape, offset=seed)

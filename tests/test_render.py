@@ -273,6 +273,10 @@ def test_bad_requests_are_clear_errors(scene):
         operators.render_sparse(scene, 1.5)
     with pytest.raises(operators.SparseRenderError, match="mask is"):
         operators.render_sparse(scene, mask=np.ones((3, 3), bool))
+    with pytest.raises(operators.SparseRenderError, match="no pixels"):
+        operators.render_sparse(scene, mask=np.zeros((36, 48), bool))
+    with pytest.raises(operators.SparseRenderError, match="ordering"):
+        operators.render_sparse(scene, 0.3, order=np.arange(36 * 48) + 1)
     with pytest.raises(operators.SparseRenderError, match="back-end"):
         operators.render_sparse(scene, 0.3, backend="magic")
     with pytest.raises(operators.SparseRenderError, match="lattice|grid"):
