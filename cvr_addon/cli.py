@@ -9,10 +9,12 @@ Other tools and farm scripts call it, so its arguments are a contract:
     cvr render SCENE.blend -o OUT [--fraction F] [--distribution D] [--method M] [--backend B]
                [--samples N] [--scale K] [--frames A-B] [--keep-sparse DIR]
     cvr demo [-o DIR] [--fraction F] [--method M] [--width W] [--height H] [--samples N]
+    cvr build-extension [-o DIR] [--platform NAME ...]
 
 Bad input ends with a non-zero exit status and one line naming the problem;
 no output file is left behind (files are written under a temporary name and
-renamed). Only ``render`` and ``demo`` import ``bpy`` (in ``render_commands``).
+renamed). Only ``render`` and ``demo`` import ``bpy`` (in ``render_commands``);
+``build-extension`` runs Blender's ``blender_ext.py`` from the installed ``bpy``.
 """
 
 from __future__ import annotations
@@ -149,6 +151,15 @@ def command_demo(args) -> None:
     run(args)
 
 
+def command_build_extension(args) -> None:
+    from . import build_extension
+
+    try:
+        build_extension.build_extension(args.output, args.platform or None)
+    except build_extension.BuildError as error:
+        raise CommandError(str(error)) from None
+
+
 # ---------------------------------------------------------------------------
 
 
@@ -193,6 +204,17 @@ def build_parser() -> argparse.ArgumentParser:
                        methods=list(solvers.METHODS))
     sub.choices["render"].set_defaults(run=command_render)
     sub.choices["demo"].set_defaults(run=command_demo)
+
+    from .build_extension import PLATFORMS
+
+    build = sub.add_parser("build-extension", help="build the installable extension zips",
+                           description="Download the wheels the add-on needs (scipy, scikit-image, PyWavelets and "
+                           "their dependencies; never numpy) for every platform and Python of Blender 4.5+, and "
+                           "build one zip per platform with Blender's blender_ext.py.")
+    build.add_argument("-o", "--output", type=Path, default=Path("dist"), help="folder for the zips (default dist)")
+    build.add_argument("--platform", action="append", choices=list(PLATFORMS),
+                       help="build for this platform only (repeatable; default: all)")
+    build.set_defaults(run=command_build_extension)
     return parser
 
 

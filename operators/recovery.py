@@ -9,6 +9,8 @@ the background (1e10) is no depth at all.
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 
 from .. import solvers
@@ -23,15 +25,33 @@ def _keeps_values(group: str) -> bool:
     return any(name.startswith(prefix) for prefix in NEAREST_PASSES)
 
 
-def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str = "ss", **options) -> np.ndarray:
-    """``(H, W, C)`` recovered frame of every channel of ``pixels`` (rendered where ``mask``)."""
+def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str = "ss", *,
+                     progress=None, **options) -> np.ndarray:
+    """``(H, W, C)`` recovered frame of every channel of ``pixels`` (rendered where ``mask``).
+
+    ``progress(fraction)``, if given, is called as passes finish and between
+    solver iterations; an exception it raises (a cancel) stops the recovery.
+    """
     out = np.empty(pixels.shape, dtype=np.float32)
-    for group, index in pass_groups(channels).items():
+    groups = list(pass_groups(channels).items())
+    takes_callback = "callback" in inspect.signature(solvers.METHODS[method]).parameters if method in \
+        solvers.METHODS else False
+    for done, (group, index) in enumerate(groups):
+        if progress:
+            progress(done / len(groups))
         stack = pixels[..., index]
         if _keeps_values(group):
             out[..., index] = np.moveaxis(fill.nearest_fill(np.moveaxis(stack, -1, 0), mask), 0, -1)
-        else:
-            out[..., index] = solvers.recover(stack, mask, method, **options)
+            continue
+        extra = dict(options)
+        if progress and takes_callback:
+            # solvers iterate for tens to hundreds of steps: creep towards the next pass
+            def step(iteration, *_, _done=done):
+                progress((_done + 1 - 1 / (1 + 0.05 * iteration)) / len(groups))
+            extra["callback"] = step
+        out[..., index] = solvers.recover(stack, mask, method, **extra)
+    if progress:
+        progress(1.0)
     return out
 
 

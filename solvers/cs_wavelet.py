@@ -22,7 +22,6 @@ reflect-padded to a multiple of ``2**level`` (padding pixels are unknowns).
 from __future__ import annotations
 
 import numpy as np
-import pywt
 
 from . import data_constraint
 from .fill import push_pull_fill
@@ -68,6 +67,11 @@ def cs_wavelet_recover(
     eps, tol, maxiter, callback
         As for :func:`solvers.tv.tv_recover`.
     """
+    try:
+        import pywt  # not on every platform Blender runs on (no wheel for Windows on ARM)
+    except ImportError:
+        raise ImportError("CS-Wavelet needs the PyWavelets package, which is not installed here; "
+                          "use another method") from None
     if pywt.Wavelet(wavelet).orthogonal is False:
         raise ValueError(f"wavelet {wavelet!r} is not orthogonal")
     values = np.asarray(values, dtype=np.float32)

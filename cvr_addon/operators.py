@@ -1,0 +1,230 @@
+"""Blender operators: Render Compressive (still and animation) and Recover Image.
+
+They stay thin: gather the scene's settings, hand them to ``operators``
+(the library floor), report. The render operators run modally where there is
+a window: the render of a frame's pixels on the main thread, its recovery in
+a worker thread polled by a timer, progress in the status bar and the window
+manager's progress, Esc to cancel. Without a window (``blender --background``)
+they run to the end in ``execute``.
+"""
+
+from __future__ import annotations
+
+import os
+
+import bpy
+import numpy as np
+from bpy.props import EnumProperty, StringProperty
+
+from .. import operators as library
+from ..operators.tasks import RUNNING, CompressiveTask
+from .. import solvers
+from ..solvers import image_io
+from . import preferences, results
+from .properties import METHOD_ITEMS
+
+TIMER_SECONDS = 0.1
+
+
+def render_options(settings) -> dict:
+    if settings.upscale > 1:  # the lattice of a render at the scene's own resolution
+        return {"fraction": 1.0 / settings.upscale**2, "distribution": "grid", "seed": settings.seed,
+                "backend": settings.backend, "scale": settings.upscale}
+    return {"fraction": settings.fraction, "distribution": settings.distribution, "seed": settings.seed,
+            "backend": settings.backend}
+
+
+def recovery_options(context, settings) -> dict:
+    options = settings.method_options()
+    if "workers" in solvers.method_options(settings.method):
+        options["workers"] = preferences.recovery_threads(context)
+    return options
+
+
+class _CompressiveRender:
+    """Shared by the still and the animation operator: a CompressiveTask, stepped by a timer."""
+
+    bl_options = {"REGISTER"}
+
+    def frames(self, scene):
+        return None
+
+    def output(self, context):
+        return None
+
+    def make_task(self, context):
+        scene = context.scene
+        settings = scene.cvr
+        reference = None
+        if settings.compare and self.frames(scene) is None:
+            full = library.render_sparse(scene, 1.0, backend="mask", scale=settings.upscale)
+            reference = full.pixels[..., library.combined_channels(full.channels)]
+
+        def on_frame(frame):
+            results.show_frame(context, frame, reference, keep_sparse=settings.keep_sparse)
+
+        return CompressiveTask(
+            scene, render_options=render_options(settings), method=settings.method,
+            options=recovery_options(context, settings), frames=self.frames(scene), output=self.output(context),
+            on_frame=on_frame)
+
+    def execute(self, context):
+        try:
+            task = self.make_task(context)
+            task.run()
+        except (library.SparseRenderError, library.RenderCancelled, OSError, ValueError) as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        self.report({"INFO"}, self.summary(task))
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        if context.window is None or bpy.app.background:  # no event loop to drive a modal operator
+            return self.execute(context)
+        if not self.begin(context):
+            return {"CANCELLED"}
+        context.window_manager.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def begin(self, context) -> bool:
+        """Start the task (and its timer where there is a window); False after reporting an error."""
+        try:
+            self._task = self.make_task(context)
+        except (library.SparseRenderError, OSError, ValueError) as error:
+            self.report({"ERROR"}, str(error))
+            return False
+        window_manager = context.window_manager
+        self._timer = None
+        if context.window is not None:
+            self._timer = window_manager.event_timer_add(TIMER_SECONDS, window=context.window)
+        window_manager.progress_begin(0, 100)
+        return True
+
+    def end(self, context) -> None:
+        window_manager = context.window_manager
+        if getattr(self, "_timer", None) is not None:
+            window_manager.event_timer_remove(self._timer)
+            self._timer = None
+        window_manager.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+
+    def modal(self, context, event):
+        task = self._task
+        if event.type == "ESC":
+            task.cancel()
+            self.end(context)
+            self.report({"WARNING"}, "Compressive render cancelled")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        try:
+            state = task.step()
+        except Exception as error:  # a render or recovery failure: report it, leave nothing half-done
+            self.end(context)
+            self.report({"ERROR"}, f"Compressive render failed: {error}")
+            return {"CANCELLED"}
+        context.window_manager.progress_update(int(100 * task.progress))
+        if context.workspace is not None:
+            context.workspace.status_text_set(f"Compressive render: {task.status} ({task.progress:.0%}), Esc to cancel")
+        if state == RUNNING:
+            return {"RUNNING_MODAL"}
+        self.end(context)
+        self.report({"INFO"}, self.summary(task))
+        return {"FINISHED"}
+
+    def summary(self, task) -> str:
+        if task.written:
+            return f"Compressive render: wrote {len(task.written)} frame(s), last {task.written[-1]}"
+        return f"Compressive render: recovered frame in the image '{results.RECOVERED}'"
+
+
+class CVR_OT_render_compressive(_CompressiveRender, bpy.types.Operator):
+    """Render a fraction of the pixels of the current frame and recover the full frame"""
+
+    bl_idname = "cvr.render_compressive"
+    bl_label = "Render Compressive"
+
+
+class CVR_OT_render_compressive_animation(_CompressiveRender, bpy.types.Operator):
+    """Render the scene's frame range compressively and write the recovered frames"""
+
+    bl_idname = "cvr.render_compressive_animation"
+    bl_label = "Render Compressive Animation"
+
+    def frames(self, scene):
+        return list(range(scene.frame_start, scene.frame_end + 1, max(1, scene.frame_step)))
+
+    def output(self, context):
+        pattern = context.scene.cvr.output or preferences.default_output(context)
+        if "#" not in pattern:
+            stem, dot, extension = pattern.rpartition(".")
+            if dot and extension.lower() in ("exr", "png", "jpg", "jpeg", "tif", "tiff") and "/" not in extension:
+                pattern = f"{stem}_####.{extension}"
+            else:  # a folder
+                pattern = os.path.join(pattern, "frame_####.exr")
+        return bpy.path.abspath(pattern)
+
+
+class CVR_OT_recover_image(bpy.types.Operator):
+    """Recover the missing pixels of an image from a mask of the rendered ones (the compositing-mask workflow)"""
+
+    bl_idname = "cvr.recover_image"
+    bl_label = "Recover Image"
+    bl_options = {"REGISTER", "UNDO"}
+
+    image: StringProperty(name="Image", description="Image in Blender holding the rendered pixels")
+    image_path: StringProperty(name="Image File", subtype="FILE_PATH", description="...or an image file")
+    mask: StringProperty(name="Mask", description="Image in Blender, nonzero where rendered")
+    mask_path: StringProperty(name="Mask File", subtype="FILE_PATH", description="...or a mask file")
+    method: EnumProperty(name="Method", items=METHOD_ITEMS, default="ss")
+
+    def _load(self, name, path, what):
+        if name:
+            image = bpy.data.images.get(name)
+            if image is None:
+                raise ValueError(f"there is no image named {name!r}")
+            if len(image.pixels) == 0:
+                raise ValueError(f"image {name!r} holds no pixels")
+            return results.pixels_of(image), image
+        if path:
+            pixels, _, _ = image_io.read_image(bpy.path.abspath(path))
+            return pixels, None
+        raise ValueError(f"choose the {what}: an image in Blender or a file")
+
+    def execute(self, context):
+        try:
+            pixels, source = self._load(self.image, self.image_path, "image")
+            mask_pixels, _ = self._load(self.mask, self.mask_path, "mask")
+            mask = mask_pixels[..., : min(3, mask_pixels.shape[-1])].max(axis=-1) > 0
+            if mask.shape != pixels.shape[:2]:
+                raise ValueError(f"the image is {pixels.shape[1]}x{pixels.shape[0]}, the mask "
+                                 f"{mask.shape[1]}x{mask.shape[0]}")
+            colour = pixels[..., :3]
+            recovered = solvers.recover(colour, mask, self.method)
+        except (ValueError, OSError) as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        alpha = pixels[..., 3:4] if pixels.shape[-1] == 4 else np.ones(pixels.shape[:2] + (1,), np.float32)
+        name = f"{source.name if source else 'Image'} recovered"
+        image = results.image_from_pixels(name, np.concatenate([recovered, np.where(mask[..., None], alpha, 1.0)],
+                                                               axis=-1))
+        if source is not None and not source.is_float:
+            image.colorspace_settings.name = source.colorspace_settings.name
+        self.report({"INFO"}, f"Recovered {int((~mask).sum())} pixels into the image '{image.name}'")
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        return context.window_manager.invoke_props_dialog(self)
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop_search(self, "image", bpy.data, "images")
+        layout.prop(self, "image_path")
+        layout.prop_search(self, "mask", bpy.data, "images")
+        layout.prop(self, "mask_path")
+        layout.prop(self, "method")
+
+
+classes = (CVR_OT_render_compressive, CVR_OT_render_compressive_animation, CVR_OT_recover_image)

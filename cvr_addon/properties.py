@@ -1,0 +1,72 @@
+"""Scene settings of compressive rendering: ``scene.cvr``."""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+
+DISTRIBUTION_ITEMS = [
+    ("lps", "Low Discrepancy", "Anderson's linear pixel shuffle: evenly spread and progressive"),
+    ("random", "Random", "Uniformly random pixels (seeded)"),
+    ("poisson", "Poisson Disk", "Blue-noise pixels, no two close together"),
+    ("grid", "Grid", "A regular lattice, one pixel per k x k block (fraction 1/k^2)"),
+]
+METHOD_ITEMS = [
+    ("ss", "Spline (SS)", "Variational spline: best on smooth images such as volumes, and fast"),
+    ("tv", "Total Variation (TV)", "Keeps hard edges; slower, staircases smooth gradients"),
+    ("tgv", "TGV", "Edges and smooth ramps; the slowest"),
+    ("cs-wavelet", "CS-Wavelet", "Compressive sensing baseline (blurred wavelets)"),
+    ("cs-gradient", "CS-Gradient", "Compressive sensing baseline (gradient domain)"),
+]
+BACKEND_ITEMS = [
+    ("auto", "Automatic", "Grid for lattices, else the sparse camera where it can reproduce the scene camera, "
+     "else a full render"),
+    ("camera", "Sparse Camera", "Trace only the chosen pixels through an OSL camera (CPU, OptiX)"),
+    ("grid", "Low-Resolution Grid", "A low-resolution render of a lattice; every device"),
+    ("mask", "Full Render", "Render the whole frame and keep the chosen pixels (no time saved)"),
+]
+
+
+class CompressiveSettings(bpy.types.PropertyGroup):
+    enabled: BoolProperty(
+        name="Compressive Rendering", default=True,
+        description="Show and use the compressive render settings of this scene")
+    fraction: FloatProperty(
+        name="Pixels", default=0.25, min=0.01, max=1.0, subtype="FACTOR",
+        description="Fraction of the frame's pixels that are rendered")
+    distribution: EnumProperty(name="Distribution", items=DISTRIBUTION_ITEMS, default="lps")
+    seed: IntProperty(name="Seed", default=0, min=0, description="Random/Poisson seed, LPS ordering offset")
+    method: EnumProperty(name="Method", items=METHOD_ITEMS, default="ss")
+    smoothing: FloatProperty(
+        name="Smoothing", default=1e-2, min=1e-6, max=10.0, soft_max=1.0, precision=4,
+        description="SS: weight of the spline energy (more: smoother, less faithful to the rendered pixels)")
+    tolerance: FloatProperty(
+        name="Noise Tolerance", default=0.0, min=0.0, max=1.0, precision=4,
+        description="TV, TGV, CS: allowed RMS deviation from each rendered value (0: keep them exactly)")
+    backend: EnumProperty(name="Back-end", items=BACKEND_ITEMS, default="auto")
+    upscale: IntProperty(
+        name="Upscale", default=1, min=1, max=8,
+        description="Output at this many times the scene's resolution")
+    keep_sparse: BoolProperty(
+        name="Keep Sparse Pixels", default=False,
+        description="Also keep the rendered pixels as an image (and write them beside each animation frame)")
+    compare: BoolProperty(
+        name="Compare with Full Render", default=False,
+        description="Also render the full frame (costs a full render) to show the error image of the recovery")
+    output: StringProperty(
+        name="Output", default="", subtype="FILE_PATH",
+        description="Animation frames: # becomes the frame number; .exr keeps every pass. Empty: the "
+        "preferences' output folder")
+
+    def method_options(self) -> dict:
+        if self.method == "ss":
+            return {"lam": self.smoothing}
+        return {"eps": self.tolerance}
+
+
+def register():
+    bpy.types.Scene.cvr = bpy.props.PointerProperty(type=CompressiveSettings)
+
+
+def unregister():
+    del bpy.types.Scene.cvr

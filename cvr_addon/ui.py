@@ -1,0 +1,125 @@
+"""Properties > Render > Compressive Rendering, laid out as Cycles lays out its own panels."""
+
+from __future__ import annotations
+
+import bpy
+
+from .. import operators as library
+from .operators import CVR_OT_recover_image, CVR_OT_render_compressive, CVR_OT_render_compressive_animation
+
+
+def camera_backend_problem(scene) -> str | None:
+    """Why the sparse camera cannot render this scene, or None."""
+    try:
+        library.choose_backend(scene, "camera", None)
+    except library.SparseRenderError as error:
+        return str(error)
+    return None
+
+
+class CompressivePanel:
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "render"
+    COMPAT_ENGINES = {"CYCLES"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.engine in cls.COMPAT_ENGINES
+
+
+class RENDER_PT_compressive(CompressivePanel, bpy.types.Panel):
+    bl_label = "Compressive Rendering"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw_header(self, context):
+        self.layout.prop(context.scene.cvr, "enabled", text="")
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.scene.cvr
+        layout.active = settings.enabled
+        column = layout.column()
+        column.active = settings.upscale == 1
+        column.prop(settings, "fraction")
+        column.prop(settings, "distribution")
+        layout.prop(settings, "method")
+        row = layout.row(align=True)
+        row.operator(CVR_OT_render_compressive.bl_idname, icon="RENDER_STILL")
+        row.operator(CVR_OT_render_compressive_animation.bl_idname, text="Animation", icon="RENDER_ANIMATION")
+        layout.operator(CVR_OT_recover_image.bl_idname, icon="IMAGE_DATA")
+
+
+class RENDER_PT_compressive_pixels(CompressivePanel, bpy.types.Panel):
+    bl_label = "Pixels"
+    bl_parent_id = "RENDER_PT_compressive"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.scene.cvr
+        layout.active = settings.enabled
+        layout.prop(settings, "seed")
+        layout.prop(settings, "backend")
+        problem = camera_backend_problem(context.scene)
+        if problem and settings.backend in ("auto", "camera"):
+            box = layout.box()
+            box.label(text="Sparse camera unavailable:", icon="ERROR" if settings.backend == "camera" else "INFO")
+            for line in _wrap(problem, 48):
+                box.label(text=line)
+        if settings.distribution == "grid" or settings.upscale > 1:
+            layout.label(text="Grid: frame size must divide by the lattice factor", icon="INFO")
+
+
+class RENDER_PT_compressive_recovery(CompressivePanel, bpy.types.Panel):
+    bl_label = "Recovery"
+    bl_parent_id = "RENDER_PT_compressive"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.scene.cvr
+        layout.active = settings.enabled
+        if settings.method == "ss":
+            layout.prop(settings, "smoothing")
+        else:
+            layout.prop(settings, "tolerance")
+        if settings.method in ("tgv", "cs-wavelet", "cs-gradient"):
+            layout.label(text="Slow at full HD: minutes per frame", icon="TIME")
+
+
+class RENDER_PT_compressive_output(CompressivePanel, bpy.types.Panel):
+    bl_label = "Output"
+    bl_parent_id = "RENDER_PT_compressive"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.scene.cvr
+        layout.active = settings.enabled
+        layout.prop(settings, "upscale")
+        layout.prop(settings, "keep_sparse")
+        layout.prop(settings, "compare")
+        layout.prop(settings, "output")
+
+
+def _wrap(text: str, width: int) -> list[str]:
+    lines, line = [], ""
+    for word in text.split():
+        if line and len(line) + 1 + len(word) > width:
+            lines.append(line)
+            line = word
+        else:
+            line = f"{line} {word}".strip()
+    return lines + ([line] if line else [])
+
+
+classes = (RENDER_PT_compressive, RENDER_PT_compressive_pixels, RENDER_PT_compressive_recovery,
+           RENDER_PT_compressive_output)

@@ -1,0 +1,65 @@
+"""Long work off Blender's main thread: the recovery of a sparse render as a cancellable job.
+
+The render itself must run on the main thread (``bpy`` is not thread-safe);
+the recovery is numpy and scipy, which release the GIL, so it runs in a worker
+thread while the UI stays responsive. The UI thread polls :attr:`progress` and
+:attr:`done` (a modal operator's timer) and may :meth:`cancel`: the worker
+stops at its next solver iteration and the job ends with no result.
+"""
+
+from __future__ import annotations
+
+import threading
+
+from .recovery import recover_channels
+
+
+class RecoveryCancelled(Exception):
+    """The job was cancelled before the recovery finished."""
+
+
+class RecoveryJob:
+    """``recover_channels`` of one sparse render in a worker thread."""
+
+    def __init__(self, pixels, channels, mask, method: str = "ss", options: dict | None = None):
+        self._arguments = (pixels, list(channels), mask, method, dict(options or {}))
+        self._cancel = threading.Event()
+        self._thread = None
+        self.progress = 0.0
+        self.result = None
+        self.error = None
+
+    def _report(self, fraction: float) -> None:
+        if self._cancel.is_set():
+            raise RecoveryCancelled
+        self.progress = fraction
+
+    def _run(self) -> None:
+        pixels, channels, mask, method, options = self._arguments
+        try:
+            self.result = recover_channels(pixels, channels, mask, method, progress=self._report, **options)
+        except RecoveryCancelled:
+            self.error = RecoveryCancelled("cancelled")
+        except Exception as error:  # handed to the UI thread, which reports it
+            self.error = error
+
+    def start(self) -> "RecoveryJob":
+        self._thread = threading.Thread(target=self._run, name="cvr-recovery", daemon=True)
+        self._thread.start()
+        return self
+
+    def cancel(self) -> None:
+        self._cancel.set()
+
+    @property
+    def cancelled(self) -> bool:
+        return self._cancel.is_set()
+
+    @property
+    def done(self) -> bool:
+        return self._thread is not None and not self._thread.is_alive()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        if self._thread is not None:
+            self._thread.join(timeout)
+        return self.done

@@ -1,0 +1,133 @@
+"""A compressive render of a still or of frames, advanced one step at a time by a timer.
+
+Each :meth:`CompressiveTask.step` does a bounded piece of work on the main
+thread: render the next frame's pixels (``bpy`` must render on the main
+thread), or look at the recovery running in its worker thread, or write the
+finished frame. A modal operator calls ``step`` on every timer event, so the UI
+stays responsive while frames recover; ``cancel`` stops the recovery at its
+next iteration. Frames are written under a temporary name and renamed, so a
+cancel never leaves half a file; the scene's current frame is put back when
+the task ends, however it ends.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+from .compressive import CompressiveFrame
+from .jobs import RecoveryJob
+from .output import frame_path, write_frame
+from .sparse import render_sparse
+
+RUNNING, FINISHED, CANCELLED = "RUNNING", "FINISHED", "CANCELLED"
+
+
+class CompressiveTask:
+    """Render and recover ``frames`` of ``scene`` (None: the current frame only).
+
+    ``render_options`` go to :func:`render_sparse` (fraction, distribution,
+    seed, backend, samples, scale); ``method`` and ``options`` to the recovery.
+    ``output`` (a path, ``#`` for the frame number) is written for each frame
+    if given; ``on_frame(frame: CompressiveFrame)`` is called for each frame.
+    """
+
+    def __init__(self, scene, *, render_options: dict, method: str = "ss", options: dict | None = None,
+                 frames=None, output=None, on_frame: Callable[[CompressiveFrame], None] | None = None):
+        self.scene = scene
+        self.render_options = dict(render_options)
+        self.method = method
+        self.options = dict(options or {})
+        self.frames = list(frames) if frames is not None else [scene.frame_current]
+        self.output = output
+        self.on_frame = on_frame
+        self.original_frame = scene.frame_current
+        self.written = []
+        self.status = "starting"
+        self._index = 0
+        self._sparse = None
+        self._job = None
+        self._started = None
+        self._state = RUNNING
+
+    @property
+    def progress(self) -> float:
+        """Fraction of the task done, 0..1 (a frame's render counts half, its recovery half)."""
+        if self._state == FINISHED:
+            return 1.0
+        within = 0.0
+        if self._job is not None:
+            within = 0.5 + 0.5 * self._job.progress
+        return (self._index + within) / max(1, len(self.frames))
+
+    def _restore_frame(self) -> None:
+        if self.scene.frame_current != self.original_frame:
+            self.scene.frame_set(self.original_frame)
+
+    def _finish(self, state: str) -> str:
+        self._state = state
+        self._restore_frame()
+        return state
+
+    def cancel(self) -> str:
+        if self._job is not None:
+            self._job.cancel()
+            self._job.wait()
+        self._job = None
+        self.status = "cancelled"
+        return self._finish(CANCELLED)
+
+    def step(self) -> str:
+        """Advance the task; returns RUNNING, FINISHED or CANCELLED (errors are raised, frame restored)."""
+        if self._state != RUNNING:
+            return self._state
+        try:
+            return self._advance()
+        except BaseException:
+            if self._job is not None:
+                self._job.cancel()
+            self._finish(CANCELLED)
+            raise
+
+    def _advance(self) -> str:
+        if self._job is None:
+            if self._index >= len(self.frames):
+                self.status = "done"
+                return self._finish(FINISHED)
+            number = self.frames[self._index]
+            if self.scene.frame_current != number:
+                self.scene.frame_set(number)
+            self.status = f"frame {number}: rendering"
+            self._started = time.perf_counter()
+            self._sparse = render_sparse(self.scene, **self.render_options)
+            self._job = RecoveryJob(self._sparse.pixels, self._sparse.channels, self._sparse.mask, self.method,
+                                    self.options).start()
+            self.status = f"frame {number}: recovering with {self.method}"
+            return RUNNING
+        if not self._job.done:
+            return RUNNING
+        job, self._job = self._job, None
+        if job.error is not None:
+            raise job.error
+        frame = CompressiveFrame(sparse=self._sparse, recovered=job.result, render_seconds=self._sparse.seconds,
+                                 recovery_seconds=time.perf_counter() - self._started - self._sparse.seconds)
+        number = self.frames[self._index]
+        if self.output:
+            path = frame_path(self.output, number)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write_frame(path, frame.recovered, frame.channels, self.scene)
+            self.written.append(path)
+        if self.on_frame:
+            self.on_frame(frame)
+        self._index += 1
+        self.status = f"frame {number}: done"
+        return RUNNING
+
+    def run(self, poll_seconds: float = 0.05) -> str:
+        """Step until the end (the blocking path: scripts, tests, the operator's execute)."""
+        state = self.step()
+        while state == RUNNING:
+            if self._job is not None:
+                self._job.wait(poll_seconds)
+            state = self.step()
+        return state
