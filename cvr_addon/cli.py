@@ -25,8 +25,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from .. import solvers
 from ..solvers import image_io
 from ..solvers.masks import DISTRIBUTIONS

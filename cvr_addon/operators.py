@@ -8,8 +8,6 @@ manager's progress, Esc to cancel. Without a window (``blender --background``)
 they run to the end in ``execute``.
 """
 
-from __future__ import annotations
-
 import os
 
 import bpy
@@ -66,7 +64,7 @@ class _CompressiveRender:
         return CompressiveTask(
             scene, render_options=render_options(settings), method=settings.method,
             options=recovery_options(context, settings), frames=self.frames(scene), output=self.output(context),
-            on_frame=on_frame)
+            keep_sparse=settings.keep_sparse, on_frame=on_frame)
 
     def execute(self, context):
         try:
@@ -135,7 +133,7 @@ class _CompressiveRender:
 
     def summary(self, task) -> str:
         if task.written:
-            return f"Compressive render: wrote {len(task.written)} frame(s), last {task.written[-1]}"
+            return f"Compressive render: wrote {len(task.written)} file(s), last {task.written[-1]}"
         return f"Compressive render: recovered frame in the image '{results.RECOVERED}'"
 
 

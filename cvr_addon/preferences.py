@@ -1,7 +1,5 @@
 """Add-on preferences: recovery threads and the default output folder."""
 
-from __future__ import annotations
-
 import os
 
 import bpy

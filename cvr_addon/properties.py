@@ -1,6 +1,8 @@
-"""Scene settings of compressive rendering: ``scene.cvr``."""
+"""Scene settings of compressive rendering: ``scene.cvr``.
 
-from __future__ import annotations
+No ``from __future__ import annotations`` in the modules that declare
+properties: Blender reads the annotations as objects.
+"""
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty

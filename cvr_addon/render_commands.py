@@ -3,10 +3,7 @@
 from __future__ import annotations
 
 import re
-import time
 from pathlib import Path
-
-import numpy as np
 
 from .. import solvers
 from ..solvers import image_io
@@ -56,13 +53,6 @@ def _progress(text: str) -> None:
     print(f"  {text}", flush=True)
 
 
-def _sparse_channels(frame):
-    """Every rendered channel plus the mask, for --keep-sparse."""
-    sparse = frame.sparse
-    pixels = np.concatenate([sparse.pixels, sparse.mask[..., None].astype(np.float32)], axis=-1)
-    return pixels, [*sparse.channels, "Mask.V"]
-
-
 def command_render(args, method_options: dict) -> None:
     from .. import operators
 
@@ -88,8 +78,8 @@ def command_render(args, method_options: dict) -> None:
             raise RenderCommandError(f"{path}: the folder {path.parent} does not exist")
         operators.write_frame(path, frame.recovered, frame.channels, scene)
         if args.keep_sparse is not None:
-            pixels, names = _sparse_channels(frame)
-            image_io.write_image(args.keep_sparse / f"{path.stem}.sparse.exr", pixels, names)
+            pixels, names = operators.sparse_layers(frame.sparse)
+            image_io.write_image(args.keep_sparse / operators.sparse_path(path).name, pixels, names)
         sparse = frame.sparse
         h, w = sparse.shape
         print(f"frame {number}: rendered {sparse.count} of {w}x{h} pixels ({sparse.count / (w * h):.1%}, "

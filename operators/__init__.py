@@ -6,7 +6,7 @@ imports where Blender is absent.
 
 from .compressive import CompressiveFrame, render_compressive
 from .errors import SparseRenderError
-from .output import frame_path, write_frame
+from .output import frame_path, sparse_layers, sparse_path, write_frame
 from .recovery import combined_channels, recover_channels
 from .render_output import RenderCancelled, pass_groups
 from .sparse import BACKENDS, SparseRender, choose_backend, frame_shape, refine, render_sparse
@@ -14,5 +14,5 @@ from .sparse import BACKENDS, SparseRender, choose_backend, frame_shape, refine,
 __all__ = [
     "BACKENDS", "CompressiveFrame", "RenderCancelled", "SparseRender", "SparseRenderError", "choose_backend",
     "combined_channels", "frame_path", "frame_shape", "pass_groups", "recover_channels", "refine",
-    "render_compressive", "render_sparse", "write_frame",
+    "render_compressive", "render_sparse", "sparse_layers", "sparse_path", "write_frame",
 ]

@@ -77,6 +77,18 @@ def write_display_image(path, rgba: np.ndarray, scene) -> Path:
     return path
 
 
+def sparse_layers(sparse) -> tuple[np.ndarray, list]:
+    """Every rendered channel of a SparseRender plus its mask as ``Mask.V``: what a recovery needs."""
+    pixels = np.concatenate([sparse.pixels, sparse.mask[..., None].astype(np.float32)], axis=-1)
+    return pixels, [*sparse.channels, "Mask.V"]
+
+
+def sparse_path(path) -> Path:
+    """Where the sparse pixels of the frame written to ``path`` go: ``name.sparse.exr`` beside it."""
+    path = Path(path)
+    return path.with_name(f"{path.stem}.sparse.exr")
+
+
 def write_frame(path, pixels: np.ndarray, channels, scene) -> Path:
     """Write a recovered frame: all passes to EXR, the Combined pass to display formats."""
     path = Path(path)

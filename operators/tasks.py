@@ -17,7 +17,8 @@ from typing import Callable
 
 from .compressive import CompressiveFrame
 from .jobs import RecoveryJob
-from .output import frame_path, write_frame
+from ..solvers import image_io
+from .output import frame_path, sparse_layers, sparse_path, write_frame
 from .sparse import render_sparse
 
 RUNNING, FINISHED, CANCELLED = "RUNNING", "FINISHED", "CANCELLED"
@@ -29,17 +30,20 @@ class CompressiveTask:
     ``render_options`` go to :func:`render_sparse` (fraction, distribution,
     seed, backend, samples, scale); ``method`` and ``options`` to the recovery.
     ``output`` (a path, ``#`` for the frame number) is written for each frame
-    if given; ``on_frame(frame: CompressiveFrame)`` is called for each frame.
+    if given, with the rendered pixels beside it (``name.sparse.exr``) if
+    ``keep_sparse``; ``on_frame(frame: CompressiveFrame)`` is called for each frame.
     """
 
     def __init__(self, scene, *, render_options: dict, method: str = "ss", options: dict | None = None,
-                 frames=None, output=None, on_frame: Callable[[CompressiveFrame], None] | None = None):
+                 frames=None, output=None, keep_sparse: bool = False,
+                 on_frame: Callable[[CompressiveFrame], None] | None = None):
         self.scene = scene
         self.render_options = dict(render_options)
         self.method = method
         self.options = dict(options or {})
         self.frames = list(frames) if frames is not None else [scene.frame_current]
         self.output = output
+        self.keep_sparse = keep_sparse
         self.on_frame = on_frame
         self.original_frame = scene.frame_current
         self.written = []
@@ -117,6 +121,9 @@ class CompressiveTask:
             path.parent.mkdir(parents=True, exist_ok=True)
             write_frame(path, frame.recovered, frame.channels, self.scene)
             self.written.append(path)
+            if self.keep_sparse:
+                pixels, names = sparse_layers(frame.sparse)
+                self.written.append(image_io.write_image(sparse_path(path), pixels, names))
         if self.on_frame:
             self.on_frame(frame)
         self._index += 1

@@ -92,7 +92,8 @@ def test_installed_extension_in_blender(extension_zip, tmp_path):
     assert facts["cancel"]["frame"] == 5
 
     assert facts["animation"]["state"] == ["FINISHED"]
-    assert facts["animation"]["files"] == ["frame_0001.exr", "frame_0002.exr"]
+    assert facts["animation"]["files"] == ["frame_0001.exr", "frame_0001.sparse.exr", "frame_0002.exr",
+                                           "frame_0002.sparse.exr"]
     assert facts["animation"]["frame"] == 5
 
     assert facts["recover_image"] == ["FINISHED"] and facts["recover_image_vs_library"] < 1e-5
