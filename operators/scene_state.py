@@ -11,6 +11,7 @@ to the file, the "Render Result" image, is removed again if it was not there.
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 from contextlib import contextmanager
@@ -59,7 +60,7 @@ def render_copy(scene):
     import bpy
 
     had_render_result = "Render Result" in bpy.data.images
-    folder = Path(tempfile.mkdtemp(prefix="cvr-render-"))
+    folder = Path(tempfile.mkdtemp(prefix=f"cvr-render-{os.getpid()}-"))
     copy = scene.copy()
     copy.name = f"{scene.name} (compressive render)"
     setup = RenderCopy(copy, folder)

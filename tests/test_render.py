@@ -9,6 +9,7 @@ in the wrong place differs by the image's own variation, many times more.
 from __future__ import annotations
 
 import math
+import os
 import tempfile
 from pathlib import Path
 
@@ -197,7 +198,8 @@ def test_progressive_refinement_renders_only_new_pixels(scene, monkeypatch):
 
 
 def _cvr_temp_folders():
-    return set(Path(tempfile.gettempdir()).glob("cvr-render-*"))
+    """This process's temporary render folders (other test workers render at the same time)."""
+    return set(Path(tempfile.gettempdir()).glob(f"cvr-render-{os.getpid()}-*"))
 
 
 @pytest.mark.parametrize("backend,distribution", [("camera", "lps"), ("grid", "grid"), ("mask", "random")])
