@@ -7,8 +7,8 @@ imports where Blender is absent.
 from .compressive import CompressiveFrame, render_compressive
 from .errors import SparseRenderError
 from .output import frame_path, sparse_layers, sparse_path, write_frame
-from .recovery import combined_channels, recover_channels
-from .render_output import RenderCancelled, pass_groups
+from ..solvers.passes import combined_channels, pass_groups, recover_channels
+from .render_output import RenderCancelled
 from .sparse import BACKENDS, SparseRender, choose_backend, frame_shape, refine, render_sparse
 
 __all__ = [

@@ -8,7 +8,7 @@ from typing import Callable
 
 import numpy as np
 
-from .recovery import recover_channels
+from ..solvers.passes import recover_channels
 from .sparse import SparseRender, render_sparse
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import threading
 
-from .recovery import recover_channels
+from ..solvers.passes import recover_channels
 
 
 class RecoveryCancelled(Exception):

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..solvers import image_io
-from .recovery import combined_channels
+from ..solvers.passes import combined_channels
 
 
 def frame_path(pattern, frame: int) -> Path:

@@ -4,7 +4,7 @@ The render is written as a 32-bit multilayer EXR into the caller's temporary
 folder (the only way ``bpy`` hands over all passes without a UI) and read with
 OpenImageIO. Compositing and the sequencer are switched off for it: they would
 work on the rendered pixels as if they were a picture, which a compact render
-is not. Every setting touched is recorded in the :class:`SceneChanges`.
+is not. Only the temporary copy of the scene is changed (see ``scene_state``).
 """
 
 from __future__ import annotations
@@ -49,12 +49,3 @@ def render_layers(setup, name: str) -> tuple[np.ndarray, list[str]]:
         raise RuntimeError(f"Blender finished the render of {scene.name!r} but wrote no image")
     pixels, channels, _ = image_io.read_image(path)
     return pixels, channels
-
-
-def pass_groups(channels) -> dict[str, list[int]]:
-    """Channel indices per pass: ``"ViewLayer.Combined.R"`` belongs to ``"ViewLayer.Combined"``."""
-    groups: dict[str, list[int]] = {}
-    for index, channel in enumerate(channels):
-        group = channel.rsplit(".", 1)[0] if "." in channel else channel
-        groups.setdefault(group, []).append(index)
-    return groups

@@ -24,7 +24,7 @@ from ..solvers import masks
 from . import camera_backend, grid_backend, mask_backend
 from .camera_view import UnsupportedCamera, scene_camera, view_plane
 from .errors import SparseRenderError
-from .render_output import pass_groups
+from ..solvers.passes import pass_groups
 from .scene_state import render_copy
 
 BACKENDS = ("auto", "camera", "grid", "mask")

@@ -1,4 +1,7 @@
-"""Recover every pass of a sparse render into full frames.
+"""Passes of a render as named channels, and their recovery pass by pass.
+
+Channels are named as Blender writes them: ``"ViewLayer.Combined.R"`` is
+channel R of pass Combined of view layer ViewLayer.
 
 Each pass is recovered on its own (colour channels of one pass together), so
 a method never couples, say, depth with colour. Passes whose values must not be
@@ -13,11 +16,19 @@ import inspect
 
 import numpy as np
 
-from .. import solvers
-from ..solvers import fill
-from .render_output import pass_groups
+from . import fill
+from .recover import METHODS, recover
 
 NEAREST_PASSES = ("Depth", "Z", "IndexOB", "IndexMA", "CryptoObject", "CryptoMaterial", "CryptoAsset")
+
+
+def pass_groups(channels) -> dict[str, list[int]]:
+    """Channel indices per pass: ``"ViewLayer.Combined.R"`` belongs to ``"ViewLayer.Combined"``."""
+    groups: dict[str, list[int]] = {}
+    for index, channel in enumerate(channels):
+        group = channel.rsplit(".", 1)[0] if "." in channel else channel
+        groups.setdefault(group, []).append(index)
+    return groups
 
 
 def _keeps_values(group: str) -> bool:
@@ -34,8 +45,7 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
     """
     out = np.empty(pixels.shape, dtype=np.float32)
     groups = list(pass_groups(channels).items())
-    takes_callback = "callback" in inspect.signature(solvers.METHODS[method]).parameters if method in \
-        solvers.METHODS else False
+    takes_callback = method in METHODS and "callback" in inspect.signature(METHODS[method]).parameters
     for done, (group, index) in enumerate(groups):
         if progress:
             progress(done / len(groups))
@@ -49,7 +59,7 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
             def step(iteration, *_, _done=done):
                 progress((_done + 1 - 1 / (1 + 0.05 * iteration)) / len(groups))
             extra["callback"] = step
-        out[..., index] = solvers.recover(stack, mask, method, **extra)
+        out[..., index] = recover(stack, mask, method, **extra)
     if progress:
         progress(1.0)
     return out
@@ -61,4 +71,4 @@ def combined_channels(channels, layer: str | None = None) -> list[int]:
         view_layer, _, name = group.rpartition(".")
         if name == "Combined" and (layer is None or view_layer == layer):
             return index
-    raise KeyError("the render has no Combined pass")
+    raise KeyError("the image has no Combined pass (channels named like ViewLayer.Combined.R)")
