@@ -21,7 +21,7 @@ from pathlib import Path
 
 SOURCE_ROOT = Path(__file__).resolve().parent.parent
 PACKAGE_DIRS = ("cvr_addon", "operators", "solvers")
-PACKAGE_FILES = ("__init__.py", "blender_manifest.toml", "README.md")
+PACKAGE_FILES = ("__init__.py", "blender_manifest.toml", "README.md", "cvr_batch.py")
 
 #: Blender platform -> pip platform tag (the oldest OS Blender 4.5 supports that the wheels allow)
 PLATFORMS = {

@@ -110,20 +110,46 @@ def command_mask(args) -> None:
 
 
 def command_recover(args) -> None:
+    if args.mask is None and args.scale is None:
+        return command_recover_sparse(args)
+    if len(args.input) != 1 or args.output is None:
+        raise CommandError("with --mask or --scale give one image and -o OUT")
+    args.method = args.method or "ss"
     options = _method_options(args)
-    values, names, _ = image_io.read_image(args.input)
+    source = args.input[0]
+    values, names, _ = image_io.read_image(source)
     start = time.perf_counter()
     if args.scale is not None:
         recovered = solvers.upscale(values, args.scale, args.method, **options)
     else:
         mask = image_io.read_mask(args.mask)
         if mask.shape != values.shape[:2]:
-            raise CommandError(f"{args.input} is {values.shape[1]}x{values.shape[0]} but the mask "
+            raise CommandError(f"{source} is {values.shape[1]}x{values.shape[0]} but the mask "
                                f"{args.mask} is {mask.shape[1]}x{mask.shape[0]}")
         recovered = solvers.recover(values, mask, args.method, **options)
     seconds = time.perf_counter() - start
     image_io.write_image(args.output, recovered, names)
     print(f"{args.output}: recovered with {args.method} in {seconds:.2f} s")
+
+
+def command_recover_sparse(args) -> None:
+    """Sparse-render files (``cvr render --sparse-only``): the file says how; flags override."""
+    from .recover_sequence import recover_sequence
+
+    options = None  # the file's method and options
+    if args.method:
+        options = _method_options(args)
+    elif any(getattr(args, option) is not None for option in METHOD_FLAGS):
+        raise CommandError("method options need --method (otherwise each file's own method and options are used)")
+    result = recover_sequence(args.input, args.output, method=args.method, options=options, jobs=args.jobs,
+                              overwrite=args.overwrite)
+    for path in result.written:
+        print(f"{path}: recovered")
+    for source, reason in result.failed:
+        print(f"cvr recover: error: {reason}" if str(source) in reason else f"cvr recover: error: {source}: {reason}",
+              file=sys.stderr)
+    if result.failed:
+        raise SystemExit(2)
 
 
 def command_eval(args) -> None:
@@ -180,13 +206,18 @@ def build_parser() -> argparse.ArgumentParser:
     recover = sub.add_parser("recover", help="recover a frame from its rendered pixels",
                              description="Recover the missing pixels of SPARSE (only the pixels the mask marks "
                              "are read, whatever the others hold), or upscale a low-resolution frame.")
-    recover.add_argument("input", type=Path, metavar="SPARSE", help="image holding the rendered pixels")
-    source = recover.add_mutually_exclusive_group(required=True)
+    recover.add_argument("input", type=Path, nargs="+", metavar="SPARSE",
+                         help="sparse-render EXR(s) from `cvr render --sparse-only` (a list, or a pattern with #), "
+                         "or one image holding the rendered pixels with --mask / --scale")
+    source = recover.add_mutually_exclusive_group()
     source.add_argument("--mask", type=Path, help="mask image: nonzero means rendered")
     source.add_argument("--scale", type=_positive_int, metavar="K", help="upscale a full low-resolution frame by K")
-    recover.add_argument("-o", "--output", required=True, type=Path, help="output image; format from extension")
-    recover.add_argument("--method", choices=list(solvers.METHODS), default="ss", help="recovery method "
-                         "(default ss)")
+    recover.add_argument("-o", "--output", type=Path, help="output image; format from extension; # becomes the "
+                         "frame number (default for sparse renders: NAME.exr beside NAME.sparse.exr)")
+    recover.add_argument("--method", choices=list(solvers.METHODS), default=None, help="recovery method "
+                         "(default: the sparse render's, else ss)")
+    recover.add_argument("--jobs", type=_positive_int, help="frames recovered at once (default: one per core)")
+    recover.add_argument("--overwrite", action="store_true", help="recover frames whose output exists too")
     add_method_flags(recover)
     recover.set_defaults(run=command_recover)
 

@@ -14,17 +14,23 @@ class RenderCommandError(ValueError):
 
 
 def parse_frames(text: str | None) -> list[int] | None:
-    """``"5"`` or ``"1-10"`` as a list of frames; None for the scene's current frame."""
+    """``"5"``, ``"1-10"``, ``"1..10"``, ``"1-10:2"`` (every 2nd) or a comma list of those; None: current frame."""
     if text is None:
         return None
-    match = re.fullmatch(r"\s*(-?\d+)\s*(?:-\s*(-?\d+)\s*)?", text)
-    if not match:
-        raise RenderCommandError(f"--frames must look like 12 or 1-10, got {text!r}")
-    first = int(match.group(1))
-    last = int(match.group(2)) if match.group(2) is not None else first
-    if last < first:
-        raise RenderCommandError(f"--frames {text}: the last frame comes before the first")
-    return list(range(first, last + 1))
+    frames = []
+    for item in text.split(","):
+        match = re.fullmatch(r"\s*(-?\d+)\s*(?:(?:-|\.\.)\s*(-?\d+)\s*)?(?::\s*(\d+)\s*)?", item)
+        if not match:
+            raise RenderCommandError(f"--frames must look like 12, 1-10, 1-10:2 or 1,5-7, got {text!r}")
+        first = int(match.group(1))
+        last = int(match.group(2)) if match.group(2) is not None else first
+        step = int(match.group(3) or 1)
+        if last < first:
+            raise RenderCommandError(f"--frames {item.strip()}: the last frame comes before the first")
+        if step < 1:
+            raise RenderCommandError(f"--frames {item.strip()}: the step must be at least 1")
+        frames.extend(n for n in range(first, last + 1, step) if n not in frames)
+    return frames
 
 
 def _bpy():
@@ -36,8 +42,13 @@ def _bpy():
     return bpy
 
 
-def _open_blend(path: Path):
+def _open_blend(path: Path | None):
+    """The scene to render: the .blend opened from ``path``, or (inside Blender) the one already open."""
     bpy = _bpy()
+    if path is None:
+        if not bpy.data.filepath:
+            raise RenderCommandError("give SCENE.blend (no .blend file is open)")
+        return bpy.context.scene
     if not path.is_file():
         raise RenderCommandError(f"{path}: no such file")
     if path.suffix.lower() != ".blend":
@@ -49,33 +60,66 @@ def _open_blend(path: Path):
     return bpy.context.scene
 
 
+def _sparse_settings(args, scene, sparse, frame: int, method_options: dict) -> dict:
+    camera = scene.camera
+    return {
+        "frame": frame, "resolution": f"{sparse.shape[1]}x{sparse.shape[0]}", "scene": scene.name,
+        "blendfile": Path(bpy_filepath()).name, "camera": camera.name if camera else None,
+        "fraction": round(sparse.count / sparse.mask.size, 6), "distribution": args.distribution,
+        "seed": args.seed, "backend": sparse.backend, "scale": args.scale, "samples": args.samples,
+        "method": args.method, "method_options": method_options,
+    }
+
+
+def bpy_filepath() -> str:
+    import bpy
+
+    return bpy.data.filepath
+
+
 def _progress(text: str) -> None:
     print(f"  {text}", flush=True)
 
 
 def command_render(args, method_options: dict) -> None:
     from .. import operators
+    from ..solvers.sparse_file import write_sparse
 
-    scene = _open_blend(Path(args.scene))
+    scene = _open_blend(args.scene)
     frames = parse_frames(args.frames) or [scene.frame_current]
     if len(frames) > 1 and "#" not in str(args.output):
         raise RenderCommandError("-o needs # where the frame number goes when rendering several frames "
                                  "(e.g. out_####.exr)")
+    if args.sparse_only and Path(args.output).suffix.lower() != ".exr":
+        raise RenderCommandError("--sparse-only writes multilayer EXR: give -o NAME.exr")
     if args.keep_sparse is not None:
         args.keep_sparse.mkdir(parents=True, exist_ok=True)
-    fraction = args.fraction if args.fraction is not None or args.scale > 1 else 0.25
+    fraction, distribution = args.fraction, args.distribution
+    if fraction is None:  # with --scale K: the lattice of a render at the scene's resolution
+        fraction, distribution = (1.0 / args.scale**2, "grid") if args.scale > 1 else (0.25, distribution)
+    args.distribution = distribution
     for number in frames:
+        path = operators.frame_path(args.output, number)
+        path.parent.mkdir(parents=True, exist_ok=True)  # as Blender does for its render output
+        if path.exists() and not args.overwrite:
+            print(f"frame {number}: {path} exists, skipped (--overwrite to render it again)", flush=True)
+            continue
         scene.frame_set(number)
+        render_options = dict(fraction=fraction, distribution=distribution, seed=args.seed, backend=args.backend,
+                              samples=args.samples, scale=args.scale, report=_progress)
         try:
-            frame = operators.render_compressive(
-                scene, fraction=fraction, distribution=args.distribution, seed=args.seed,
-                method=args.method, options=method_options, backend=args.backend, samples=args.samples,
-                scale=args.scale, report=_progress)
+            if args.sparse_only:
+                sparse = operators.render_sparse(scene, **render_options)
+                write_sparse(path, sparse.pixels, sparse.channels, sparse.mask,
+                             _sparse_settings(args, scene, sparse, number, method_options))
+                h, w = sparse.shape
+                print(f"frame {number}: rendered {sparse.count} of {w}x{h} pixels ({sparse.count / (w * h):.1%}, "
+                      f"{sparse.backend} back-end) in {sparse.seconds:.2f} s -> {path}", flush=True)
+                continue
+            frame = operators.render_compressive(scene, method=args.method, options=method_options,
+                                                 **render_options)
         except operators.RenderCancelled as error:
             raise RenderCommandError(str(error)) from None
-        path = operators.frame_path(args.output, number)
-        if not path.parent.is_dir():
-            raise RenderCommandError(f"{path}: the folder {path.parent} does not exist")
         operators.write_frame(path, frame.recovered, frame.channels, scene)
         if args.keep_sparse is not None:
             pixels, names = operators.sparse_layers(frame.sparse)
@@ -128,7 +172,8 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
         "render", help="render a .blend compressively and recover the frames",
         description="Render a fraction of the pixels of each frame of SCENE with Blender (the bpy module), "
         "recover the rest and write OUT. The .blend file is never modified.")
-    render.add_argument("scene", type=Path, metavar="SCENE.blend")
+    render.add_argument("scene", type=Path, metavar="SCENE.blend", nargs="?",
+                        help="the scene file (inside Blender: omit it to render the open file)")
     render.add_argument("-o", "--output", required=True, type=Path,
                         help="output image: .exr keeps every pass, .png/.jpg/.tif the Combined pass through the "
                         "scene's view transform; # becomes the frame number (out_####.exr)")
@@ -143,7 +188,12 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
     render.add_argument("--samples", type=positive_int, help="samples per pixel (default: the scene's)")
     render.add_argument("--scale", type=positive_int, default=1, metavar="K",
                         help="upscale: the output is K times the scene's resolution")
-    render.add_argument("--frames", help="frame or range A-B (default: the scene's current frame)")
+    render.add_argument("--frames", help="frames: 12, 1-10, 1-10:2 (a step), 1,5-7 (default: the current frame)")
+    render.add_argument("--overwrite", action="store_true",
+                        help="render frames whose output exists too (default: skip them, to resume)")
+    render.add_argument("--sparse-only", action="store_true",
+                        help="write the rendered pixels of each frame (every pass, the mask and the settings) "
+                        "as a multilayer EXR for `cvr recover`, and recover nothing")
     render.add_argument("--keep-sparse", type=Path, metavar="DIR",
                         help="also write the rendered pixels and the mask (EXR) into DIR")
     add_method_flags(render)

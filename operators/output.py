@@ -17,19 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from ..solvers import image_io
+from ..solvers.image_io import frame_path  # noqa: F401  (re-exported)
 from ..solvers.passes import combined_channels
-
-
-def frame_path(pattern, frame: int) -> Path:
-    """``#`` runs in ``pattern`` become the zero-padded frame number, as in Blender's output path."""
-    text = str(pattern)
-    if "#" not in text:
-        return Path(text)
-    start = text.rindex("#")
-    end = start
-    while start > 0 and text[start - 1] == "#":
-        start -= 1
-    return Path(text[:start] + str(frame).zfill(end - start + 1) + text[end + 1:])
 
 
 def _copy_colour_settings(source, target) -> None:

@@ -178,6 +178,18 @@ def write_image(path, pixels, channel_names=None, attributes=None, *, bit_depth:
     return path
 
 
+def frame_path(pattern, frame: int) -> Path:
+    """``#`` runs in ``pattern`` become the zero-padded frame number, as in Blender's output path."""
+    text = str(pattern)
+    if "#" not in text:
+        return Path(text)
+    start = text.rindex("#")
+    end = start
+    while start > 0 and text[start - 1] == "#":
+        start -= 1
+    return Path(text[:start] + str(frame).zfill(end - start + 1) + text[end + 1:])
+
+
 def read_mask(path) -> np.ndarray:
     """A mask image: True where any channel is nonzero."""
     pixels, _, _ = read_image(path)

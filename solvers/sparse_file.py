@@ -1,0 +1,80 @@
+"""The sparse-render file: everything a recovery needs, in one multilayer EXR per frame.
+
+Channels: every rendered pass under Blender's names (``ViewLayer.Combined.R``,
+``ViewLayer.Depth.Z``, ...), zero where not rendered, and the mask as
+``Mask.V`` (1 = rendered). Header attributes ``cvr/...``: the format tag, the
+frame, the resolution, the camera and scene, the pixel selection (fraction,
+distribution, seed, back-end, scale, samples) and the recovery to run (method
+and its options), each value as JSON text. A farm node reads it with nothing but this library.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import image_io
+
+FORMAT = "cvr sparse render 1"
+MASK_CHANNEL = "Mask.V"
+_PREFIX = "cvr/"
+
+
+class SparseFileError(image_io.ImageIOError):
+    """A file is not a sparse render, or is damaged (the message names the file)."""
+
+
+@dataclass
+class SparseFile:
+    pixels: np.ndarray
+    channels: list
+    mask: np.ndarray
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def method(self) -> str:
+        return self.settings.get("method", "ss")
+
+    @property
+    def method_options(self) -> dict:
+        return dict(self.settings.get("method_options") or {})
+
+
+def write_sparse(path, pixels: np.ndarray, channels, mask: np.ndarray, settings: dict) -> Path:
+    """Write a sparse render (atomically: a temporary name, then renamed)."""
+    pixels = np.asarray(pixels, dtype=np.float32)
+    stacked = np.concatenate([pixels, np.asarray(mask, dtype=np.float32)[..., None]], axis=-1)
+    attributes = {_PREFIX + "format": FORMAT}
+    for key, value in settings.items():
+        if value is None:
+            continue
+        attributes[_PREFIX + key] = json.dumps(value)  # text: exact (an EXR float attribute is float32)
+    return image_io.write_image(path, stacked, [*channels, MASK_CHANNEL], attributes)
+
+
+def is_sparse_attributes(attributes: dict) -> bool:
+    return attributes.get(_PREFIX + "format") == FORMAT
+
+
+def read_sparse(path) -> SparseFile:
+    """Read a sparse render written by :func:`write_sparse` (clear errors for other or damaged files)."""
+    pixels, channels, attributes = image_io.read_image(path)
+    if not is_sparse_attributes(attributes):
+        raise SparseFileError(f"{path}: not a sparse render (no {_PREFIX}format header); give --mask or --scale")
+    if MASK_CHANNEL not in channels:
+        raise SparseFileError(f"{path}: the sparse render has no {MASK_CHANNEL} channel")
+    k = channels.index(MASK_CHANNEL)
+    keep = [i for i in range(len(channels)) if i != k]
+    settings = {}
+    for key, value in attributes.items():
+        if not key.startswith(_PREFIX) or key == _PREFIX + "format":
+            continue
+        try:
+            settings[key[len(_PREFIX):]] = json.loads(value) if isinstance(value, str) else value
+        except ValueError:
+            settings[key[len(_PREFIX):]] = value
+    return SparseFile(pixels=pixels[..., keep], channels=[channels[i] for i in keep], mask=pixels[..., k] > 0.5,
+                      settings=settings)
