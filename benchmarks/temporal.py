@@ -1,0 +1,91 @@
+"""Temporal stability: does a compressively rendered animation flicker more than a full render?
+
+    .venv/bin/python benchmarks/temporal.py [--frames 8] [--width 240 --height 136] [--quick]
+
+A camera pans across the demo volume. Each frame is rendered in full, with 25%
+of its pixels through the sparse camera using the same LPS ordering every
+frame ("fixed") or an ordering offset by the frame number ("varying"), with
+the same ordering at 1/fraction times the samples (the full render's cost), and at
+``--reference-factor`` times the samples as the reference. Flicker of a
+sequence X against the reference R is the mean absolute change of its error
+from one frame to the next, mean |(X_t - R_t) - (X_t-1 - R_t-1)|: what the eye
+sees as shimmer on top of the real motion. Also printed: PSNR against the
+reference, averaged over the frames.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from cvr import operators, solvers
+from cvr.operators import demo_scene
+
+
+def combined(pixels, channels):
+    return pixels[..., operators.combined_channels(channels)[:3]]
+
+
+def flicker(sequence, reference) -> float:
+    errors = [x - r for x, r in zip(sequence, reference)]
+    return float(np.mean([np.abs(b - a).mean() for a, b in zip(errors, errors[1:])]))
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--frames", type=int, default=8)
+    parser.add_argument("--width", type=int, default=240)
+    parser.add_argument("--height", type=int, default=136)
+    parser.add_argument("--samples", type=int, default=16)
+    parser.add_argument("--reference-factor", type=int, default=8)
+    parser.add_argument("--fraction", type=float, default=0.25)
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--out", type=Path, default=Path("bench_out"))
+    args = parser.parse_args(argv)
+    if args.quick:
+        args.frames, args.width, args.height, args.samples, args.reference_factor = 3, 64, 36, 4, 2
+
+    scene = demo_scene.build_demo_scene(width=args.width, height=args.height, samples=args.samples)
+    camera = scene.camera
+    start = camera.location.copy()
+    for frame in range(1, args.frames + 1):
+        camera.location.x = start.x + 0.06 * (frame - 1)
+        camera.keyframe_insert("location", frame=frame)
+    sequences = {"reference": [], "full": [], "fixed": [], "varying": [], "equal_time": []}
+    equal_samples = int(round(args.samples / args.fraction))
+    for frame in range(1, args.frames + 1):
+        scene.frame_set(frame)
+        ref = operators.render_sparse(scene, 1.0, backend="mask", samples=args.samples * args.reference_factor)
+        sequences["reference"].append(combined(ref.pixels, ref.channels))
+        full = operators.render_sparse(scene, 1.0, backend="mask")
+        sequences["full"].append(combined(full.pixels, full.channels))
+        for name, seed, samples in (("fixed", 0, None), ("varying", frame, None), ("equal_time", 0, equal_samples)):
+            frame_result = operators.render_compressive(scene, fraction=args.fraction, seed=seed, method="ss",
+                                                        samples=samples)
+            sequences[name].append(combined(frame_result.recovered, frame_result.channels))
+        print(f"frame {frame} done", flush=True)
+
+    reference = sequences["reference"]
+    peak = float(max(r.max() for r in reference))
+    lines = [f"Demo volume {args.width}x{args.height}, camera pan over {args.frames} frames, {args.samples} samples, "
+             f"{args.fraction:.0%} of the pixels (LPS, SS); reference {args.samples * args.reference_factor} "
+             "samples.", "", "| sequence | flicker | flicker / full render's | mean PSNR (dB) |", "|---|---|---|---|"]
+    base = flicker(sequences["full"], reference)
+    for name in ("full", "fixed", "varying", "equal_time"):
+        value = flicker(sequences[name], reference)
+        psnr = np.mean([solvers.psnr(r, x, data_range=peak) for r, x in zip(reference, sequences[name])])
+        label = {"full": "full render", "fixed": "compressive, same ordering every frame",
+                 "varying": "compressive, ordering offset by the frame",
+                 "equal_time": f"compressive, same ordering, {equal_samples} samples (the full render's time)"}[name]
+        lines.append(f"| {label} | {value:.5f} | {value / base:.2f} | {psnr:.2f} |")
+    text = "\n".join(lines)
+    print()
+    print(text)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "temporal.md").write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
