@@ -1,0 +1,71 @@
+"""OpenImageDenoise on any image, through Blender's compositor (its Denoise node).
+
+Cycles denoises only while it renders; a recovered frame needs denoising
+afterwards. A temporary scene whose compositor holds the image (and optional
+albedo and normal guides) in a Denoise node is rendered once; the scene, its
+node tree, the images and the temporary folder are removed afterwards.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..solvers import image_io
+
+
+def _image(bpy, name, pixels):
+    h, w = pixels.shape[:2]
+    rgba = np.ones((h, w, 4), dtype=np.float32)
+    rgba[..., : pixels.shape[-1]] = pixels[..., :4]
+    image = bpy.data.images.new(name, w, h, alpha=True, float_buffer=True)
+    image.pixels.foreach_set(np.ascontiguousarray(rgba[::-1]).ravel())
+    return image
+
+
+def denoise(rgb: np.ndarray, albedo: np.ndarray | None = None, normal: np.ndarray | None = None) -> np.ndarray:
+    """``(H, W, 3)`` denoised ``rgb`` (linear), guided by ``albedo`` and ``normal`` when given."""
+    import bpy
+
+    h, w = rgb.shape[:2]
+    had_render_result = "Render Result" in bpy.data.images
+    folder = Path(tempfile.mkdtemp(prefix="cvr-denoise-"))
+    scene = bpy.data.scenes.new("cvr denoise")
+    tree = bpy.data.node_groups.new("cvr denoise", "CompositorNodeTree")
+    images = []
+    try:
+        scene.render.resolution_x, scene.render.resolution_y = w, h
+        scene.render.resolution_percentage = 100
+        scene.render.use_compositing = True
+        scene.compositing_node_group = tree
+        tree.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+        node = tree.nodes.new("CompositorNodeDenoise")
+        output = tree.nodes.new("NodeGroupOutput")
+        for socket, pixels in (("Image", rgb), ("Albedo", albedo), ("Normal", normal)):
+            if pixels is None:
+                continue
+            images.append(_image(bpy, f"cvr denoise {socket}", np.asarray(pixels, dtype=np.float32)))
+            source = tree.nodes.new("CompositorNodeImage")
+            source.image = images[-1]
+            tree.links.new(source.outputs["Image"], node.inputs[socket])
+        tree.links.new(node.outputs[0], output.inputs[0])
+        settings = scene.render.image_settings
+        settings.file_format = "OPEN_EXR"
+        settings.color_depth = "32"
+        path = folder / "denoised.exr"
+        scene.render.filepath = str(path)
+        scene.render.use_file_extension = False
+        bpy.ops.render.render(write_still=True, scene=scene.name)
+        pixels, _, _ = image_io.read_image(path)
+        return pixels[..., :3].copy()
+    finally:
+        bpy.data.scenes.remove(scene)
+        bpy.data.node_groups.remove(tree)
+        for image in images:
+            bpy.data.images.remove(image)
+        if not had_render_result and "Render Result" in bpy.data.images:
+            bpy.data.images.remove(bpy.data.images["Render Result"])
+        shutil.rmtree(folder, ignore_errors=True)

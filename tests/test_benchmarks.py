@@ -1,0 +1,40 @@
+"""The benchmark scripts still run (their --quick modes) and write their outputs. Not their numbers."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("bpy")
+
+BENCHMARKS = Path(__file__).parent.parent / "benchmarks"
+
+
+def run(script, *args, timeout=300):
+    result = subprocess.run([sys.executable, str(BENCHMARKS / script), *map(str, args)], capture_output=True,
+                            text=True, timeout=timeout)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    return result
+
+
+def test_paper_evaluation_quick(tmp_path):
+    run("paper.py", "--quick", "--out", tmp_path, timeout=180)
+    for name in ("results.md", "results.json", "fig5_psnr.png", "fig9_time.png", "fig6_error.png",
+                 "fig10_upscale.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert {r["method"] for r in results["recovery"]} == {"cs-wavelet", "cs-gradient", "tv", "ss"}
+    assert len(results["equal_time"]) == 4
+    options = {r["option"][:3] for rows in results["equal_time"].values() for r in rows}
+    assert options == {"(a)", "(b)", "(c)", "(d)", "(e)"}
+    assert all(math.isfinite(r["psnr"]) for r in results["recovery"])
+
+
+def test_render_and_temporal_benchmarks_quick(tmp_path):
+    run("render.py", "--quick", "--out", tmp_path)
+    assert "time / full" in (tmp_path / "render.md").read_text()
+    run("temporal.py", "--quick", "--out", tmp_path)
+    assert "flicker" in (tmp_path / "temporal.md").read_text()
