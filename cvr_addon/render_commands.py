@@ -17,7 +17,7 @@ def parse_frames(text: str | None) -> list[int] | None:
     """``"5"``, ``"1-10"``, ``"1..10"``, ``"1-10:2"`` (every 2nd) or a comma list of those; None: current frame."""
     if text is None:
         return None
-    frames = []
+    frames, seen = [], set()
     for item in text.split(","):
         match = re.fullmatch(r"\s*(-?\d+)\s*(?:(?:-|\.\.)\s*(-?\d+)\s*)?(?::\s*(\d+)\s*)?", item)
         if not match:
@@ -29,7 +29,10 @@ def parse_frames(text: str | None) -> list[int] | None:
             raise RenderCommandError(f"--frames {item.strip()}: the last frame comes before the first")
         if step < 1:
             raise RenderCommandError(f"--frames {item.strip()}: the step must be at least 1")
-        frames.extend(n for n in range(first, last + 1, step) if n not in frames)
+        for n in range(first, last + 1, step):
+            if n not in seen:
+                seen.add(n)
+                frames.append(n)
     return frames
 
 
@@ -64,17 +67,11 @@ def _sparse_settings(args, scene, sparse, frame: int, method_options: dict) -> d
     camera = scene.camera
     return {
         "frame": frame, "resolution": f"{sparse.shape[1]}x{sparse.shape[0]}", "scene": scene.name,
-        "blendfile": Path(bpy_filepath()).name, "camera": camera.name if camera else None,
+        "blendfile": Path(_bpy().data.filepath).name, "camera": camera.name if camera else None,
         "fraction": round(sparse.count / sparse.mask.size, 6), "distribution": args.distribution,
         "seed": args.seed, "backend": sparse.backend, "scale": args.scale, "samples": args.samples,
         "method": args.method, "method_options": method_options,
     }
-
-
-def bpy_filepath() -> str:
-    import bpy
-
-    return bpy.data.filepath
 
 
 def _progress(text: str) -> None:
