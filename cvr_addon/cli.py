@@ -5,9 +5,12 @@ Other tools and farm scripts call it, so its arguments are a contract:
     cvr mask --size WxH --fraction F --distribution {lps,random,poisson,grid} [--seed N] -o MASK.png
     cvr recover SPARSE --mask MASK -o OUT [--method M] [method options]
     cvr recover LOWRES --scale K -o OUT [--method M] [method options]
+    cvr recover SPARSE.exr ... | "NAME_####.sparse.exr" [-o OUT_####.exr] [--method M [options]]
+                [--jobs N] [--overwrite]
     cvr eval REFERENCE CANDIDATE [--error-image ERR.png]
-    cvr render SCENE.blend -o OUT [--fraction F] [--distribution D] [--method M] [--backend B]
-               [--samples N] [--scale K] [--frames A-B] [--keep-sparse DIR]
+    cvr render [SCENE.blend] -o OUT [--fraction F] [--distribution D] [--seed N] [--method M [options]]
+               [--backend B] [--samples N] [--scale K] [--frames A-B:S,...] [--keep-sparse DIR]
+               [--sparse-only] [--overwrite]
     cvr demo [-o DIR] [--fraction F] [--method M] [--width W] [--height H] [--samples N]
     cvr build-extension [-o DIR] [--platform NAME ...]
 
