@@ -54,10 +54,6 @@ REFERENCE_SAMPLES = {"smooth volume": 512, "hard-edged": 512, "path traced": 204
 BASE_SAMPLES = {"smooth volume": 32, "hard-edged": 32, "path traced": 128, "high-frequency texture": 32}
 
 
-def combined(pixels, channels):
-    return pixels[..., operators.combined_channels(channels)[:3]]
-
-
 def passes(render_pixels, channels, name):
     index = [i for i, c in enumerate(channels) if c.rsplit(".", 1)[0].endswith(name)]
     return render_pixels[..., index]
@@ -123,7 +119,7 @@ def equal_time(build, scene_name, size, samples, reference, log):
     sparse = operators.render_sparse(scene, 0.25, distribution="lps")
     for method in ("ss", "tv"):
         recovered, seconds = timed(solvers.recover_channels, sparse.pixels, sparse.channels, sparse.mask, method)
-        rgb = combined(recovered, sparse.channels)
+        rgb = solvers.combined_rgb(recovered, sparse.channels)
         rows.append({"option": f"(d) compressive 25%, {method.upper()}", "seconds": sparse.seconds + seconds,
                      "samples": samples, **dict(zip(("psnr", "ssim"), score(rgb)))})
         if method == "ss":
@@ -137,18 +133,18 @@ def equal_time(build, scene_name, size, samples, reference, log):
     quarter = max(1, samples // 4)
     fewer = operators.render_sparse(scene, 1.0, backend="mask", samples=quarter)
     rows.append({"option": "(a) full frame, fewer samples", "seconds": fewer.seconds, "samples": quarter,
-                 **dict(zip(("psnr", "ssim"), score(combined(fewer.pixels, fewer.channels))))})
+                 **dict(zip(("psnr", "ssim"), score(solvers.combined_rgb(fewer.pixels, fewer.channels))))})
     scene.cycles.use_denoising = True
     denoised = operators.render_sparse(scene, 1.0, backend="mask", samples=quarter)
     scene.cycles.use_denoising = False
     rows.append({"option": "(b) full frame, fewer samples, OpenImageDenoise", "seconds": denoised.seconds,
-                 "samples": quarter, **dict(zip(("psnr", "ssim"), score(combined(denoised.pixels, denoised.channels))))})
+                 "samples": quarter, **dict(zip(("psnr", "ssim"), score(solvers.combined_rgb(denoised.pixels, denoised.channels))))})
     scene.render.resolution_percentage = 50
     half = operators.render_sparse(scene, 1.0, backend="mask")
     scene.render.resolution_percentage = 100
     h, w = reference.shape[:2]
     io = image_io.oiio()
-    small = io.ImageBuf(np.ascontiguousarray(combined(half.pixels, half.channels)))
+    small = io.ImageBuf(np.ascontiguousarray(solvers.combined_rgb(half.pixels, half.channels)))
     (upscaled, resample_seconds) = timed(io.ImageBufAlgo.resize, small, filtername="lanczos3",
                                          roi=io.ROI(0, w, 0, h, 0, 1, 0, 3))
     image = np.asarray(upscaled.get_pixels(io.FLOAT), dtype=np.float32).reshape(h, w, 3)
@@ -274,7 +270,7 @@ def main(argv=None):
     for scene_name, build in paper_scenes.SCENES.items():
         scene = build(*size, reference_samples[scene_name])
         render = operators.render_sparse(scene, 1.0, backend="mask")
-        references[scene_name] = combined(render.pixels, render.channels)
+        references[scene_name] = solvers.combined_rgb(render.pixels, render.channels)
         reference_info[scene_name] = {"seconds": render.seconds}
         image_io.write_image(out / f"reference_{scene_name.replace(' ', '_')}.png", references[scene_name])
         log(f"reference {scene_name}: {reference_samples[scene_name]} samples, {render.seconds:.1f} s")

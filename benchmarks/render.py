@@ -31,10 +31,6 @@ from cvr.solvers import masks
 FRACTIONS = (0.10, 0.25, 0.50)
 
 
-def combined(render):
-    return render.pixels[..., operators.combined_channels(render.channels)[:3]]
-
-
 def lattice_render(scene, factor, *, computed):
     """Seconds for the camera back-end on the ``factor`` lattice, mapping from a texture or computed."""
     shape = operators.frame_shape(scene)
@@ -62,12 +58,12 @@ def main(argv=None):
     print(f"scene: demo volume {args.width}x{args.height}, {args.samples} samples, CPU", flush=True)
     reference_render = operators.render_sparse(scene, 1.0, backend="mask",
                                                samples=args.samples * args.reference_factor)
-    reference = combined(reference_render)
+    reference = solvers.combined_rgb(reference_render.pixels, reference_render.channels)
     peak = float(reference.max())
     full = operators.render_sparse(scene, 1.0, backend="mask")
     print(f"reference ({args.samples * args.reference_factor} samples): {reference_render.seconds:.1f} s; "
           f"full: {full.seconds:.1f} s", flush=True)
-    full_psnr = solvers.psnr(reference, combined(full), data_range=peak)
+    full_psnr = solvers.psnr(reference, solvers.combined_rgb(full.pixels, full.channels), data_range=peak)
     # var(full - reference) = var(full) (1 + 1/factor): the reference's own noise
     reference_noise_psnr = full_psnr + 10 * math.log10(args.reference_factor + 1)
 
@@ -77,8 +73,8 @@ def main(argv=None):
         scores = {}
         for method in ("ss", "tv"):
             recovered = operators.recover_channels(sparse.pixels, sparse.channels, sparse.mask, method)
-            rgb = operators.combined_channels(sparse.channels)[:3]
-            scores[method] = solvers.psnr(reference, recovered[..., rgb], data_range=peak)
+            rgb = solvers.combined_rgb(recovered, sparse.channels)
+            scores[method] = solvers.psnr(reference, rgb, data_range=peak)
         rows.append((f"LPS {fraction:.0%}", fraction, sparse.seconds, sparse.seconds / full.seconds,
                      scores["ss"], scores["tv"]))
         print(f"{fraction:.0%}: {sparse.seconds:.1f} s, ratio {sparse.seconds / full.seconds:.3f}, "
@@ -88,7 +84,8 @@ def main(argv=None):
     texture_s, texture_values = lattice_render(scene, factor, computed=False)
     computed_s, computed_values = lattice_render(scene, factor, computed=True)
     texture_again_s, _ = lattice_render(scene, factor, computed=False)
-    lattice_pixels = combined(full).reshape(-1, 3)[np.flatnonzero(masks.grid_mask(full.shape, factor).ravel())]
+    lattice = np.flatnonzero(masks.grid_mask(full.shape, factor).ravel())
+    lattice_pixels = solvers.combined_rgb(full.pixels, full.channels).reshape(-1, 3)[lattice]
     texture_error = float(np.abs(texture_values[:, :3] - lattice_pixels).mean())
     computed_error = float(np.abs(computed_values[:, :3] - lattice_pixels).mean())
 

@@ -24,10 +24,6 @@ from cvr import operators, solvers
 from cvr.operators import demo_scene
 
 
-def combined(pixels, channels):
-    return pixels[..., operators.combined_channels(channels)[:3]]
-
-
 def flicker(sequence, reference) -> float:
     errors = [x - r for x, r in zip(sequence, reference)]
     return float(np.mean([np.abs(b - a).mean() for a, b in zip(errors, errors[1:])]))
@@ -58,13 +54,13 @@ def main(argv=None):
     for frame in range(1, args.frames + 1):
         scene.frame_set(frame)
         ref = operators.render_sparse(scene, 1.0, backend="mask", samples=args.samples * args.reference_factor)
-        sequences["reference"].append(combined(ref.pixels, ref.channels))
+        sequences["reference"].append(solvers.combined_rgb(ref.pixels, ref.channels))
         full = operators.render_sparse(scene, 1.0, backend="mask")
-        sequences["full"].append(combined(full.pixels, full.channels))
+        sequences["full"].append(solvers.combined_rgb(full.pixels, full.channels))
         for name, seed, samples in (("fixed", 0, None), ("varying", frame, None), ("equal_time", 0, equal_samples)):
             frame_result = operators.render_compressive(scene, fraction=args.fraction, seed=seed, method="ss",
                                                         samples=samples)
-            sequences[name].append(combined(frame_result.recovered, frame_result.channels))
+            sequences[name].append(solvers.combined_rgb(frame_result.recovered, frame_result.channels))
         print(f"frame {frame} done", flush=True)
 
     reference = sequences["reference"]

@@ -26,7 +26,8 @@ TIMER_SECONDS = 0.1
 
 def render_options(settings) -> dict:
     if settings.upscale > 1:  # the lattice of a render at the scene's own resolution
-        return {"fraction": 1.0 / settings.upscale**2, "distribution": "grid", "seed": settings.seed,
+        fraction, distribution = library.upscale_lattice(settings.upscale)
+        return {"fraction": fraction, "distribution": distribution, "seed": settings.seed,
                 "backend": settings.backend, "scale": settings.upscale}
     return {"fraction": settings.fraction, "distribution": settings.distribution, "seed": settings.seed,
             "backend": settings.backend}

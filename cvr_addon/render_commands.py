@@ -63,17 +63,6 @@ def _open_blend(path: Path | None):
     return bpy.context.scene
 
 
-def _sparse_settings(args, scene, sparse, frame: int, method_options: dict) -> dict:
-    camera = scene.camera
-    return {
-        "frame": frame, "resolution": f"{sparse.shape[1]}x{sparse.shape[0]}", "scene": scene.name,
-        "blendfile": Path(_bpy().data.filepath).name, "camera": camera.name if camera else None,
-        "fraction": round(sparse.count / sparse.mask.size, 6), "distribution": args.distribution,
-        "seed": args.seed, "backend": sparse.backend, "scale": args.scale, "samples": args.samples,
-        "method": args.method, "method_options": method_options,
-    }
-
-
 def _progress(text: str) -> None:
     print(f"  {text}", flush=True)
 
@@ -93,7 +82,7 @@ def command_render(args, method_options: dict) -> None:
         args.keep_sparse.mkdir(parents=True, exist_ok=True)
     fraction, distribution = args.fraction, args.distribution
     if fraction is None:  # with --scale K: the lattice of a render at the scene's resolution
-        fraction, distribution = (1.0 / args.scale**2, "grid") if args.scale > 1 else (0.25, distribution)
+        fraction, distribution = operators.upscale_lattice(args.scale) if args.scale > 1 else (0.25, distribution)
     args.distribution = distribution
     for number in frames:
         path = operators.frame_path(args.output, number)
@@ -103,24 +92,28 @@ def command_render(args, method_options: dict) -> None:
             continue
         scene.frame_set(number)
         render_options = dict(fraction=fraction, distribution=distribution, seed=args.seed, backend=args.backend,
-                              samples=args.samples, scale=args.scale, report=_progress)
+                              samples=args.samples, scale=args.scale)
+
+        def save_sparse(target, sparse):
+            settings = operators.sparse_settings(scene, sparse, method=args.method, method_options=method_options,
+                                                 **render_options)
+            write_sparse(target, sparse.pixels, sparse.channels, sparse.mask, settings)
+
         try:
             if args.sparse_only:
-                sparse = operators.render_sparse(scene, **render_options)
-                write_sparse(path, sparse.pixels, sparse.channels, sparse.mask,
-                             _sparse_settings(args, scene, sparse, number, method_options))
+                sparse = operators.render_sparse(scene, report=_progress, **render_options)
+                save_sparse(path, sparse)
                 h, w = sparse.shape
                 print(f"frame {number}: rendered {sparse.count} of {w}x{h} pixels ({sparse.count / (w * h):.1%}, "
                       f"{sparse.backend} back-end) in {sparse.seconds:.2f} s -> {path}", flush=True)
                 continue
             frame = operators.render_compressive(scene, method=args.method, options=method_options,
-                                                 **render_options)
+                                                 report=_progress, **render_options)
         except operators.RenderCancelled as error:
             raise RenderCommandError(str(error)) from None
         operators.write_frame(path, frame.recovered, frame.channels, scene)
         if args.keep_sparse is not None:
-            pixels, names = operators.sparse_layers(frame.sparse)
-            image_io.write_image(args.keep_sparse / operators.sparse_path(path).name, pixels, names)
+            save_sparse(args.keep_sparse / operators.sparse_path(path).name, frame.sparse)
         sparse = frame.sparse
         h, w = sparse.shape
         print(f"frame {number}: rendered {sparse.count} of {w}x{h} pixels ({sparse.count / (w * h):.1%}, "
@@ -142,9 +135,8 @@ def command_demo(args) -> None:
     full = operators.render_sparse(scene, 1.0, backend="mask")
     print(f"full render: {full.seconds:.1f} s", flush=True)
     frame = operators.render_compressive(scene, fraction=args.fraction, method=args.method, report=_progress)
-    rgb = operators.combined_channels(full.channels)[:3]
-    reference = full.pixels[..., rgb]
-    recovered = frame.recovered[..., rgb]
+    reference = solvers.combined_rgb(full.pixels, full.channels)
+    recovered = solvers.combined_rgb(frame.recovered, frame.channels)
     operators.write_frame(out / "full.png", full.pixels, full.channels, scene)
     operators.write_frame(out / "sparse.png", frame.sparse.pixels, frame.channels, scene)
     operators.write_frame(out / "recovered.png", frame.recovered, frame.channels, scene)

@@ -28,6 +28,15 @@ class CompressivePanel:
         return context.engine in cls.COMPAT_ENGINES
 
 
+def settings_layout(layout, context):
+    """A panel's layout in Cycles' property-split style, greyed out while disabled, and the settings."""
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    settings = context.scene.cvr
+    layout.active = settings.enabled
+    return layout, settings
+
+
 class RENDER_PT_compressive(CompressivePanel, bpy.types.Panel):
     bl_label = "Compressive Rendering"
     bl_options = {"DEFAULT_CLOSED"}
@@ -36,11 +45,7 @@ class RENDER_PT_compressive(CompressivePanel, bpy.types.Panel):
         self.layout.prop(context.scene.cvr, "enabled", text="")
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
-        settings = context.scene.cvr
-        layout.active = settings.enabled
+        layout, settings = settings_layout(self.layout, context)
         column = layout.column()
         column.active = settings.upscale == 1
         column.prop(settings, "fraction")
@@ -57,11 +62,7 @@ class RENDER_PT_compressive_pixels(CompressivePanel, bpy.types.Panel):
     bl_parent_id = "RENDER_PT_compressive"
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
-        settings = context.scene.cvr
-        layout.active = settings.enabled
+        layout, settings = settings_layout(self.layout, context)
         layout.prop(settings, "seed")
         layout.prop(settings, "backend")
         problem = camera_backend_problem(context.scene)
@@ -80,11 +81,7 @@ class RENDER_PT_compressive_recovery(CompressivePanel, bpy.types.Panel):
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
-        settings = context.scene.cvr
-        layout.active = settings.enabled
+        layout, settings = settings_layout(self.layout, context)
         if settings.method == "ss":
             layout.prop(settings, "smoothing")
         else:
@@ -99,11 +96,7 @@ class RENDER_PT_compressive_output(CompressivePanel, bpy.types.Panel):
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
-        settings = context.scene.cvr
-        layout.active = settings.enabled
+        layout, settings = settings_layout(self.layout, context)
         layout.prop(settings, "upscale")
         layout.prop(settings, "keep_sparse")
         layout.prop(settings, "compare")

@@ -6,13 +6,14 @@ imports where Blender is absent.
 
 from .compressive import CompressiveFrame, render_compressive
 from .errors import SparseRenderError
-from .output import frame_path, sparse_layers, sparse_path, write_frame
+from ..solvers.image_io import frame_path
+from .output import sparse_path, sparse_settings, write_frame
 from ..solvers.passes import combined_channels, pass_groups, recover_channels
 from .render_output import RenderCancelled
-from .sparse import BACKENDS, SparseRender, choose_backend, frame_shape, refine, render_sparse
+from .sparse import BACKENDS, SparseRender, choose_backend, frame_shape, refine, render_sparse, upscale_lattice
 
 __all__ = [
     "BACKENDS", "CompressiveFrame", "RenderCancelled", "SparseRender", "SparseRenderError", "choose_backend",
     "combined_channels", "frame_path", "frame_shape", "pass_groups", "recover_channels", "refine",
-    "render_compressive", "render_sparse", "sparse_layers", "sparse_path", "write_frame",
+    "render_compressive", "render_sparse", "sparse_path", "sparse_settings", "upscale_lattice", "write_frame",
 ]

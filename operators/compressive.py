@@ -9,7 +9,7 @@ from typing import Callable
 import numpy as np
 
 from ..solvers.passes import recover_channels
-from .sparse import SparseRender, render_sparse
+from .sparse import SparseRender, render_sparse, upscale_lattice
 
 
 @dataclass
@@ -35,7 +35,7 @@ def render_compressive(scene, *, fraction: float | None = 0.25, distribution: st
     scene's own resolution is rendered (``distribution="grid"``) and upscaled.
     """
     if scale > 1 and fraction is None:
-        fraction, distribution = 1.0 / scale**2, "grid"
+        fraction, distribution = upscale_lattice(scale)
     sparse = render_sparse(scene, fraction, distribution=distribution, seed=seed, backend=backend,
                            samples=samples, scale=scale, report=report)
     if report:

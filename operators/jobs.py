@@ -10,6 +10,7 @@ stops at its next solver iteration and the job ends with no result.
 from __future__ import annotations
 
 import threading
+import time
 
 from ..solvers.passes import recover_channels
 
@@ -28,6 +29,8 @@ class RecoveryJob:
         self.progress = 0.0
         self.result = None
         self.error = None
+        #: seconds the recovery ran (set when it ends)
+        self.seconds = None
 
     def _report(self, fraction: float) -> None:
         if self._cancel.is_set():
@@ -36,12 +39,14 @@ class RecoveryJob:
 
     def _run(self) -> None:
         pixels, channels, mask, method, options = self._arguments
+        start = time.perf_counter()
         try:
             self.result = recover_channels(pixels, channels, mask, method, progress=self._report, **options)
         except RecoveryCancelled:
             self.error = RecoveryCancelled("cancelled")
         except Exception as error:  # handed to the UI thread, which reports it
             self.error = error
+        self.seconds = time.perf_counter() - start
 
     def start(self) -> "RecoveryJob":
         self._thread = threading.Thread(target=self._run, name="cvr-recovery", daemon=True)

@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 
 from ..solvers import image_io
-from ..solvers.image_io import frame_path  # noqa: F401  (re-exported)
 from ..solvers.passes import combined_channels
 
 
@@ -66,10 +65,20 @@ def write_display_image(path, rgba: np.ndarray, scene) -> Path:
     return path
 
 
-def sparse_layers(sparse) -> tuple[np.ndarray, list]:
-    """Every rendered channel of a SparseRender plus its mask as ``Mask.V``: what a recovery needs."""
-    pixels = np.concatenate([sparse.pixels, sparse.mask[..., None].astype(np.float32)], axis=-1)
-    return pixels, [*sparse.channels, "Mask.V"]
+def sparse_settings(scene, sparse, *, method: str, method_options: dict, distribution: str, seed: int = 0,
+                    scale: int = 1, samples: int | None = None, **_ignored) -> dict:
+    """The header of a sparse-render file (``solvers.sparse_file``) for ``sparse``, a SparseRender of ``scene``."""
+    import bpy
+
+    h, w = sparse.shape
+    camera = scene.camera
+    return {
+        "frame": sparse.frame, "resolution": f"{w}x{h}", "scene": scene.name,
+        "blendfile": Path(bpy.data.filepath).name, "camera": camera.name if camera else None,
+        "fraction": round(sparse.count / sparse.mask.size, 6), "distribution": distribution, "seed": seed,
+        "backend": sparse.backend, "scale": scale, "samples": samples, "method": method,
+        "method_options": method_options,
+    }
 
 
 def sparse_path(path) -> Path:

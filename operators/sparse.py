@@ -74,6 +74,12 @@ def frame_shape(scene) -> tuple[int, int]:
     return max(1, int(render.resolution_y * scale)), max(1, int(render.resolution_x * scale))
 
 
+def upscale_lattice(scale: int) -> tuple[float, str]:
+    """``(fraction, distribution)`` that render, for a frame ``scale`` times larger, the pixels of a
+    render at the scene's own resolution: the ``1/scale**2`` lattice."""
+    return 1.0 / scale**2, "grid"
+
+
 def _camera_problem(scene) -> str | None:
     """Why the sparse camera cannot reproduce this scene's render, or None."""
     try:

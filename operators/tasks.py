@@ -12,13 +12,13 @@ the task ends, however it ends.
 
 from __future__ import annotations
 
-import time
 from typing import Callable
 
+from ..solvers.image_io import frame_path
+from ..solvers.sparse_file import write_sparse
 from .compressive import CompressiveFrame
 from .jobs import RecoveryJob
-from ..solvers import image_io
-from .output import frame_path, sparse_layers, sparse_path, write_frame
+from .output import sparse_path, sparse_settings, write_frame
 from .sparse import render_sparse
 
 RUNNING, FINISHED, CANCELLED = "RUNNING", "FINISHED", "CANCELLED"
@@ -51,7 +51,6 @@ class CompressiveTask:
         self._index = 0
         self._sparse = None
         self._job = None
-        self._started = None
         self._state = RUNNING
 
     @property
@@ -102,7 +101,6 @@ class CompressiveTask:
             if self.scene.frame_current != number:
                 self.scene.frame_set(number)
             self.status = f"frame {number}: rendering"
-            self._started = time.perf_counter()
             self._sparse = render_sparse(self.scene, **self.render_options)
             self._job = RecoveryJob(self._sparse.pixels, self._sparse.channels, self._sparse.mask, self.method,
                                     self.options).start()
@@ -114,7 +112,7 @@ class CompressiveTask:
         if job.error is not None:
             raise job.error
         frame = CompressiveFrame(sparse=self._sparse, recovered=job.result, render_seconds=self._sparse.seconds,
-                                 recovery_seconds=time.perf_counter() - self._started - self._sparse.seconds)
+                                 recovery_seconds=job.seconds)
         number = self.frames[self._index]
         if self.output:
             path = frame_path(self.output, number)
@@ -122,8 +120,11 @@ class CompressiveTask:
             write_frame(path, frame.recovered, frame.channels, self.scene)
             self.written.append(path)
             if self.keep_sparse:
-                pixels, names = sparse_layers(frame.sparse)
-                self.written.append(image_io.write_image(sparse_path(path), pixels, names))
+                sparse = frame.sparse
+                settings = sparse_settings(self.scene, sparse, method=self.method, method_options=self.options,
+                                           **self.render_options)
+                self.written.append(write_sparse(sparse_path(path), sparse.pixels, sparse.channels, sparse.mask,
+                                                 settings))
         if self.on_frame:
             self.on_frame(frame)
         self._index += 1

@@ -65,6 +65,11 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
     return out
 
 
+def combined_rgb(pixels: np.ndarray, channels, layer: str | None = None) -> np.ndarray:
+    """The ``(H, W, 3)`` colour of the Combined pass of ``layer`` (default: the first layer)."""
+    return pixels[..., combined_channels(channels, layer)[:3]]
+
+
 def combined_channels(channels, layer: str | None = None) -> list[int]:
     """Indices of the Combined RGBA (or RGB) channels of ``layer`` (default: the first layer)."""
     for group, index in pass_groups(channels).items():

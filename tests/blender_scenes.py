@@ -57,6 +57,21 @@ def emission_plane_scene(width=48, height=36, samples=8):
     return scene
 
 
+def save_moving_camera_blend(path, width=40, height=30, samples=8):
+    """The emission-plane scene, Depth pass on, camera moving over frames 1-3, saved to ``path`` (a copy)."""
+    import bpy
+
+    scene = emission_plane_scene(width=width, height=height, samples=samples)
+    scene.view_layers[0].use_pass_z = True
+    scene.frame_start, scene.frame_end = 1, 3
+    camera = scene.camera
+    camera.keyframe_insert("location", frame=1)
+    camera.location.x += 1.0
+    camera.keyframe_insert("location", frame=3)
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    return path
+
+
 def _value(v):
     if hasattr(v, "name") and hasattr(v, "bl_rna") and hasattr(v, "users"):
         return ("ID", type(v).__name__, v.name)

@@ -7,23 +7,14 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blender_scenes import emission_plane_scene  # noqa: E402
+from blender_scenes import save_moving_camera_blend  # noqa: E402
 from test_cli import cvr  # noqa: E402
 from cvr.solvers import image_io, masks  # noqa: E402
 
 
 @pytest.fixture(scope="module")
 def blend(tmp_path_factory):
-    scene = emission_plane_scene(width=40, height=30, samples=8)
-    scene.view_layers[0].use_pass_z = True
-    scene.frame_start, scene.frame_end = 1, 3
-    obj = scene.camera
-    obj.keyframe_insert("location", frame=1)
-    obj.location.x += 1.0
-    obj.keyframe_insert("location", frame=3)
-    path = tmp_path_factory.mktemp("blend") / "scene.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
-    return path
+    return save_moving_camera_blend(tmp_path_factory.mktemp("blend") / "scene.blend")
 
 
 def digest(path):

@@ -1,7 +1,6 @@
 """Batch and farm: frame sequences, sparse-only renders recovered later, resume, damaged files, Flamenco."""
 
 import json
-import os
 import shutil
 import signal
 import subprocess
@@ -25,19 +24,10 @@ SHIM = [sys.executable, str(HERE / "blender_shim.py")]
 
 @pytest.fixture(scope="module")
 def blend(tmp_path_factory):
-    bpy = pytest.importorskip("bpy")
-    from blender_scenes import emission_plane_scene
+    pytest.importorskip("bpy")
+    from blender_scenes import save_moving_camera_blend
 
-    scene = emission_plane_scene(width=40, height=30, samples=8)
-    scene.view_layers[0].use_pass_z = True
-    scene.frame_start, scene.frame_end = 1, 3
-    camera = scene.camera
-    camera.keyframe_insert("location", frame=1)
-    camera.location.x += 1.0
-    camera.keyframe_insert("location", frame=3)
-    path = tmp_path_factory.mktemp("blend") / "scene.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
-    return path
+    return save_moving_camera_blend(tmp_path_factory.mktemp("blend") / "scene.blend")
 
 
 def read(path):

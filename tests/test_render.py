@@ -50,6 +50,20 @@ def scene():
     return emission_plane_scene()
 
 
+@pytest.fixture
+def render_sizes(monkeypatch):
+    """The render resolution of each Blender render the test makes, in order."""
+    sizes = []
+    original = render_output.run_render
+
+    def spy(render_scene):
+        sizes.append((render_scene.render.resolution_x, render_scene.render.resolution_y))
+        return original(render_scene)
+
+    monkeypatch.setattr(render_output, "run_render", spy)
+    return sizes
+
+
 def test_camera_backend_renders_the_chosen_pixels(scene):
     sparse = operators.render_sparse(scene, 0.3, distribution="lps", backend="camera")
     assert sparse.backend == "camera"
@@ -59,15 +73,8 @@ def test_camera_backend_renders_the_chosen_pixels(scene):
     assert_matches_full(scene, sparse)
 
 
-def test_compact_render_costs_pixels_not_frame(scene, monkeypatch):
-    sizes = []
-    original = render_output.run_render
-
-    def spy(render_scene):
-        sizes.append((render_scene.render.resolution_x, render_scene.render.resolution_y))
-        return original(render_scene)
-
-    monkeypatch.setattr(render_output, "run_render", spy)
+def test_compact_render_costs_pixels_not_frame(scene, render_sizes):
+    sizes = render_sizes
     sparse = operators.render_sparse(scene, 0.1, distribution="random", backend="camera")
     (w, h), = sizes
     assert sparse.count <= w * h < sparse.count + w
@@ -148,16 +155,9 @@ def test_grid_backend_renders_the_lattice_pixels(scene, factor):
 
 
 @pytest.mark.parametrize("size", [(48, 36), (47, 35)])
-def test_camera_backend_on_a_lattice_computes_its_mapping(scene, size, monkeypatch):
+def test_camera_backend_on_a_lattice_computes_its_mapping(scene, size, render_sizes, monkeypatch):
     scene.render.resolution_x, scene.render.resolution_y = size
-    sizes = []
-    original = render_output.run_render
-
-    def spy(render_scene):
-        sizes.append((render_scene.render.resolution_x, render_scene.render.resolution_y))
-        return original(render_scene)
-
-    monkeypatch.setattr(render_output, "run_render", spy)
+    sizes = render_sizes
     sparse = operators.render_sparse(scene, 1 / 9, distribution="grid", backend="camera")
     assert np.array_equal(sparse.mask, masks.grid_mask(sparse.shape, 3))
     assert sizes == [(len(range(1, size[0], 3)), len(range(1, size[1], 3)))]
