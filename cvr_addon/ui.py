@@ -11,7 +11,7 @@ from .operators import CVR_OT_recover_image, CVR_OT_render_compressive, CVR_OT_r
 def camera_backend_problem(scene) -> str | None:
     """Why the sparse camera cannot render this scene, or None."""
     try:
-        library.choose_backend(scene, "camera", None)
+        library.choose_backend(scene, "camera", None, verify=False)  # a panel must not render
     except library.SparseRenderError as error:
         return str(error)
     return None

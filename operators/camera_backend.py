@@ -34,14 +34,27 @@ def compact_size(count: int) -> tuple[int, int]:
     return width, -(-count // width)
 
 
-def mapping_texels(indices: np.ndarray, full_width: int, compact: tuple[int, int]) -> np.ndarray:
-    """``(H', W', 3)`` texels: full-frame column, row (from the top), 0; -1 for padding."""
+def texture_shrink(scene) -> float:
+    """The factor Cycles shrinks image textures by for this render (Simplify > Texture Resolution, 5.3+)."""
+    factor = getattr(scene.cycles, "texture_resolution_render", 1.0)
+    return float(factor) if scene.render.use_simplify and 0.0 < factor < 1.0 else 1.0
+
+
+def block_size(shrink: float = 1.0) -> int:
+    """Texels a side per compact pixel in the mapping: 2, or more so a shrunk texture keeps 2."""
+    return 2 * (1 << max(0, math.ceil(math.log2(1.0 / shrink) - 1e-9)))
+
+
+def mapping_texels(indices: np.ndarray, full_width: int, compact: tuple[int, int], block: int = 2) -> np.ndarray:
+    """``(block H', block W', 3)`` texels: a ``block x block`` square per compact pixel ``k`` holding its
+    full-frame column, row (from the top) and ``k`` (the shader's check); ``-1`` for padding. See
+    ``sparse_camera.osl``."""
     width, height = compact
-    texels = np.full((width * height, 3), -1.0, dtype=np.float32)
-    texels[: len(indices), 0] = indices % full_width
-    texels[: len(indices), 1] = indices // full_width
-    texels[: len(indices), 2] = 0.0
-    return texels.reshape(height, width, 3)
+    squares = np.full((width * height, 3), -1.0, dtype=np.float32)
+    squares[: len(indices), 0] = indices % full_width
+    squares[: len(indices), 1] = indices // full_width
+    squares[: len(indices), 2] = np.arange(len(indices))
+    return np.repeat(np.repeat(squares.reshape(height, width, 3), block, axis=0), block, axis=1)
 
 
 def _compile(camera_data, shader, folder: Path) -> None:
@@ -112,9 +125,12 @@ def render_pixels(setup, indices: np.ndarray, shape, *, lattice: tuple[int, int]
     if lattice is not None:
         parameters["lattice_factor"], parameters["lattice_offset"] = lattice
     else:
-        mapping = image_io.write_image(setup.folder / "mapping.exr", mapping_texels(indices, w, compact),
-                                       ["R", "G", "B"])
+        # Simplify's texture resolution (5.3) shrinks the mapping too: larger squares keep it readable
+        texels = mapping_texels(indices, w, compact, block_size(texture_shrink(scene)))
+        mapping = image_io.write_image(setup.folder / "mapping.exr", texels, ["R", "G", "B"])
         parameters["mapping"] = str(mapping)
+        # Blender 5.2 made t = 0 the bottom row: a right first guess saves the shader a second lookup
+        parameters["mapping_from_bottom"] = int(bpy.app.version >= (5, 2, 0))
 
     render = scene.render
     render.resolution_percentage = 100

@@ -21,7 +21,7 @@ import numpy as np
 
 from .. import solvers
 from ..solvers import masks
-from . import camera_backend, grid_backend, mask_backend
+from . import calibration, camera_backend, grid_backend, mask_backend
 from .camera_view import UnsupportedCamera, scene_camera, view_plane
 from .errors import SparseRenderError
 from ..solvers.passes import pass_groups
@@ -80,8 +80,12 @@ def upscale_lattice(scale: int) -> tuple[float, str]:
     return 1.0 / scale**2, "grid"
 
 
-def _camera_problem(scene) -> str | None:
-    """Why the sparse camera cannot reproduce this scene's render, or None."""
+def _camera_problem(scene, verify: bool = True, report=None) -> str | None:
+    """Why the sparse camera cannot reproduce this scene's render, or None.
+
+    With ``verify`` the camera must also have passed this Blender build's calibration render
+    (``calibration.camera_check``, rendered on first use); without, only a verdict already known counts.
+    """
     try:
         view_plane(scene)
     except UnsupportedCamera as error:
@@ -99,11 +103,19 @@ def _camera_problem(scene) -> str | None:
         if kind not in OSL_DEVICES:
             return (f"Cycles renders on {kind}, which has no OSL and so no custom cameras: set Device to CPU "
                     "(or OptiX), or use the grid back-end (regular lattices) or the mask back-end")
+    verdict = calibration.camera_check(report) if verify else calibration.known_check()
+    if verdict is not None and not verdict.ok:
+        return f"{verdict.problem()}: use the grid back-end (regular lattices) or the mask back-end"
     return None
 
 
-def choose_backend(scene, requested: str, lattice_factor: int | None, shape=None) -> tuple[str, list]:
-    """The back-end that renders this scene, and notes on why (raises for an impossible request)."""
+def choose_backend(scene, requested: str, lattice_factor: int | None, shape=None, *, verify: bool = True,
+                   report=None) -> tuple[str, list]:
+    """The back-end that renders this scene, and notes on why (raises for an impossible request).
+
+    The camera back-end is checked by a calibration render once per Blender build (``verify=False``,
+    e.g. in a panel's draw, only uses a verdict already known).
+    """
     if requested not in BACKENDS:
         raise SparseRenderError(f"unknown back-end {requested!r}; choose one of {', '.join(BACKENDS)}")
     scene_camera(scene)
@@ -120,17 +132,14 @@ def choose_backend(scene, requested: str, lattice_factor: int | None, shape=None
             view_plane(scene)
         except (grid_backend.GridUnavailable, UnsupportedCamera) as error:
             grid_problem = str(error)
-    camera_problem = (f"the camera back-end needs Cycles, the scene renders with {scene.render.engine}: "
-                      "use the mask back-end") if not cycles else _camera_problem(scene)
-
-    if requested == "camera" and camera_problem:
-        raise SparseRenderError(camera_problem)
     if requested == "grid" and grid_problem:
         raise SparseRenderError(grid_problem)
-    if requested != "auto":
-        return requested, []
-    if grid_problem is None:
-        return "grid", []
+    if requested == "grid" or requested == "mask" or (requested == "auto" and grid_problem is None):
+        return (requested if requested != "auto" else "grid"), []
+    camera_problem = (f"the camera back-end needs Cycles, the scene renders with {scene.render.engine}: "
+                      "use the mask back-end") if not cycles else _camera_problem(scene, verify, report)
+    if requested == "camera" and camera_problem:
+        raise SparseRenderError(camera_problem)
     if camera_problem is None:
         return "camera", []
     return "mask", [f"rendering the full frame (mask back-end, no time saved): {camera_problem}"]
@@ -231,7 +240,7 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
     h, w = frame_shape(scene)
     shape = (h * int(scale), w * int(scale))
     indices, ordering, lattice = _selection(shape, fraction, distribution, seed, mask, order)
-    chosen, notes = choose_backend(scene, backend, lattice, shape)
+    chosen, notes = choose_backend(scene, backend, lattice, shape, report=report)
     for note in notes:
         if report:
             report(note)
@@ -270,7 +279,7 @@ def refine(scene, previous: SparseRender, fraction: float, *, backend: str = "au
         raise SparseRenderError(f"{previous.count} pixels are rendered already; ask for a larger fraction "
                                 f"than {previous.count / (shape[0] * shape[1]):.4f}")
     indices = previous.order[previous.count: total]
-    chosen, notes = choose_backend(scene, backend, None, shape)
+    chosen, notes = choose_backend(scene, backend, None, shape, report=report)
     values, channels = _render(scene, indices, shape, chosen, None, samples, report)
     if list(channels) != list(previous.channels):
         raise SparseRenderError("the view layer passes changed since the earlier pixels were rendered")

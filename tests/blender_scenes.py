@@ -91,7 +91,7 @@ def _struct_state(struct, depth=0, seen=None):
     state = {}
     for prop in struct.bl_rna.properties:
         name = prop.identifier
-        if name in ("rna_type", "depsgraph"):  # evaluation state, not settings
+        if name in ("rna_type", "depsgraph", "tag"):  # evaluation state and a scratch flag, not settings
             continue
         try:
             with warnings.catch_warnings():

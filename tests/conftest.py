@@ -1,3 +1,5 @@
+import os
+
 import numpy as np
 import pytest
 
@@ -19,3 +21,9 @@ def isosurface():
 @pytest.fixture
 def rng():
     return np.random.default_rng(1234)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def private_cache_folder(tmp_path_factory):
+    """The camera calibration's verdicts go to a temporary folder, never the user's cache (subprocesses too)."""
+    os.environ["CVR_CACHE_DIR"] = str(tmp_path_factory.mktemp("cvr-cache"))
