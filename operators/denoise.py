@@ -34,16 +34,23 @@ def denoise(rgb: np.ndarray, albedo: np.ndarray | None = None, normal: np.ndarra
     had_render_result = "Render Result" in bpy.data.images
     folder = Path(tempfile.mkdtemp(prefix="cvr-denoise-"))
     scene = bpy.data.scenes.new("cvr denoise")
-    tree = bpy.data.node_groups.new("cvr denoise", "CompositorNodeTree")
+    group = None
     images = []
     try:
         scene.render.resolution_x, scene.render.resolution_y = w, h
         scene.render.resolution_percentage = 100
         scene.render.use_compositing = True
-        scene.compositing_node_group = tree
-        tree.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+        if hasattr(scene, "compositing_node_group"):  # Blender 5.0 and later: a compositor node group
+            tree = group = bpy.data.node_groups.new("cvr denoise", "CompositorNodeTree")
+            scene.compositing_node_group = tree
+            tree.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+            output = tree.nodes.new("NodeGroupOutput")
+        else:  # Blender 4.5: the scene's own node tree and a Composite node
+            scene.use_nodes = True
+            tree = scene.node_tree
+            tree.nodes.clear()
+            output = tree.nodes.new("CompositorNodeComposite")
         node = tree.nodes.new("CompositorNodeDenoise")
-        output = tree.nodes.new("NodeGroupOutput")
         for socket, pixels in (("Image", rgb), ("Albedo", albedo), ("Normal", normal)):
             if pixels is None:
                 continue
@@ -63,7 +70,8 @@ def denoise(rgb: np.ndarray, albedo: np.ndarray | None = None, normal: np.ndarra
         return pixels[..., :3].copy()
     finally:
         bpy.data.scenes.remove(scene)
-        bpy.data.node_groups.remove(tree)
+        if group is not None:
+            bpy.data.node_groups.remove(group)
         for image in images:
             bpy.data.images.remove(image)
         if not had_render_result and "Render Result" in bpy.data.images:

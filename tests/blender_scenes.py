@@ -158,3 +158,11 @@ def diff(before: dict, after: dict, path="") -> list[str]:
 
 def pinhole_fov(scene) -> float:
     return math.degrees(scene.camera.data.angle)
+
+
+def eevee_engine() -> str:
+    """EEVEE's engine id in this Blender: ``BLENDER_EEVEE_NEXT`` in 4.2-4.5, ``BLENDER_EEVEE`` in 5.x."""
+    import bpy
+
+    engines = {item.identifier for item in bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items}
+    return "BLENDER_EEVEE" if "BLENDER_EEVEE" in engines else "BLENDER_EEVEE_NEXT"

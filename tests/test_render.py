@@ -18,7 +18,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blender_scenes import diff, emission_plane_scene, fingerprint  # noqa: E402
+from blender_scenes import diff, eevee_engine, emission_plane_scene, fingerprint  # noqa: E402
 from cvr import operators  # noqa: E402
 from cvr.operators import camera_backend, render_output  # noqa: E402
 from cvr.solvers import masks  # noqa: E402
@@ -137,7 +137,9 @@ def test_all_passes_come_back(scene):
     aov.name = "Mark"
     sparse = operators.render_sparse(scene, 0.25, backend="camera")
     groups = operators.pass_groups(sparse.channels)
-    assert {"ViewLayer.Combined", "ViewLayer.Normal", "ViewLayer.Diffuse Color", "ViewLayer.Mark"} <= set(groups)
+    assert {"ViewLayer.Combined", "ViewLayer.Normal", "ViewLayer.Mark"} <= set(groups)
+    # Blender 4.5 writes the short pass names into a multilayer EXR, 5.x the long ones
+    assert {"ViewLayer.Diffuse Color", "ViewLayer.DiffCol"} & set(groups)
     normal = sparse.passes()["ViewLayer.Normal"][sparse.mask]
     assert np.allclose(np.linalg.norm(normal, axis=1), 1.0, atol=1e-3)
 
@@ -166,7 +168,7 @@ def test_camera_backend_on_a_lattice_computes_its_mapping(scene, size, render_si
 
 
 def test_grid_backend_with_eevee(scene):
-    scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (4, 2, 0) else "BLENDER_EEVEE_NEXT"
+    scene.render.engine = eevee_engine()
     scene.eevee.taa_render_samples = 16
     full = operators.render_sparse(scene, 1.0, backend="mask").pixels[..., :3]
     sparse = operators.render_sparse(scene, 1 / 4, distribution="grid")
