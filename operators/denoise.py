@@ -31,7 +31,8 @@ def denoise(rgb: np.ndarray, albedo: np.ndarray | None = None, normal: np.ndarra
     import bpy
 
     h, w = rgb.shape[:2]
-    had_render_result = "Render Result" in bpy.data.images
+    # what the render itself adds to the file: the Render Result and (4.5's compositor) the Viewer Node image
+    made_by_render = [name for name in ("Render Result", "Viewer Node") if name not in bpy.data.images]
     folder = Path(tempfile.mkdtemp(prefix="cvr-denoise-"))
     scene = bpy.data.scenes.new("cvr denoise")
     group = None
@@ -74,6 +75,7 @@ def denoise(rgb: np.ndarray, albedo: np.ndarray | None = None, normal: np.ndarra
             bpy.data.node_groups.remove(group)
         for image in images:
             bpy.data.images.remove(image)
-        if not had_render_result and "Render Result" in bpy.data.images:
-            bpy.data.images.remove(bpy.data.images["Render Result"])
+        for name in made_by_render:
+            if name in bpy.data.images:
+                bpy.data.images.remove(bpy.data.images[name])
         shutil.rmtree(folder, ignore_errors=True)

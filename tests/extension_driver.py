@@ -118,6 +118,15 @@ def main(zip_path, out_dir):
     site = Path(os.environ["BLENDER_USER_RESOURCES"]) / "extensions" / ".local" / "lib"
     facts["wheels_installed"] = sorted(p.name for p in site.glob("python3*/site-packages/*")
                                        if p.is_dir() and not p.name.endswith(".dist-info"))
+    facts["blender"] = bpy.app.version_string
+    facts["python"] = f"cp{sys.version_info.major}{sys.version_info.minor}"
+    # which of the zip's wheels Blender installed: the WHEEL file's tags, and where scipy is imported from
+    facts["scipy_wheel_tags"] = sorted(line.split(":", 1)[1].strip()
+                                       for wheel in site.glob("python3*/site-packages/scipy-*.dist-info/WHEEL")
+                                       for line in wheel.read_text().splitlines() if line.startswith("Tag:"))
+    import scipy.ndimage
+
+    facts["scipy_imported_from"] = str(Path(scipy.__file__).resolve())
 
     settings = scene.cvr
     settings.fraction = 0.3

@@ -9,6 +9,7 @@ import json
 import os
 import subprocess
 import sys
+import sysconfig
 import tomllib
 import zipfile
 from pathlib import Path
@@ -61,13 +62,30 @@ def test_zip_holds_the_add_on_and_its_wheels_but_not_numpy(extension_zip):
     assert not any(n.startswith(("tests/", ".venv/", "benchmarks/", "build/")) for n in names)
 
 
+#: the add-on's own dependencies (and theirs), which Blender does not ship: the extension's wheels bring them
+ADD_ON_DEPENDENCIES = ("scipy", "scikit_image", "skimage", "pywt", "pywavelets", "lazy_loader", "networkx",
+                       "imageio", "tifffile", "pil", "pillow")
+
+
+def blender_like_site(folder: Path) -> Path:
+    """This environment's packages less the add-on's dependencies and the editable install: Blender's Python."""
+    folder.mkdir()
+    for entry in Path(sysconfig.get_paths()["purelib"]).iterdir():
+        name = entry.name.lower().replace("-", "_")
+        if name.startswith(ADD_ON_DEPENDENCIES) or name.startswith(("__editable__", "compressive_rendering")):
+            continue
+        (folder / entry.name).symlink_to(entry)
+    return folder
+
+
 def test_installed_extension_in_blender(extension_zip, tmp_path):
     user = tmp_path / "blender-user"
     user.mkdir()
     real_before = _listing(REAL_USER_FOLDER)
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(user))
-    result = subprocess.run([sys.executable, str(HERE / "extension_driver.py"), str(extension_zip), str(tmp_path)],
-                            capture_output=True, text=True, env=env, timeout=600)
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(user), PYTHONPATH=str(blender_like_site(tmp_path / "site")))
+    # -S: no site-packages but those above, so scipy & co. can only come from the extension
+    result = subprocess.run([sys.executable, "-S", str(HERE / "extension_driver.py"), str(extension_zip),
+                             str(tmp_path)], capture_output=True, text=True, env=env, timeout=600)
     lines = [line for line in result.stdout.splitlines() if line.startswith("FACTS ")]
     assert result.returncode == 0 and lines, result.stdout[-3000:] + result.stderr[-3000:]
     facts = json.loads(lines[-1][len("FACTS "):])
@@ -76,6 +94,11 @@ def test_installed_extension_in_blender(extension_zip, tmp_path):
     assert facts["installed_under"].startswith(str(user))
     assert {"scipy", "skimage", "pywt", "lazy_loader"} <= set(facts["wheels_installed"])  # Blender installed them
     assert "numpy" not in facts["wheels_installed"]
+    # the wheels of this Blender's Python (cp311 in 4.5, cp313 in 5.1 and later), imported from the extension
+    assert facts["python"] == f"cp{sys.version_info.major}{sys.version_info.minor}"
+    assert facts["scipy_wheel_tags"] and all(t.startswith(facts["python"] + "-") for t in facts["scipy_wheel_tags"])
+    assert facts["scipy_imported_from"].startswith(str(user))
+    print(f"extension on Blender {facts['blender']}: {facts['scipy_wheel_tags'][0]} wheels")
     assert facts["preferences_threads"] == 0
 
     # the execute path: the recovered image is the library's recovery of the rendered pixels
