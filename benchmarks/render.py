@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from cvr import operators, solvers
-from cvr.operators import camera_backend, demo_scene, grid_backend
+from cvr.operators import calibration, camera_backend, demo_scene, grid_backend
 from cvr.operators.scene_state import render_copy
 from cvr.solvers import masks
 
@@ -54,8 +54,14 @@ def main(argv=None):
     if args.quick:
         args.width, args.height, args.samples, args.reference_factor = 96, 54, 4, 2
 
+    import bpy
+
+    blender = f"Blender {bpy.app.version_string}"
     scene = demo_scene.build_demo_scene(width=args.width, height=args.height, samples=args.samples)
-    print(f"scene: demo volume {args.width}x{args.height}, {args.samples} samples, CPU", flush=True)
+    print(f"{blender}; scene: demo volume {args.width}x{args.height}, {args.samples} samples, CPU", flush=True)
+    check = calibration.run_calibration()
+    print(f"sparse camera calibration: {check.checked} pixels, {check.misplaced} misplaced, {check.seconds:.2f} s",
+          flush=True)
     reference_render = operators.render_sparse(scene, 1.0, backend="mask",
                                                samples=args.samples * args.reference_factor)
     reference = solvers.combined_rgb(reference_render.pixels, reference_render.channels)
@@ -90,7 +96,7 @@ def main(argv=None):
     computed_error = float(np.abs(computed_values[:, :3] - lattice_pixels).mean())
 
     lines = [
-        f"Demo volume {args.width}x{args.height}, {args.samples} samples per pixel, CPU (2 cores). "
+        f"{blender}. Demo volume {args.width}x{args.height}, {args.samples} samples per pixel, CPU (2 cores). "
         f"Reference: {args.samples * args.reference_factor} samples; its own noise is at "
         f"{reference_noise_psnr:.1f} dB PSNR.",
         "",
@@ -108,6 +114,8 @@ def main(argv=None):
         f"(again: {texture_again_s:.1f} s), computed in the shader {computed_s:.1f} s "
         f"(ratio {computed_s / min(texture_s, texture_again_s):.3f}); mean difference from the full render "
         f"at those pixels: texture {texture_error:.2g}, computed {computed_error:.2g} (Monte-Carlo noise).",
+        f"The sparse camera's calibration render (once per Blender build): {check.seconds:.2f} s, "
+        f"{check.misplaced} of {check.checked} pixels misplaced.",
     ]
     text = "\n".join(lines)
     print()

@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -35,6 +36,11 @@ def test_paper_evaluation_quick(tmp_path):
 
 def test_render_and_temporal_benchmarks_quick(tmp_path):
     run("render.py", "--quick", "--out", tmp_path)
-    assert "time / full" in (tmp_path / "render.md").read_text()
+    table = (tmp_path / "render.md").read_text()
+    assert "time / full" in table
+    import bpy
+
+    assert f"Blender {bpy.app.version_string}." in table
+    assert re.search(r" 0 of \d+ pixels misplaced", table)  # the calibration render found every pixel in place
     run("temporal.py", "--quick", "--out", tmp_path)
     assert "flicker" in (tmp_path / "temporal.md").read_text()
