@@ -51,7 +51,7 @@ def blender_ext_script() -> Path:
     spec = importlib.util.find_spec("bpy")
     if spec is None or not spec.origin:
         raise BuildError("building the extension needs Blender's blender_ext.py: install the bpy module "
-                         "(pip install bpy==5.0.1)")
+                         "(pip install bpy==5.3.0)")
     found = sorted(Path(spec.origin).parent.glob("*/scripts/addons_core/bl_pkg/cli/blender_ext.py"))
     if not found:
         raise BuildError(f"no blender_ext.py inside {Path(spec.origin).parent}")

@@ -41,7 +41,7 @@ def _bpy():
         import bpy
     except ImportError:
         raise RenderCommandError("this command renders with Blender: install the bpy module "
-                                 "(pip install bpy==5.0.1) or run it inside Blender") from None
+                                 "(pip install bpy==5.3.0) or run it inside Blender") from None
     return bpy
 
 

@@ -1,0 +1,49 @@
+"""The perceptual domain: recover colour where people look at it.
+
+A recovery method minimises an error in the values it is given. Given
+scene-linear values, it spends its effort on the bright parts (an error of 0.01
+at 5.0 is as costly as one at 0.02), where a display hides it, and ringing
+across a bright edge spills into the dark side, where a display shows it. So
+colour passes are recovered from display-like values and decoded afterwards:
+
+    x_hat = T^-1( recover( T(y) ) )
+
+with ``T`` the sRGB encoding curve extended to every real number as an odd,
+monotone function,
+
+    T(x) = 12.92 x                          for |x| <= 0.0031308
+    T(x) = sign(x) (1.055 |x|^(1/2.4) - 0.055)   otherwise,
+
+which is what a display applies to values in [0, 1]. It is exactly invertible
+(``T^-1`` is the sRGB decoding, extended the same way), finite-sloped through
+zero (so zero and negative values, e.g. from a denoiser, pass unharmed), and
+unbounded above: HDR values above 1 are compressed like ``x^(1/2.4)``, as a
+view transform compresses highlights, not clipped. Data passes (depth,
+normals, vectors, indices) are never transformed: their values are not seen.
+
+Measured (``benchmarks/recovery.py``, converged Cycles renders, LPS masks,
+display PSNR): see the README's recovery table for the gain per scene.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_LINEAR_TOE = 0.0031308
+_ENCODED_TOE = 12.92 * _LINEAR_TOE
+
+
+def encode(x: np.ndarray) -> np.ndarray:
+    """``T(x)``: scene-linear values to display-like values (float32, same shape)."""
+    x = np.asarray(x, dtype=np.float32)
+    magnitude = np.abs(x)
+    curve = np.float32(1.055) * np.power(np.maximum(magnitude, _LINEAR_TOE), np.float32(1 / 2.4)) - np.float32(0.055)
+    return np.where(magnitude <= _LINEAR_TOE, np.float32(12.92) * x, np.sign(x) * curve).astype(np.float32)
+
+
+def decode(t: np.ndarray) -> np.ndarray:
+    """``T^-1(t)``: display-like values back to scene-linear values (float32, same shape)."""
+    t = np.asarray(t, dtype=np.float32)
+    magnitude = np.abs(t)
+    curve = np.power((np.maximum(magnitude, _ENCODED_TOE) + np.float32(0.055)) / np.float32(1.055), np.float32(2.4))
+    return np.where(magnitude <= _ENCODED_TOE, t / np.float32(12.92), np.sign(t) * curve).astype(np.float32)
