@@ -138,8 +138,74 @@ def high_frequency_texture(width, height, samples):
     return scene
 
 
+def medical_volume(width, height, samples):
+    """A CT-like emission-absorption volume: nested tissue shells with soft boundaries and inner structure."""
+    scene = demo_scene.build_demo_scene(width=width, height=height, samples=samples)
+    scene.view_layers[0].cycles.denoising_store_passes = True
+    cloud = scene.objects["Cloud"]
+    cloud.scale = (1.4, 1.4, 1.4)
+    material = bpy.data.materials.new("Tissue")
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True
+    tree = material.node_tree
+    tree.nodes.clear()
+    nodes, links = tree.nodes, tree.links
+    output = nodes.new("ShaderNodeOutputMaterial")
+    volume = nodes.new("ShaderNodeVolumePrincipled")
+    coords = nodes.new("ShaderNodeTexCoord")
+    squash = nodes.new("ShaderNodeVectorMath")
+    squash.operation = "MULTIPLY"
+    squash.inputs[1].default_value = (1.0, 1.25, 1.15)
+    radius = nodes.new("ShaderNodeVectorMath")
+    radius.operation = "LENGTH"
+    noise = nodes.new("ShaderNodeTexNoise")
+    noise.inputs["Scale"].default_value = 3.0
+    noise.inputs["Detail"].default_value = 3.0
+    wobble = nodes.new("ShaderNodeMath")
+    wobble.operation = "MULTIPLY_ADD"
+    wobble.inputs[1].default_value = 0.12
+    # tissue classes by radius: ventricles, brain, skull, skin, air; each stop a soft boundary
+    tissue = nodes.new("ShaderNodeValToRGB")
+    classes = [(0.18, (0.05, 0.05, 0.1)), (0.24, (0.8, 0.45, 0.4)), (0.62, (0.9, 0.55, 0.5)),
+               (0.66, (1.0, 0.97, 0.9)), (0.76, (1.0, 0.95, 0.85)), (0.8, (0.7, 0.4, 0.3)), (0.86, (0.0, 0.0, 0.0))]
+    elements = tissue.color_ramp.elements
+    elements[0].position, elements[0].color = classes[0][0], (*classes[0][1], 1.0)
+    elements[1].position, elements[1].color = classes[-1][0], (*classes[-1][1], 1.0)
+    for position, colour in classes[1:-1]:
+        elements.new(position).color = (*colour, 1.0)
+    brightness = nodes.new("ShaderNodeRGBToBW")
+    density = nodes.new("ShaderNodeMath")
+    density.operation = "MULTIPLY"
+    density.inputs[1].default_value = 1.2
+    links.new(coords.outputs["Object"], squash.inputs[0])
+    links.new(squash.outputs["Vector"], radius.inputs[0])
+    links.new(coords.outputs["Object"], noise.inputs["Vector"])
+    links.new(noise.outputs["Fac"], wobble.inputs[0])
+    links.new(radius.outputs["Value"], wobble.inputs[2])
+    links.new(wobble.outputs["Value"], tissue.inputs["Fac"])
+    links.new(tissue.outputs["Color"], brightness.inputs["Color"])
+    links.new(brightness.outputs["Val"], density.inputs[0])
+    links.new(density.outputs["Value"], volume.inputs["Density"])
+    links.new(tissue.outputs["Color"], volume.inputs["Emission Color"])
+    links.new(density.outputs["Value"], volume.inputs["Emission Strength"])
+    volume.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    links.new(volume.outputs["Volume"], output.inputs["Volume"])
+    cloud.data.materials.clear()
+    cloud.data.materials.append(material)
+    return scene
+
+
 SCENES = {
     "smooth volume": smooth_volume,
+    "hard-edged": hard_edged,
+    "path traced": path_traced,
+    "high-frequency texture": high_frequency_texture,
+}
+
+#: the recovery benchmark's Cycles renders: the evaluation's scenes and a second, CT-like volume
+RECOVERY_SCENES = {
+    "cloud volume": smooth_volume,
+    "medical volume": medical_volume,
     "hard-edged": hard_edged,
     "path traced": path_traced,
     "high-frequency texture": high_frequency_texture,

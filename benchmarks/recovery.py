@@ -1,14 +1,23 @@
 """Recovery benchmark: PSNR and seconds per method x distribution x fraction kept.
 
-    .venv/bin/python benchmarks/recovery.py [--size 160] [--skip-1080p]
+    .venv/bin/python benchmarks/recovery.py [--size 160] [--skip-1080p] [--skip-cycles]
 
-Images: two smooth volume renderings and a hard-edged isosurface (noise-free,
-so the reference is converged: no Monte-Carlo noise caps the PSNR), and two
-photos from scikit-image. Peers run in the same process on the same inputs:
-scikit-image's ``inpaint_biharmonic``, a nearest-neighbour fill and, if OpenCV
-is installed, Telea inpainting. CS-Gradient is given masks of sample locations
-plus their right and lower neighbours (the pixels it needs), at the same total
-fraction. Prints a Markdown table (also written to bench_out/recovery.md).
+Two tables. (1) Cycles renders (``benchmarks/cycles_renders.py``, rendered and
+cached by this script, needs ``bpy``): a cloud and a CT-like volume, hard-edged
+surfaces, a path-traced room and a fine texture at 400x300, LPS masks, the
+samples taken from the converged reference (and, in the last rows, from a
+32-sample render: Monte-Carlo noise). PSNR in display values (clipped, gamma
+2.2: what people see) and in linear values (peak = the reference's maximum).
+(2) Synthetic images, linear PSNR, every method in the scene-linear domain (the
+paper's setting): two smooth volume renderings and a hard-edged isosurface
+(noise-free), and two photos from scikit-image.
+
+Peers run in the same process on the same inputs: scikit-image's
+``inpaint_biharmonic`` (on linear values, as a user would call it), a
+nearest-neighbour fill and, if OpenCV is installed, Telea inpainting.
+CS-Gradient is given masks of sample locations plus their right and lower
+neighbours (the pixels it needs), at the same total fraction. Prints Markdown
+tables (also written to bench_out/recovery.md).
 """
 
 from __future__ import annotations
@@ -25,6 +34,8 @@ from skimage.restoration import inpaint_biharmonic
 
 from cvr import solvers
 from cvr.solvers import cs_gradient, fill, masks, synthetic
+
+sys.path.insert(0, str(Path(__file__).parent))  # cycles_renders, paper_scenes
 
 try:
     import cv2
@@ -87,7 +98,7 @@ def run_table(size, cs_maxiter):
                     mask = mask_for(method, image.shape[:2], fraction, distribution)
                     options = {"maxiter": cs_maxiter} if method.startswith("cs-") else {}
                     out, seconds = timed(lambda: solvers.recover(np.where(mask[..., None], image, 0), mask,
-                                                                 method, **options))
+                                                                 method, perceptual=False, **options))
                     cells[method] = (solvers.psnr(image, out), seconds)
                 mask = masks.make_mask(image.shape[:2], fraction, distribution, seed=0)
                 for peer, (out, seconds) in peers(image, mask).items():
@@ -121,11 +132,59 @@ def full_hd(tgv_maxiter):
     for method, options in (("ss", {}), ("tv", {}), ("tgv", {"maxiter": tgv_maxiter})):
         count = []
         callback = (lambda k, *_: count.append(k) and False)
-        out, seconds = timed(lambda: solvers.recover(sparse, mask, method, callback=callback, **options))
+        out, seconds = timed(lambda: solvers.recover(sparse, mask, method, callback=callback, perceptual=False,
+                                                     **options))
         lines.append(f"| {method} | {solvers.psnr(image, out):.2f} | {seconds:.2f} | {len(count)} |")
         print(lines[-1], file=sys.stderr, flush=True)
     out, seconds = timed(lambda: np.moveaxis(fill.nearest_fill(np.moveaxis(sparse, -1, 0), mask), 0, -1))
     lines.append(f"| nearest | {solvers.psnr(image, out):.2f} | {seconds:.2f} | - |")
+    return "\n".join(lines)
+
+
+def display(x):
+    return np.clip(x, 0, 1) ** (1 / 2.2)
+
+
+#: the Cycles table's columns: (name, recovery of (sparse, mask))
+CYCLES_COLUMNS = [
+    ("ss linear", lambda sparse, mask: solvers.recover(sparse, mask, "ss", perceptual=False)),
+    ("ss", lambda sparse, mask: solvers.recover(sparse, mask, "ss")),
+    ("tv", lambda sparse, mask: solvers.recover(sparse, mask, "tv")),
+    ("biharmonic", lambda sparse, mask: inpaint_biharmonic(sparse, ~mask, channel_axis=-1)),
+]
+
+
+def cycles_table(width, height):
+    from cycles_renders import cycles_images
+
+    rows = []
+    for name, (reference, noisy) in cycles_images(width, height, log=lambda t: print(t, file=sys.stderr)).items():
+        peak = float(reference.max())
+        cases = [(f, "converged", reference) for f in (0.2, 0.5, 0.8)] + [(0.25, "32 spp", noisy)]
+        for fraction, samples, source in cases:
+            mask = masks.lps_mask(reference.shape[:2], fraction)
+            sparse = np.where(mask[..., None], source, 0).astype(np.float32)
+            cells = {}
+            for column, recovery in CYCLES_COLUMNS:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    out, seconds = timed(lambda: recovery(sparse, mask))
+                cells[column] = (solvers.psnr(display(reference), display(out)),
+                                 solvers.psnr(reference, out, data_range=peak), seconds)
+            rows.append((name, samples, fraction, cells))
+            line = "  ".join(f"{k} {v[0]:.2f}/{v[1]:.2f}dB {v[2]:.1f}s" for k, v in cells.items())
+            print(f"# {name} {samples} {fraction}: {line}", file=sys.stderr, flush=True)
+    columns = [c for c, _ in CYCLES_COLUMNS]
+    lines = [f"| Cycles render ({width}x{height}) | samples | kept | " + " | ".join(columns) + " |",
+             "|" + "---|" * (3 + len(columns))]
+    for name, samples, fraction, cells in rows:
+        best = max(cells[c][0] for c in columns)
+        parts = []
+        for c in columns:
+            shown, linear, seconds = cells[c]
+            text = f"{shown:.2f} / {linear:.2f} / {seconds:.1f}s"
+            parts.append(f"**{text}**" if shown == best else text)
+        lines.append(f"| {name} | {samples} | {fraction:.0%} | " + " | ".join(parts) + " |")
     return "\n".join(lines)
 
 
@@ -135,10 +194,17 @@ def main():
     parser.add_argument("--cs-maxiter", type=int, default=400)
     parser.add_argument("--tgv-maxiter-1080p", type=int, default=400)
     parser.add_argument("--skip-1080p", action="store_true")
+    parser.add_argument("--skip-cycles", action="store_true", help="no Cycles renders (needs bpy)")
+    parser.add_argument("--cycles-size", default="400x300")
     args = parser.parse_args()
+    text = []
+    if not args.skip_cycles:
+        width, height = (int(v) for v in args.cycles_size.split("x"))
+        text += ["Display PSNR / linear PSNR (dB) / seconds; best display PSNR of a row in bold.", "",
+                 cycles_table(width, height), ""]
     columns, rows = run_table(args.size, args.cs_maxiter)
-    text = ["PSNR (dB) / seconds; best PSNR of a row in bold. CS methods capped at "
-            f"{args.cs_maxiter} iterations.", "", markdown(columns, rows, args.size)]
+    text += ["Synthetic images, linear PSNR (dB) / seconds, every method in the linear domain; best PSNR of a "
+             f"row in bold. CS methods capped at {args.cs_maxiter} iterations.", "", markdown(columns, rows, args.size)]
     if not args.skip_1080p:
         text += ["", full_hd(args.tgv_maxiter_1080p)]
     report = "\n".join(text)

@@ -49,6 +49,8 @@ METHOD_FLAGS = {
 def add_method_flags(parser) -> None:
     for option, (flag, kind, text) in METHOD_FLAGS.items():
         parser.add_argument(flag, dest=option, type=kind, default=None, help=text)
+    parser.add_argument("--linear", action="store_true",
+                        help="recover colour in scene-linear values, not the perceptual (display-like) domain")
 
 
 class CommandError(Exception):
@@ -95,6 +97,8 @@ def _method_options(args) -> dict:
         if option not in allowed:
             raise CommandError(f"{flag} does not apply to method {args.method!r}")
         options[option] = value
+    if getattr(args, "linear", False):
+        options["perceptual"] = False
     return options
 
 
@@ -142,7 +146,7 @@ def command_recover_sparse(args) -> None:
     options = None  # the file's method and options
     if args.method:
         options = _method_options(args)
-    elif any(getattr(args, option) is not None for option in METHOD_FLAGS):
+    elif any(getattr(args, option) is not None for option in METHOD_FLAGS) or args.linear:
         raise CommandError("method options need --method (otherwise each file's own method and options are used)")
     result = recover_sequence(args.input, args.output, method=args.method, options=options, jobs=args.jobs,
                               overwrite=args.overwrite)

@@ -45,6 +45,10 @@ class CompressiveSettings(bpy.types.PropertyGroup):
     tolerance: FloatProperty(
         name="Noise Tolerance", default=0.0, min=0.0, max=1.0, precision=4,
         description="TV, TGV, CS: allowed RMS deviation from each rendered value (0: keep them exactly)")
+    perceptual: BoolProperty(
+        name="Perceptual Domain", default=True,
+        description="Recover colour passes in display-like values (errors weighted as they are seen); off: in "
+        "scene-linear values")
     backend: EnumProperty(name="Back-end", items=BACKEND_ITEMS, default="auto")
     upscale: IntProperty(
         name="Upscale", default=1, min=1, max=8,
@@ -61,9 +65,10 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         "preferences' output folder")
 
     def method_options(self) -> dict:
-        if self.method == "ss":
-            return {"lam": self.smoothing}
-        return {"eps": self.tolerance}
+        options = {"lam": self.smoothing} if self.method == "ss" else {"eps": self.tolerance}
+        if not self.perceptual:
+            options["perceptual"] = False
+        return options
 
 
 def register():

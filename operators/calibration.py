@@ -17,6 +17,7 @@ Blender build and add-on code, and in the process.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -78,6 +79,7 @@ def blender_build() -> str:
     return " ".join(p.decode() if isinstance(p, bytes) else str(p) for p in parts)
 
 
+@functools.lru_cache(maxsize=1)
 def _code_digest() -> str:
     """The add-on code a verdict holds for: the shader and the modules that drive and check it."""
     digest = hashlib.sha256()

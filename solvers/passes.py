@@ -20,6 +20,8 @@ from . import fill
 from .recover import METHODS, recover
 
 NEAREST_PASSES = ("Depth", "Z", "IndexOB", "IndexMA", "CryptoObject", "CryptoMaterial", "CryptoAsset")
+#: passes holding data, not colour: recovered as they are, never in the perceptual domain
+DATA_PASSES = ("Normal", "Vector", "UV", "Position", "Mist", "Denoising Normal", "Denoising Depth")
 
 
 def pass_groups(channels) -> dict[str, list[int]]:
@@ -36,10 +38,18 @@ def _keeps_values(group: str) -> bool:
     return any(name.startswith(prefix) for prefix in NEAREST_PASSES)
 
 
+def is_colour(channel: str) -> bool:
+    """R, G or B of a pass that holds colour (Combined, light passes, AOVs), not of a data pass."""
+    group, _, letter = channel.rpartition(".")
+    return letter in ("R", "G", "B") and group.rsplit(".", 1)[-1] not in DATA_PASSES and not _keeps_values(group)
+
+
 def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str = "ss", *,
-                     progress=None, **options) -> np.ndarray:
+                     perceptual: bool = True, progress=None, **options) -> np.ndarray:
     """``(H, W, C)`` recovered frame of every channel of ``pixels`` (rendered where ``mask``).
 
+    Colour channels (:func:`is_colour`) are recovered in the perceptual domain
+    unless ``perceptual`` is False; alpha and data passes never are.
     ``progress(fraction)``, if given, is called as passes finish and between
     solver iterations; an exception it raises (a cancel) stops the recovery.
     """
@@ -59,7 +69,10 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
             def step(iteration, *_, _done=done):
                 progress((_done + 1 - 1 / (1 + 0.05 * iteration)) / len(groups))
             extra["callback"] = step
-        out[..., index] = recover(stack, mask, method, **extra)
+        colour = [i for i in index if perceptual and is_colour(channels[i])]
+        for part, encoded in ((colour, True), ([i for i in index if i not in colour], False)):
+            if part:
+                out[..., part] = recover(pixels[..., part], mask, method, perceptual=encoded, **extra)
     if progress:
         progress(1.0)
     return out

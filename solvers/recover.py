@@ -15,6 +15,7 @@ import numpy as np
 from .cs_gradient import cs_gradient_recover
 from .cs_wavelet import cs_wavelet_recover
 from .masks import grid_mask
+from .perceptual import decode, encode
 from .ss import ss_recover
 from .tgv import tgv_recover
 from .tv import tv_recover
@@ -45,7 +46,8 @@ def _method(method: str):
         raise ValueError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}") from None
 
 
-def recover(values, mask, method: str = "ss", *, channel_axis: int | None = -1, **options) -> np.ndarray:
+def recover(values, mask, method: str = "ss", *, channel_axis: int | None = -1, perceptual: bool = True,
+            **options) -> np.ndarray:
     """Recover the missing pixels of an image from the rendered ones.
 
     Parameters
@@ -61,6 +63,11 @@ def recover(values, mask, method: str = "ss", *, channel_axis: int | None = -1, 
         Axis of ``values`` holding the channels (RGB, RGBA, any number of
         passes); None for a single-channel ``(H, W)`` image. Ignored for 2-D
         ``values``.
+    perceptual : bool, optional
+        The values are scene-linear colour: recover them in the display-like
+        domain of :mod:`solvers.perceptual` and decode the result (default).
+        False for data (depth, normals, vectors) and for values already
+        display-encoded. Method tolerances (``eps``) are then in that domain.
     **options
         Keyword options of the method (``method_options(method)`` lists them).
 
@@ -111,8 +118,12 @@ def recover(values, mask, method: str = "ss", *, channel_axis: int | None = -1, 
 
     out_dtype = np.float64 if values.dtype == np.float64 else np.float32
     clean = np.where(mask, np.nan_to_num(stack, nan=0.0, posinf=0.0, neginf=0.0), 0).astype(np.float32)
-    recovered = function(clean, mask, **options)
-    return np.ascontiguousarray(restore(np.asarray(recovered).astype(out_dtype, copy=False)))
+    if perceptual:
+        clean = encode(clean)
+    recovered = np.asarray(function(clean, mask, **options), dtype=np.float32)
+    if perceptual:
+        recovered = decode(recovered)
+    return np.ascontiguousarray(restore(recovered.astype(out_dtype, copy=False)))
 
 
 def place_on_lattice(image, factor: int, *, channel_axis: int | None = -1):

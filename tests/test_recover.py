@@ -4,24 +4,29 @@ import pytest
 
 from cvr import solvers
 from cvr.solvers import cs_gradient, fill, masks, tv
+from cvr.solvers import perceptual as perceptual_domain
 
 ALL = list(solvers.METHODS)
 FAST = ["ss", "tv", "tgv"]
 
 
-def test_ss_reproduces_a_linear_ramp_exactly():
+@pytest.mark.parametrize("perceptual", [True, False])
+def test_ss_reproduces_a_linear_ramp_exactly(perceptual):
+    """A ramp in the domain the recovery works in: display values by default, linear values without."""
     i, j = np.mgrid[0:50, 0:70]
     ramp = np.stack([0.01 * i + 0.002 * j, 0.5 - 0.004 * j, 0.003 * i + 0.1], axis=-1)
+    image = perceptual_domain.decode(ramp) if perceptual else ramp
     mask = masks.random_mask(ramp.shape[:2], 0.1, seed=2)
-    out = solvers.recover(np.where(mask[..., None], ramp, 0), mask, "ss", tol=1e-7)
-    assert np.abs(out - ramp).max() < 1e-4
+    out = solvers.recover(np.where(mask[..., None], image, 0), mask, "ss", tol=1e-7, perceptual=perceptual)
+    seen = perceptual_domain.encode(out) if perceptual else out
+    assert np.abs(seen - ramp).max() < 1e-4
 
 
 def test_cs_gradient_reproduces_a_linear_ramp():
     i, j = np.mgrid[0:32, 0:40]
     ramp = 0.01 * i + 0.02 * j
     mask = cs_gradient.gradient_sampling_mask(masks.random_mask(ramp.shape, 0.1, seed=1))
-    out = solvers.recover(np.where(mask, ramp, 0), mask, "cs-gradient")
+    out = solvers.recover(np.where(mask, ramp, 0), mask, "cs-gradient", perceptual=False)  # a linear-domain ramp
     assert np.abs(out - ramp).max() < 1e-3
 
 
@@ -100,8 +105,9 @@ def test_channel_layouts(volume):
 def test_anisotropic_tv_is_channel_wise(volume):
     mask = masks.lps_mask(volume.shape[:2], 0.3)
     sparse = np.where(mask[..., None], volume, 0)
-    together = solvers.recover(sparse, mask, "tv", norm="anisotropic", tol=1e-6, maxiter=400)
-    alone = solvers.recover(sparse[..., 1], mask, "tv", norm="anisotropic", tol=1e-6, maxiter=400)
+    options = dict(norm="anisotropic", tol=1e-6, maxiter=400, perceptual=False)
+    together = solvers.recover(sparse, mask, "tv", **options)
+    alone = solvers.recover(sparse[..., 1], mask, "tv", **options)
     # separable problem; only the shared adaptive step sizes differ
     assert np.abs(together[..., 1] - alone).max() < 2e-2
 

@@ -22,6 +22,7 @@ from blender_scenes import diff, eevee_engine, emission_plane_scene, fingerprint
 from cvr import operators  # noqa: E402
 from cvr.operators import camera_backend, render_output  # noqa: E402
 from cvr.solvers import masks  # noqa: E402
+from cvr.solvers.perceptual import encode  # noqa: E402
 
 
 def full_render(scene, seed=0):
@@ -296,5 +297,11 @@ def test_recovered_passes_keep_shapes_and_rendered_values(scene):
     rendered_depths = set(np.round(sparse.pixels[sparse.mask][:, z], 4))
     assert set(np.round(full[..., z].ravel(), 4)) <= rendered_depths  # depth is filled, never blended
     rgb = operators.combined_channels(sparse.channels)[:3]
-    assert math.isclose(float(full[..., rgb][sparse.mask].mean()), float(sparse.pixels[..., rgb][sparse.mask].mean()),
-                        rel_tol=1e-3)
+    # SS fits the rendered pixels closely: their mean is kept in the domain it works in (display-like values)
+    seen = encode(full[..., rgb][sparse.mask])
+    assert math.isclose(float(seen.mean()), float(encode(sparse.pixels[..., rgb][sparse.mask]).mean()), rel_tol=1e-3)
+    linear = operators.recover_channels(sparse.pixels, sparse.channels, sparse.mask, "ss", perceptual=False)
+    assert math.isclose(float(linear[..., rgb][sparse.mask].mean()),
+                        float(sparse.pixels[..., rgb][sparse.mask].mean()), rel_tol=1e-3)
+    assert not np.array_equal(linear[..., rgb], full[..., rgb])
+    np.testing.assert_array_equal(linear[..., z], full[..., z])  # data passes are never encoded
