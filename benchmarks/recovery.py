@@ -188,6 +188,22 @@ def cycles_table(width, height):
     return "\n".join(lines)
 
 
+def peak_memory_4k():
+    """Peak bytes numpy allocates for the default recovery of a 3840x2160 RGB frame at 25% LPS."""
+    import tracemalloc
+
+    shape = (2160, 3840)
+    image = synthetic.volume_image(shape, seed=1)
+    mask = masks.lps_mask(shape, 0.25)
+    sparse = np.where(mask[..., None], image, 0).astype(np.float32)
+    tracemalloc.start()
+    _, seconds = timed(lambda: solvers.recover(sparse, mask))
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return (f"Peak memory of the default recovery (SS, perceptual) of a 3840x2160 RGB frame at 25% LPS: "
+            f"{peak / 2**30:.2f} GiB above the input ({sparse.nbytes / 2**20:.0f} MiB), {seconds:.1f} s.")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--size", type=int, default=160)
@@ -207,6 +223,7 @@ def main():
              f"row in bold. CS methods capped at {args.cs_maxiter} iterations.", "", markdown(columns, rows, args.size)]
     if not args.skip_1080p:
         text += ["", full_hd(args.tgv_maxiter_1080p)]
+    text += ["", peak_memory_4k()]
     report = "\n".join(text)
     print(report)
     out = Path("bench_out")

@@ -31,7 +31,7 @@ from pathlib import Path
 from .. import solvers
 from ..solvers import image_io
 from ..solvers.masks import DISTRIBUTIONS
-from .render_commands import RenderCommandError, add_render_parsers
+from .render_commands import RenderCommandError, add_progress_lines_flag, add_render_parsers, blender_time
 
 #: command-line flags of the method options, and the option each one sets
 METHOD_FLAGS = {
@@ -141,15 +141,25 @@ def command_recover(args) -> None:
 
 def command_recover_sparse(args) -> None:
     """Sparse-render files (``cvr render --sparse-only``): the file says how; flags override."""
-    from .recover_sequence import recover_sequence
+    from .recover_sequence import preview_path, recover_sequence
 
     options = None  # the file's method and options
     if args.method:
         options = _method_options(args)
     elif any(getattr(args, option) is not None for option in METHOD_FLAGS) or args.linear:
         raise CommandError("method options need --method (otherwise each file's own method and options are used)")
+    announce = None
+    if args.progress_lines:  # Blender's lines, which render managers count; no progress bar
+        def announce(kind, source, target, seconds):
+            if kind == "skipped":
+                print(f"Skipping existing frame {target}", flush=True)
+                return
+            if target.suffix.lower() == ".exr":
+                print(f"Saved: '{preview_path(target)}'", flush=True)
+            print(blender_time(seconds), flush=True)
     result = recover_sequence(args.input, args.output, method=args.method, options=options, jobs=args.jobs,
-                              overwrite=args.overwrite)
+                              overwrite=args.overwrite, announce=announce,
+                              stream=None if args.progress_lines else sys.stderr)
     for path in result.written:
         print(f"{path}: recovered")
     for source, reason in result.failed:
@@ -226,6 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
     recover.add_argument("--jobs", type=_positive_int, help="frames recovered at once (default: one per core)")
     recover.add_argument("--overwrite", action="store_true", help="recover frames whose output exists too")
     add_method_flags(recover)
+    add_progress_lines_flag(recover)
     recover.set_defaults(run=command_recover)
 
     evaluate = sub.add_parser("eval", help="compare a candidate with a reference",

@@ -13,10 +13,11 @@ DISTRIBUTION_ITEMS = [
     ("poisson", "Poisson Disk", "Blue-noise pixels, no two close together"),
     ("grid", "Grid", "A regular lattice, one pixel per k x k block (fraction 1/k^2)"),
 ]
+#: TGV is left out: never the best on the Cycles renders of benchmarks/recovery.py and minutes per HD
+#: frame (373 s at 1080p); it stays in the library and `cvr recover --method tgv`
 METHOD_ITEMS = [
     ("ss", "Spline (SS)", "Variational spline: best on smooth images such as volumes, and fast"),
     ("tv", "Total Variation (TV)", "Keeps hard edges; slower, staircases smooth gradients"),
-    ("tgv", "TGV", "Edges and smooth ramps; the slowest"),
     ("cs-wavelet", "CS-Wavelet", "Compressive sensing baseline (blurred wavelets)"),
     ("cs-gradient", "CS-Gradient", "Compressive sensing baseline (gradient domain)"),
 ]

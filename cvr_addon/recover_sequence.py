@@ -70,8 +70,22 @@ def output_for(source: Path, output, frame: int | None) -> Path:
     return source.with_name(source.stem + ".recovered.exr")
 
 
-def recover_file(source, target, method=None, options=None) -> float:
-    """Recover one sparse-render file into ``target``; returns the seconds the recovery took."""
+def preview_path(target: Path) -> Path:
+    """Where the PNG preview of a recovered EXR frame goes: ``preview/NAME.png`` beside it."""
+    target = Path(target)
+    return target.parent / "preview" / f"{target.stem}.png"
+
+
+def _write_combined(path: Path, recovered, channels) -> None:
+    index = combined_channels(channels)
+    image_io.write_image(path, recovered[..., index], [c.rsplit(".", 1)[-1] for c in (channels[i] for i in index)])
+
+
+def recover_file(source, target, method=None, options=None, preview=False) -> float:
+    """Recover one sparse-render file into ``target``; returns the seconds the recovery took.
+
+    With ``preview``, an EXR frame also gets a PNG of its Combined pass at :func:`preview_path`.
+    """
     sparse = read_sparse(source)
     method = method or sparse.method
     options = sparse.method_options if options is None else options
@@ -81,10 +95,11 @@ def recover_file(source, target, method=None, options=None) -> float:
     target = Path(target)
     if target.suffix.lower() == ".exr":
         image_io.write_image(target, recovered, sparse.channels)
+        if preview:
+            preview_path(target).parent.mkdir(parents=True, exist_ok=True)
+            _write_combined(preview_path(target), recovered, sparse.channels)
     else:  # a picture of the Combined pass, sRGB (outside Blender there is no scene view transform)
-        index = combined_channels(sparse.channels)
-        image_io.write_image(target, recovered[..., index], [c.rsplit(".", 1)[-1] for c in
-                                                             (sparse.channels[i] for i in index)])
+        _write_combined(target, recovered, sparse.channels)
     return seconds
 
 
@@ -111,7 +126,9 @@ def _bar(done: int, total: int, failed: int, width: int = 30) -> str:
 
 
 def recover_sequence(inputs, output=None, *, method=None, options=None, jobs=None, overwrite=False,
-                     stream=sys.stderr) -> SequenceResult:
+                     stream=sys.stderr, announce=None) -> SequenceResult:
+    """Recover every frame of ``inputs``; ``announce(kind, source, target, seconds)``, if given, is called
+    with kind ``"skipped"`` or ``"written"`` as each frame is done (with previews of EXR frames written)."""
     sources = expand_inputs(inputs)
     if output is not None and len(sources) > 1 and "#" not in str(output):
         raise ValueError("-o needs # where the frame number goes when recovering several frames")
@@ -121,6 +138,8 @@ def recover_sequence(inputs, output=None, *, method=None, options=None, jobs=Non
         target = output_for(source, output, frame_number(source))
         if target.exists() and not overwrite:
             result.skipped.append(target)
+            if announce:
+                announce("skipped", source, target, None)
         else:
             target.parent.mkdir(parents=True, exist_ok=True)
             remove_stale_partials(target)
@@ -141,8 +160,10 @@ def recover_sequence(inputs, output=None, *, method=None, options=None, jobs=Non
     if jobs == 1 or "bpy" in sys.modules:  # inside Blender: no worker processes of the Blender binary
         for source, target in todo:
             try:
-                recover_file(source, target, method, options)
+                seconds = recover_file(source, target, method, options, announce is not None)
                 result.written.append(target)
+                if announce:
+                    announce("written", source, target, seconds)
             except (OSError, ValueError, KeyError) as error:
                 result.failed.append((source, str(error).strip().splitlines()[0]))
             finished += 1
@@ -150,12 +171,15 @@ def recover_sequence(inputs, output=None, *, method=None, options=None, jobs=Non
     else:
         threads = max(1, (os.cpu_count() or 1) // jobs)
         with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(threads,)) as pool:
-            futures = {pool.submit(recover_file, s, t, method, options): (s, t) for s, t in todo}
+            futures = {pool.submit(recover_file, s, t, method, options, announce is not None): (s, t)
+                       for s, t in todo}
             for future in as_completed(futures):
                 source, target = futures[future]
                 try:
-                    future.result()
+                    seconds = future.result()
                     result.written.append(target)
+                    if announce:
+                        announce("written", source, target, seconds)
                 except (OSError, ValueError, KeyError) as error:
                     result.failed.append((source, str(error).strip().splitlines()[0]))
                 finished += 1

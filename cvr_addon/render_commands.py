@@ -67,6 +67,12 @@ def _progress(text: str) -> None:
     print(f"  {text}", flush=True)
 
 
+def blender_time(seconds: float) -> str:
+    """A duration as Blender prints it after a frame (``Time: 01:02.34``), which render managers count."""
+    minutes, rest = divmod(max(seconds, 0.0), 60.0)
+    return f"Time: {int(minutes):02d}:{rest:05.2f} (Saving: 00:00.00)"
+
+
 def command_render(args, method_options: dict) -> None:
     from .. import operators
     from ..solvers.sparse_file import write_sparse
@@ -89,6 +95,8 @@ def command_render(args, method_options: dict) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)  # as Blender does for its render output
         if path.exists() and not args.overwrite:
             print(f"frame {number}: {path} exists, skipped (--overwrite to render it again)", flush=True)
+            if args.progress_lines:
+                print(f"Skipping existing frame {number}", flush=True)
             continue
         scene.frame_set(number)
         render_options = dict(fraction=fraction, distribution=distribution, seed=args.seed, backend=args.backend,
@@ -106,11 +114,13 @@ def command_render(args, method_options: dict) -> None:
                 h, w = sparse.shape
                 print(f"frame {number}: rendered {sparse.count} of {w}x{h} pixels ({sparse.count / (w * h):.1%}, "
                       f"{sparse.backend} back-end) in {sparse.seconds:.2f} s -> {path}", flush=True)
+                if args.progress_lines:
+                    print(blender_time(sparse.seconds), flush=True)
                 continue
             frame = operators.render_compressive(scene, method=args.method, options=method_options,
                                                  report=_progress, **render_options)
-        except operators.RenderCancelled as error:
-            raise RenderCommandError(str(error)) from None
+        except (operators.RenderCancelled, operators.SparseRenderError, OSError) as error:
+            raise RenderCommandError(f"frame {number}: {error}") from None
         operators.write_frame(path, frame.recovered, frame.channels, scene)
         if args.keep_sparse is not None:
             save_sparse(args.keep_sparse / operators.sparse_path(path).name, frame.sparse)
@@ -121,6 +131,8 @@ def command_render(args, method_options: dict) -> None:
               f"{frame.recovery_seconds:.2f} s -> {path}", flush=True)
         for note in sparse.notes:
             print(f"  note: {note}")
+        if args.progress_lines:
+            print(blender_time(frame.render_seconds + frame.recovery_seconds), flush=True)
 
 
 def command_demo(args) -> None:
@@ -154,6 +166,12 @@ def command_demo(args) -> None:
     print(f"wrote {out}/full.png sparse.png recovered.png recovered.exr error.png")
 
 
+def add_progress_lines_flag(parser) -> None:
+    parser.add_argument("--progress-lines", action="store_true",
+                        help="also print Blender's lines per frame (Time:, Skipping, Saved: of a PNG preview), "
+                        "which render managers such as Flamenco count as progress")
+
+
 def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, methods) -> None:
     from ..solvers.masks import DISTRIBUTIONS
 
@@ -185,6 +203,7 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
                         "as a multilayer EXR for `cvr recover`, and recover nothing")
     render.add_argument("--keep-sparse", type=Path, metavar="DIR",
                         help="also write the rendered pixels and the mask (EXR) into DIR")
+    add_progress_lines_flag(render)
     add_method_flags(render)
 
     demo = sub.add_parser(

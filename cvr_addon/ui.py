@@ -87,7 +87,7 @@ class RENDER_PT_compressive_recovery(CompressivePanel, bpy.types.Panel):
         else:
             layout.prop(settings, "tolerance")
         layout.prop(settings, "perceptual")
-        if settings.method in ("tgv", "cs-wavelet", "cs-gradient"):
+        if settings.method in ("cs-wavelet", "cs-gradient"):
             layout.label(text="Slow at full HD: minutes per frame", icon="TIME")
 
 

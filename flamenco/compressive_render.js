@@ -4,10 +4,25 @@
 // sparsely by a Blender task (`cvr render --sparse-only`: one multilayer EXR
 // per frame with every pass, the mask and the settings), then recovered by a
 // task that depends on it (`cvr recover`, run by the same Blender with the
-// Compressive Rendering extension installed on the workers).
+// Compressive Rendering extension installed on the workers). Frames whose
+// output exists are skipped, so a requeued job redoes only what is missing.
 //
 // Install: copy this file into the `scripts/` folder next to the
-// flamenco-manager executable and restart the Manager.
+// flamenco-manager executable (the Manager reads it on every request).
+// Tested with Flamenco 3.9-beta1.
+
+const DISTRIBUTIONS = ["lps", "random", "poisson", "grid"];
+const METHODS = ["ss", "tv", "tgv", "cs-wavelet", "cs-gradient"];
+const BACKENDS = ["auto", "camera", "grid", "mask"];
+
+// Flamenco's Blender add-on evaluates `eval` of a visible setting only when the setting has
+// evalInfo.showLinkButton (then the value follows the scene unless the user unlinks it).
+function fromScene(expression, fallback, description) {
+    return {
+        eval: `${expression} if hasattr(C.scene, 'cvr') else ${fallback}`,
+        evalInfo: { showLinkButton: true, description: description },
+    };
+}
 
 const JOB_TYPE = {
     label: "Compressive Render",
@@ -19,18 +34,21 @@ const JOB_TYPE = {
           description: "Frame range to render. Examples: '47', '1-30', '3, 5-10, 47-327'" },
         { key: "chunk_size", type: "int32", default: 4, propargs: { min: 1 }, visible: "submission",
           description: "Frames per render task; each chunk gets its own recovery task" },
-        { key: "fraction", type: "float", default: 0.25, propargs: { min: 0.01, max: 1.0 }, visible: "submission",
-          eval: "C.scene.cvr.fraction if hasattr(C.scene, 'cvr') else 0.25",
-          description: "Fraction of each frame's pixels that is rendered" },
-        { key: "distribution", type: "string", default: "lps", choices: ["lps", "random", "poisson", "grid"],
-          visible: "submission", description: "How the rendered pixels are chosen" },
-        { key: "method", type: "string", default: "ss", choices: ["ss", "tv", "tgv", "cs-wavelet", "cs-gradient"],
-          visible: "submission", description: "Recovery method" },
-        { key: "backend", type: "string", default: "auto", choices: ["auto", "camera", "grid", "mask"],
-          visible: "submission", description: "Sparse rendering back-end (the sparse camera needs CPU or OptiX)" },
+        Object.assign({ key: "fraction", type: "float", required: true, propargs: { min: 0.01, max: 1.0 },
+                        visible: "submission", description: "Fraction of each frame's pixels that is rendered" },
+                      fromScene("C.scene.cvr.fraction", "0.25", "The scene's Compressive Rendering panel")),
+        Object.assign({ key: "distribution", type: "string", required: true, choices: DISTRIBUTIONS,
+                        visible: "submission", description: "How the rendered pixels are chosen" },
+                      fromScene("C.scene.cvr.distribution", "'lps'", "The scene's Compressive Rendering panel")),
+        Object.assign({ key: "method", type: "string", required: true, choices: METHODS, visible: "submission",
+                        description: "Recovery method" },
+                      fromScene("C.scene.cvr.method", "'ss'", "The scene's Compressive Rendering panel")),
+        Object.assign({ key: "backend", type: "string", required: true, choices: BACKENDS, visible: "submission",
+                        description: "Sparse rendering back-end (the sparse camera needs CPU or OptiX)" },
+                      fromScene("C.scene.cvr.backend", "'auto'", "The scene's Compressive Rendering panel")),
         { key: "samples", type: "int32", default: 0, propargs: { min: 0 }, visible: "submission",
           description: "Samples per pixel (0: the scene's)" },
-        { key: "addon_module", type: "string", default: "bl_ext.user_default.compressive_rendering",
+        { key: "addon_module", type: "string", required: true, default: "bl_ext.user_default.compressive_rendering",
           visible: "submission",
           description: "Python module of the extension on the workers (bl_ext.<repository>.compressive_rendering)" },
 
@@ -50,10 +68,7 @@ const JOB_TYPE = {
 };
 
 function compileJob(job) {
-    const settings = job.settings;
-    if (!(settings.fraction > 0 && settings.fraction <= 1)) {
-        throw `fraction must be in (0, 1], got ${settings.fraction}`;
-    }
+    const settings = checkedSettings(job.settings);
     const renderOutput = renderOutputPath(job);
     settings.render_output_path = renderOutput;
     const renderDir = path.dirname(renderOutput);
@@ -62,30 +77,77 @@ function compileJob(job) {
     const outputPattern = path.join(renderDir, `${framePattern}.exr`);
 
     for (const chunk of frameChunker(settings.frames, settings.chunk_size)) {
+        const frames = framesOf(chunk);
         const renderTask = author.Task(`render-${chunk}`, "blender");
-        renderTask.addCommand(author.Command("blender-render", {
+        const render = author.Command("blender-render", {
             exe: "{blender}",
             exeArgs: "{blenderArgs}",
             argsBefore: [],
             blendfile: settings.blendfile,
-            args: cvrArguments(settings, ["render", "--sparse-only", "-o", sparsePattern, "--frames", chunk,
-                                          "--fraction", `${settings.fraction}`,
+            args: cvrArguments(settings, ["render", "--sparse-only", "--progress-lines", "-o", sparsePattern,
+                                          "--frames", chunk, "--fraction", shortest(settings.fraction),
                                           "--distribution", settings.distribution,
                                           "--method", settings.method, "--backend", settings.backend]
                                          .concat(settings.samples > 0 ? ["--samples", `${settings.samples}`] : [])),
-        }));
+        });
+        render.totalStepCount = frames.length;  // one "Time:" or "skipping" line per frame
+        renderTask.addCommand(render);
         job.addTask(renderTask);
 
+        // blender-render with no blend file: the Worker finds Blender and adds {blenderArgs} as for renders,
+        // and reads the output (progress, the preview PNGs announced with "Saved:")
         const recoverTask = author.Task(`recover-${chunk}`, "blender");
-        const sparseFiles = framesOf(chunk).map((frame) => framePath(sparsePattern, frame));
-        recoverTask.addCommand(author.Command("exec", {
+        const sparseFiles = frames.map((frame) => framePath(sparsePattern, frame));
+        const recover = author.Command("blender-render", {
             exe: "{blender}",
-            args: ["--background"].concat(cvrArguments(settings, ["recover"].concat(sparseFiles,
-                                                                                    ["-o", outputPattern]))),
-        }));
+            exeArgs: "{blenderArgs}",
+            argsBefore: [],
+            blendfile: "",
+            args: cvrArguments(settings, ["recover", "--progress-lines"].concat(sparseFiles, ["-o", outputPattern])),
+        });
+        recover.totalStepCount = frames.length;
+        recoverTask.addCommand(recover);
         recoverTask.addDependency(renderTask);
         job.addTask(recoverTask);
     }
+}
+
+// The Manager validates nothing (a job posted to its API may lack any setting): check each one here.
+function checkedSettings(settings) {
+    const missing = (key) => settings[key] === undefined || settings[key] === null || settings[key] === "";
+    for (const key of ["frames", "chunk_size", "fraction", "distribution", "method", "backend", "addon_module",
+                       "render_output_path", "blendfile"]) {
+        if (missing(key)) {
+            throw `setting "${key}" is missing`;
+        }
+    }
+    const fraction = Number(settings.fraction);
+    if (!(fraction > 0 && fraction <= 1)) {
+        throw `setting "fraction" must be in (0, 1], got ${settings.fraction}`;
+    }
+    const chunk = Number(settings.chunk_size);
+    if (!Number.isInteger(chunk) || chunk < 1) {
+        throw `setting "chunk_size" must be a whole number of at least 1, got ${settings.chunk_size}`;
+    }
+    const samples = settings.samples === undefined || settings.samples === null ? 0 : Number(settings.samples);
+    if (!Number.isInteger(samples) || samples < 0) {
+        throw `setting "samples" must be a whole number of at least 0, got ${settings.samples}`;
+    }
+    for (const [key, allowed] of [["distribution", DISTRIBUTIONS], ["method", METHODS], ["backend", BACKENDS]]) {
+        if (!allowed.includes(settings[key])) {
+            throw `setting "${key}" must be one of ${allowed.join(", ")}, got "${settings[key]}"`;
+        }
+    }
+    if (!/^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$/.test(settings.addon_module)) {
+        throw `setting "addon_module" must be a Python module name, got "${settings.addon_module}"`;
+    }
+    return Object.assign({}, settings, { fraction: fraction, chunk_size: chunk, samples: samples });
+}
+
+// Blender's float properties are float32: 0.3 arrives as 0.30000001192092896. Seven significant digits
+// are what a float32 holds; the shortest text that reads back the same is what the command line gets.
+function shortest(value) {
+    return `${parseFloat(Number(value).toPrecision(7))}`;
 }
 
 // `--python-expr` runs the extension's batch entry; the arguments after `--` are cvr's.
@@ -112,9 +174,6 @@ function framePath(pattern, frame) {
 
 function renderOutputPath(job) {
     const output = job.settings.render_output_path;
-    if (!output) {
-        throw "no render_output_path setting!";
-    }
     return output.replace(/{([^}]+)}/g, (match, group0) => {
         switch (group0) {
         case "timestamp":

@@ -45,9 +45,13 @@ class ViewPlane:
 
 def scene_camera(scene):
     camera = scene.camera
-    if camera is None or camera.type != "CAMERA":
+    if camera is None:
         raise UnsupportedCamera(f"scene {scene.name!r} has no camera: add one and set it as the scene camera "
                                 "(Scene properties > Camera)")
+    if camera.type != "CAMERA":
+        raise UnsupportedCamera(f"the scene camera {camera.name!r} (frame {scene.frame_current}) is an object of "
+                                f"type {camera.type}, not a camera: check Scene properties > Camera and the "
+                                "timeline markers bound to cameras")
     return camera
 
 

@@ -189,11 +189,12 @@ def main(zip_path, out_dir):
     calls = []
     states = 0
     preferences = bpy.context.preferences.addons["cycles"].preferences
-    for method in ("ss", "tv", "tgv", "cs-wavelet", "cs-gradient"):
+    facts["panel_methods"] = [item.identifier for item in settings.bl_rna.properties["method"].enum_items]
+    for method in facts["panel_methods"]:
         for backend in ("auto", "camera", "grid", "mask"):
             for upscale, distribution, enabled, device in ((1, "lps", True, "CPU"), (2, "grid", False, "GPU")):
                 settings.method, settings.backend, settings.upscale = method, backend, upscale
-                settings.distribution, settings.enabled = distribution, enabled
+                settings.distribution, settings.enabled, settings.perceptual = distribution, enabled, enabled
                 scene.cycles.device = device
                 preferences.compute_device_type = "CUDA" if device == "GPU" else "NONE"
                 for panel in ui.classes:
@@ -208,6 +209,7 @@ def main(zip_path, out_dir):
     facts["panel_states"] = states
     facts["panel_labels"] = sorted({text for kind, text in calls if kind == "label"})[:40]
     facts["panel_operators"] = sorted({text for kind, text in calls if kind == "operator"})
+    facts["panel_props"] = sorted({(kind, text) for kind, text in calls if kind == "prop"})
 
     # disable and enable again, twice; nothing left registered while disabled
     for round_ in range(2):

@@ -1,4 +1,6 @@
-"""Batch and farm: frame sequences, sparse-only renders recovered later, resume, damaged files, Flamenco."""
+"""Batch and farm: frame sequences, sparse-only renders recovered later, resume, damaged files.
+
+The Flamenco job type runs on a real Manager and Worker in tests/test_flamenco.py."""
 
 import json
 import shutil
@@ -19,7 +21,8 @@ from cvr.solvers import synthetic
 
 HERE = Path(__file__).parent
 ROOT = HERE.parent
-SHIM = [sys.executable, str(HERE / "blender_shim.py")]
+#: Blender's command line, played by the bpy module (tests/bpy_blender.py)
+BLENDER = [sys.executable, str(HERE / "bpy_blender.py")]
 
 
 @pytest.fixture(scope="module")
@@ -140,8 +143,8 @@ def test_a_damaged_frame_fails_alone(tmp_path):
 
 
 def test_batch_script_inside_blender(blend, tmp_path):
-    """`blender -b scene.blend --python cvr_batch.py -- render ...`, Blender played by tests/blender_shim.py."""
-    run = subprocess.run([*SHIM, "-b", str(blend), "--python", str(ROOT / "cvr_batch.py"), "--", "render",
+    """`blender -b scene.blend --python cvr_batch.py -- render ...`, Blender played by tests/bpy_blender.py."""
+    run = subprocess.run([*BLENDER, "-b", str(blend), "--python", str(ROOT / "cvr_batch.py"), "--", "render",
                           "-o", str(tmp_path / "b_##.exr"), "--frames", "1-3:2", "--fraction", "0.3"],
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
@@ -149,63 +152,7 @@ def test_batch_script_inside_blender(blend, tmp_path):
     direct = cvr("render", blend, "-o", tmp_path / "d_##.exr", "--frames", "3", "--fraction", 0.3)
     assert direct.returncode == 0
     assert np.abs(read(tmp_path / "b_03.exr")[0] - read(tmp_path / "d_03.exr")[0]).max() < 1e-5
-    failing = subprocess.run([*SHIM, "-b", str(blend), "--python", str(ROOT / "cvr_batch.py"), "--", "render",
+    failing = subprocess.run([*BLENDER, "-b", str(blend), "--python", str(ROOT / "cvr_batch.py"), "--", "render",
                               "-o", str(tmp_path / "x.png"), "--sparse-only"], capture_output=True, text=True,
                              timeout=300)
     assert failing.returncode != 0 and "--sparse-only writes multilayer EXR" in failing.stderr
-
-
-def compile_job(tmp_path, settings):
-    (tmp_path / "settings.json").write_text(json.dumps(settings))
-    node = shutil.which("node")
-    assert node, "Node.js runs the Flamenco job script's compileJob"
-    run = subprocess.run([node, str(HERE / "flamenco_standin.js"), str(ROOT / "flamenco" / "compressive_render.js"),
-                          str(tmp_path / "settings.json")], capture_output=True, text=True, timeout=60)
-    assert run.returncode == 0, run.stderr
-    return json.loads(run.stdout)
-
-
-def job_settings(blend, out, frames="1-3", chunk=2):
-    return {"frames": frames, "chunk_size": chunk, "fraction": 0.3, "distribution": "lps", "method": "ss",
-            "backend": "auto", "samples": 0, "addon_module": "bl_ext.user_default.compressive_rendering",
-            "render_output_root": str(out), "add_path_components": 0,
-            "render_output_path": str(out / "job" / "######"), "blendfile": str(blend)}
-
-
-def test_flamenco_job_chunks_and_dependencies(tmp_path):
-    compiled = compile_job(tmp_path, job_settings(tmp_path / "scene.blend", tmp_path / "out", "1-5", 2))
-    tasks = compiled["tasks"]
-    assert [t["name"] for t in tasks] == ["render-1-2", "recover-1-2", "render-3-4", "recover-3-4", "render-5",
-                                          "recover-5"]
-    for render, recover in zip(tasks[::2], tasks[1::2]):
-        assert render["type"] == recover["type"] == "blender"
-        assert render["dependencies"] == [] and recover["dependencies"] == [render["name"]]
-        (command,), (recovery,) = render["commands"], recover["commands"]
-        assert command["name"] == "blender-render" and recovery["name"] == "exec"
-        assert command["parameters"]["exe"] == recovery["parameters"]["exe"] == "{blender}"
-        args = command["parameters"]["args"]
-        assert args[args.index("--") + 1:][:2] == ["render", "--sparse-only"]
-    assert tasks[5]["commands"][0]["parameters"]["args"][-3:] == [
-        str(tmp_path / "out" / "job" / "sparse" / "000005.sparse.exr"), "-o", str(tmp_path / "out" / "job" /
-                                                                                 "######.exr")]
-    assert "error" in compile_job(tmp_path, {**job_settings(tmp_path, tmp_path), "fraction": 0})
-
-
-def test_flamenco_commands_executed_here_render_and_recover(blend, tmp_path):
-    out = tmp_path / "out"
-    compiled = compile_job(tmp_path, job_settings(blend, out))
-    for task in compiled["tasks"]:  # in order: each recover task comes after the render task it depends on
-        for command in task["commands"]:
-            p = command["parameters"]
-            if command["name"] == "blender-render":
-                argv = [*SHIM, "-b", "-y", *p["argsBefore"], p["blendfile"], *p["args"]]
-            else:
-                argv = [*SHIM, *p["args"]]
-            run = subprocess.run(argv, capture_output=True, text=True, timeout=300)
-            assert run.returncode == 0, (task["name"], run.stdout[-2000:], run.stderr[-2000:])
-    frames = sorted(p.name for p in (out / "job").glob("*.exr"))
-    assert frames == ["000001.exr", "000002.exr", "000003.exr"]
-    reference = cvr("render", blend, "-o", tmp_path / "ref_####.exr", "--frames", "1-3", "--fraction", 0.3)
-    assert reference.returncode == 0
-    for n in (1, 2, 3):
-        assert np.abs(read(out / "job" / f"{n:06d}.exr")[0] - read(tmp_path / f"ref_{n:04d}.exr")[0]).max() < 1e-5
