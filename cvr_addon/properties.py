@@ -13,8 +13,8 @@ DISTRIBUTION_ITEMS = [
     ("poisson", "Poisson Disk", "Blue-noise pixels, no two close together"),
     ("grid", "Grid", "A regular lattice, one pixel per k x k block (fraction 1/k^2)"),
 ]
-#: TGV is left out: never the best on the Cycles renders of benchmarks/recovery.py and minutes per HD
-#: frame (373 s at 1080p); it stays in the library and `cvr recover --method tgv`
+#: TGV is left out: minutes per HD frame (373 s at 1080p) and, in benchmarks/recovery.py, never more than
+#: 0.1 dB ahead of the best of the others; it stays in the library and `cvr recover --method tgv`
 METHOD_ITEMS = [
     ("ss", "Spline (SS)", "Variational spline: best on smooth images such as volumes, and fast"),
     ("tv", "Total Variation (TV)", "Keeps hard edges; slower, staircases smooth gradients"),
