@@ -143,3 +143,32 @@ def test_a_sparse_frame_list_renders_exactly_those_frames(farm):
                                                      "recover-8-10,47"]
     wanted = [3, 5, 6, 7, 8, 9, 10, 47]
     assert frames_in(out / "sparse", ".sparse.exr") == frames_in(out, ".exr") == wanted
+
+
+def test_settings_follow_the_scene_panel_as_flamencos_add_on_evaluates_them(farm):
+    """Flamenco's add-on evaluates a visible setting's ``eval`` only with evalInfo.showLinkButton."""
+    import bpy
+
+    from cvr.cvr_addon import properties
+
+    job_type = farm.call("GET", "/jobs/type/compressive-render")
+    by_key = {s["key"]: s for s in job_type["settings"]}
+    bpy.utils.register_class(properties.CompressiveSettings)
+    properties.register()
+    try:
+        scene = bpy.context.scene
+        scene.cvr.fraction, scene.cvr.distribution, scene.cvr.method, scene.cvr.backend = 0.4, "random", "tv", "grid"
+        expected = {"fraction": 0.4, "distribution": "random", "method": "tv", "backend": "grid"}
+        for key, value in expected.items():
+            setting = by_key[key]
+            assert setting["evalInfo"]["showLinkButton"] is True, key
+            got = eval(setting["eval"], {"C": bpy.context})
+            assert got == pytest.approx(value) if key == "fraction" else got == value, (key, got)
+            if key != "fraction":  # every choice of the panel is one the job type accepts
+                panel = {i.identifier for i in properties.CompressiveSettings.bl_rna.properties[key].enum_items}
+                assert panel <= set(setting["choices"]), (key, panel)
+    finally:
+        properties.unregister()
+        bpy.utils.unregister_class(properties.CompressiveSettings)
+    # without the extension the defaults apply
+    assert eval(by_key["method"]["eval"], {"C": bpy.context}) == "ss"
