@@ -144,15 +144,7 @@ def medical_volume(width, height, samples):
     scene.view_layers[0].cycles.denoising_store_passes = True
     cloud = scene.objects["Cloud"]
     cloud.scale = (1.4, 1.4, 1.4)
-    material = bpy.data.materials.new("Tissue")
-    if bpy.app.version < (5, 0, 0):
-        material.use_nodes = True
-    tree = material.node_tree
-    tree.nodes.clear()
-    nodes, links = tree.nodes, tree.links
-    output = nodes.new("ShaderNodeOutputMaterial")
-    volume = nodes.new("ShaderNodeVolumePrincipled")
-    coords = nodes.new("ShaderNodeTexCoord")
+    material, nodes, links, volume, coords = demo_scene.emissive_volume_material(bpy, "Tissue")
     squash = nodes.new("ShaderNodeVectorMath")
     squash.operation = "MULTIPLY"
     squash.inputs[1].default_value = (1.0, 1.25, 1.15)
@@ -188,8 +180,6 @@ def medical_volume(width, height, samples):
     links.new(density.outputs["Value"], volume.inputs["Density"])
     links.new(tissue.outputs["Color"], volume.inputs["Emission Color"])
     links.new(density.outputs["Value"], volume.inputs["Emission Strength"])
-    volume.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
-    links.new(volume.outputs["Volume"], output.inputs["Volume"])
     cloud.data.materials.clear()
     cloud.data.materials.append(material)
     return scene

@@ -9,8 +9,10 @@ dominates the render time.
 from __future__ import annotations
 
 
-def _volume_material(bpy):
-    material = bpy.data.materials.new("Cloud")
+def emissive_volume_material(bpy, name: str):
+    """A new material whose Principled Volume absorbs and emits, no scattering: ``(material, nodes, links,
+    volume, coordinates)``; the volume is linked to the output, its inputs are the caller's."""
+    material = bpy.data.materials.new(name)
     if bpy.app.version < (5, 0, 0):  # always on, and deprecated, from 5.0
         material.use_nodes = True
     tree = material.node_tree
@@ -18,7 +20,13 @@ def _volume_material(bpy):
     nodes, links = tree.nodes, tree.links
     output = nodes.new("ShaderNodeOutputMaterial")
     volume = nodes.new("ShaderNodeVolumePrincipled")
-    coords = nodes.new("ShaderNodeTexCoord")
+    volume.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    links.new(volume.outputs["Volume"], output.inputs["Volume"])
+    return material, nodes, links, volume, nodes.new("ShaderNodeTexCoord")
+
+
+def _volume_material(bpy):
+    material, nodes, links, volume, coords = emissive_volume_material(bpy, "Cloud")
     noise = nodes.new("ShaderNodeTexNoise")
     noise.inputs["Scale"].default_value = 2.2
     noise.inputs["Detail"].default_value = 6.0
@@ -54,8 +62,6 @@ def _volume_material(bpy):
     links.new(density.outputs["Result"], volume.inputs["Density"])
     links.new(ramp.outputs["Color"], volume.inputs["Emission Color"])
     links.new(density.outputs["Result"], volume.inputs["Emission Strength"])
-    volume.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)  # absorbing and emitting, no scattering
-    links.new(volume.outputs["Volume"], output.inputs["Volume"])
     return material
 
 
