@@ -42,7 +42,7 @@ try:
 except ImportError:
     cv2 = None
 
-METHODS = ["ss", "tv", "tgv", "cs-wavelet", "cs-gradient"]
+METHODS = ["ss", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"]
 FRACTIONS = [0.2, 0.5, 0.8]
 DISTRIBUTIONS = ["random", "lps"]
 
@@ -129,7 +129,7 @@ def full_hd(tgv_maxiter):
     mask = masks.lps_mask(shape, 0.25)
     sparse = np.where(mask[..., None], image, 0)
     lines = ["| 1920x1080 RGB, 25% LPS | PSNR (dB) | seconds | iterations |", "|---|---|---|---|"]
-    for method, options in (("ss", {}), ("tv", {}), ("tgv", {"maxiter": tgv_maxiter})):
+    for method, options in (("ss", {}), ("hybrid", {}), ("tv", {}), ("tgv", {"maxiter": tgv_maxiter})):
         count = []
         callback = (lambda k, *_: count.append(k) and False)
         out, seconds = timed(lambda: solvers.recover(sparse, mask, method, callback=callback, perceptual=False,
@@ -149,6 +149,7 @@ def display(x):
 CYCLES_COLUMNS = [
     ("ss linear", lambda sparse, mask: solvers.recover(sparse, mask, "ss", perceptual=False)),
     ("ss", lambda sparse, mask: solvers.recover(sparse, mask, "ss")),
+    ("hybrid", lambda sparse, mask: solvers.recover(sparse, mask, "hybrid")),
     ("tv", lambda sparse, mask: solvers.recover(sparse, mask, "tv")),
     ("biharmonic", lambda sparse, mask: inpaint_biharmonic(sparse, ~mask, channel_axis=-1)),
 ]

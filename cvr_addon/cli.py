@@ -35,7 +35,7 @@ from .render_commands import RenderCommandError, add_progress_lines_flag, add_re
 
 #: command-line flags of the method options, and the option each one sets
 METHOD_FLAGS = {
-    "lam": ("--lam", float, "SS: weight of the BL2 spline energy (default 1e-2)"),
+    "lam": ("--lam", float, "SS, hybrid: weight of the BL2 spline energy (default 1e-2)"),
     "eps": ("--eps", float, "TV/TGV/CS: allowed RMS deviation from each rendered value (default 0)"),
     "tol": ("--tol", float, "stopping tolerance of the method's solver (see its docstring)"),
     "maxiter": ("--maxiter", int, "safety limit on the solver's iterations"),

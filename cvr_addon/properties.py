@@ -17,10 +17,14 @@ DISTRIBUTION_ITEMS = [
 #: 0.1 dB ahead of the best of the others; it stays in the library and `cvr recover --method tgv`
 METHOD_ITEMS = [
     ("ss", "Spline (SS)", "Variational spline: best on smooth images such as volumes, and fast"),
+    ("hybrid", "Spline + TV", "The spline where the image is smooth, a total-variation fill at edges: best on "
+     "surfaces and path-traced light, a few seconds per HD frame"),
     ("tv", "Total Variation (TV)", "Keeps hard edges; slower, staircases smooth gradients"),
     ("cs-wavelet", "CS-Wavelet", "Compressive sensing baseline (blurred wavelets)"),
     ("cs-gradient", "CS-Gradient", "Compressive sensing baseline (gradient domain)"),
 ]
+#: the methods whose main parameter is the spline weight (the others take a noise tolerance)
+SPLINE_METHODS = ("ss", "hybrid")
 BACKEND_ITEMS = [
     ("auto", "Automatic", "Grid for lattices, else the sparse camera where it can reproduce the scene camera, "
      "else a full render"),
@@ -66,7 +70,7 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         "preferences' output folder")
 
     def method_options(self) -> dict:
-        options = {"lam": self.smoothing} if self.method == "ss" else {"eps": self.tolerance}
+        options = {"lam": self.smoothing} if self.method in SPLINE_METHODS else {"eps": self.tolerance}
         if not self.perceptual:
             options["perceptual"] = False
         return options

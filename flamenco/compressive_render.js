@@ -12,7 +12,7 @@
 // Tested with Flamenco 3.9-beta1.
 
 const DISTRIBUTIONS = ["lps", "random", "poisson", "grid"];
-const METHODS = ["ss", "tv", "tgv", "cs-wavelet", "cs-gradient"];
+const METHODS = ["ss", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"];
 const BACKENDS = ["auto", "camera", "grid", "mask"];
 
 // Flamenco's Blender add-on evaluates `eval` of a visible setting only when the setting has

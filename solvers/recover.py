@@ -14,6 +14,7 @@ import numpy as np
 
 from .cs_gradient import cs_gradient_recover
 from .cs_wavelet import cs_wavelet_recover
+from .hybrid import hybrid_recover
 from .masks import grid_mask
 from .perceptual import decode, encode
 from .ss import ss_recover
@@ -22,6 +23,7 @@ from .tv import tv_recover
 
 METHODS = {
     "ss": ss_recover,
+    "hybrid": hybrid_recover,
     "tv": tv_recover,
     "tgv": tgv_recover,
     "cs-wavelet": cs_wavelet_recover,
@@ -57,7 +59,7 @@ def recover(values, mask, method: str = "ss", *, channel_axis: int | None = -1, 
         Whatever the others hold (zeros, garbage, NaN) has no effect.
     mask : (H, W) array
         Nonzero where the pixel was rendered.
-    method : {"ss", "tv", "tgv", "cs-wavelet", "cs-gradient"}, optional
+    method : {"ss", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"}, optional
         The recovery method (see each module for the model it solves).
     channel_axis : int or None, optional
         Axis of ``values`` holding the channels (RGB, RGBA, any number of

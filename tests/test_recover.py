@@ -3,11 +3,11 @@ import numpy as np
 import pytest
 
 from cvr import solvers
-from cvr.solvers import cs_gradient, fill, masks, tv
+from cvr.solvers import cs_gradient, fill, irls_tv, masks, tv
 from cvr.solvers import perceptual as perceptual_domain
 
 ALL = list(solvers.METHODS)
-FAST = ["ss", "tv", "tgv"]
+FAST = ["ss", "hybrid", "tv", "tgv"]
 
 
 @pytest.mark.parametrize("perceptual", [True, False])
@@ -157,3 +157,43 @@ def test_nan_in_a_rendered_pixel_is_dropped_with_a_warning(volume):
     with pytest.warns(RuntimeWarning, match="NaN"):
         out = solvers.recover(sparse, mask, "ss")
     assert np.isfinite(out).all()
+
+
+def test_irls_tv_keeps_rendered_pixels_and_lowers_the_tv_norm(isosurface):
+    mask = masks.lps_mask(isosurface.shape[:2], 0.3)
+    data = np.moveaxis(np.where(mask[..., None], isosurface, 0), -1, 0).astype(np.float32)
+    spline = solvers.recover(data, mask, "ss", channel_axis=0, perceptual=False)
+    out = irls_tv.irls_tv_recover(data, mask, x0=spline)
+    np.testing.assert_array_equal(out[:, mask], data[:, mask])
+    assert tv.tv_norm(out) < 0.97 * tv.tv_norm(np.where(mask, data, spline))
+    exact = solvers.recover(data, mask, "tv", channel_axis=0, perceptual=False)
+    assert tv.tv_norm(out) < 1.05 * tv.tv_norm(exact)  # close to the TV minimiser
+
+
+def test_irls_tv_fills_single_holes_in_one_step():
+    image = np.full((1, 20, 30), 0.3, np.float32)
+    image[:, :, 15:] = 0.9
+    mask = np.ones((20, 30), bool)
+    mask[5, 10] = mask[7, 15] = False
+    once = irls_tv.irls_tv_recover(image, mask, rounds=1, maxiter=1)
+    assert abs(once[0, 5, 10] - 0.3) < 1e-6  # inside a flat region: exact after one Jacobi step
+    settled = irls_tv.irls_tv_recover(image, mask, rounds=8, maxiter=1)
+    assert abs(settled[0, 7, 15] - 0.9) < 0.02  # on the edge: the side three of its four neighbours are on
+    np.testing.assert_array_equal(settled[:, mask], image[:, mask])
+
+
+def test_hybrid_is_the_spline_on_smooth_images_and_sharp_at_edges():
+    y, x = np.mgrid[0:48, 0:64]
+    blob = np.stack([0.2 + 0.5 * np.exp(-((x - 30) ** 2 + (y - 25) ** 2) / 400.0)] * 3, axis=-1).astype(np.float32)
+    mask = masks.lps_mask(blob.shape[:2], 0.3)
+    sparse = np.where(mask[..., None], blob, 0)
+    # the spline fits a smooth image to 1e-4: the TV fill gets a share of 1% at most
+    np.testing.assert_allclose(solvers.recover(sparse, mask, "hybrid"), solvers.recover(sparse, mask, "ss"), atol=5e-4)
+    image = np.full((48, 64, 3), 0.05, np.float32)
+    image[10:30, 20:50] = [0.9, 0.6, 0.2]
+    mask = masks.lps_mask(image.shape[:2], 0.5)
+    sparse = np.where(mask[..., None], image, 0)
+    sharp = solvers.recover(sparse, mask, "hybrid")
+    spline = solvers.recover(sparse, mask, "ss")
+    assert solvers.psnr(image, sharp) > solvers.psnr(image, spline) + 5
+    assert np.abs(sharp[mask] - image[mask]).max() < 5e-3  # rendered pixels kept within SS's tolerance
