@@ -7,6 +7,8 @@ properties: Blender reads the annotations as objects.
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
+from .. import solvers
+
 DISTRIBUTION_ITEMS = [
     ("lps", "Low Discrepancy", "Anderson's linear pixel shuffle: evenly spread and progressive"),
     ("random", "Random", "Uniformly random pixels (seeded)"),
@@ -23,8 +25,6 @@ METHOD_ITEMS = [
     ("cs-wavelet", "CS-Wavelet", "Compressive sensing baseline (blurred wavelets)"),
     ("cs-gradient", "CS-Gradient", "Compressive sensing baseline (gradient domain)"),
 ]
-#: the methods whose main parameter is the spline weight (the others take a noise tolerance)
-SPLINE_METHODS = ("ss", "hybrid")
 BACKEND_ITEMS = [
     ("auto", "Automatic", "Grid for lattices, else the sparse camera where it can reproduce the scene camera, "
      "else a full render"),
@@ -69,8 +69,13 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         description="Animation frames: # becomes the frame number; .exr keeps every pass. Empty: the "
         "preferences' output folder")
 
+    @property
+    def takes_smoothing(self) -> bool:
+        """The method's main parameter is the spline weight (the others take a noise tolerance)."""
+        return "lam" in solvers.method_options(self.method)
+
     def method_options(self) -> dict:
-        options = {"lam": self.smoothing} if self.method in SPLINE_METHODS else {"eps": self.tolerance}
+        options = {"lam": self.smoothing} if self.takes_smoothing else {"eps": self.tolerance}
         if not self.perceptual:
             options["perceptual"] = False
         return options

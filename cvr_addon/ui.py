@@ -5,7 +5,6 @@ from __future__ import annotations
 import bpy
 
 from .. import operators as library
-from .properties import SPLINE_METHODS
 from .operators import CVR_OT_recover_image, CVR_OT_render_compressive, CVR_OT_render_compressive_animation
 
 
@@ -83,7 +82,7 @@ class RENDER_PT_compressive_recovery(CompressivePanel, bpy.types.Panel):
 
     def draw(self, context):
         layout, settings = settings_layout(self.layout, context)
-        if settings.method in SPLINE_METHODS:
+        if settings.takes_smoothing:
             layout.prop(settings, "smoothing")
         else:
             layout.prop(settings, "tolerance")

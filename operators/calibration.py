@@ -152,11 +152,8 @@ def misplaced_pixels(values: np.ndarray, indices: np.ndarray, shape) -> int:
     return int(np.count_nonzero(off | ~np.isfinite(column) | ~np.isfinite(row_from_bottom)))
 
 
-def run_calibration(*, texels=None) -> CameraCheck:
-    """Render the calibration scene through the camera back-end and count misplaced pixels.
-
-    ``texels``, if given, replaces ``camera_backend.mapping_texels`` (a test breaks the mapping with it).
-    """
+def run_calibration() -> CameraCheck:
+    """Render the calibration scene through the camera back-end and count misplaced pixels."""
     import bpy
 
     start = time.perf_counter()
@@ -166,11 +163,8 @@ def run_calibration(*, texels=None) -> CameraCheck:
     offset = grid_backend.lattice_offset(LATTICE)
     lattice_pixels = np.array([r * w + c for r in range(offset, h, LATTICE) for c in range(offset, w, LATTICE)])
     scene, blocks = _calibration_scene(SHAPE)
-    original_texels = camera_backend.mapping_texels
     misplaced = checked = 0
     try:
-        if texels is not None:
-            camera_backend.mapping_texels = texels
         cases = [(random_pixels, None, 1.0), (lattice_pixels, (LATTICE, offset), 1.0)]
         if hasattr(scene.cycles, "texture_resolution_render"):
             cases.append((random_pixels, None, 0.25))
@@ -184,7 +178,6 @@ def run_calibration(*, texels=None) -> CameraCheck:
             misplaced += misplaced_pixels(values[:, red:red + 2], indices, SHAPE)
             checked += len(indices)
     finally:
-        camera_backend.mapping_texels = original_texels
         for collection, block in blocks:
             if block.name in collection:
                 collection.remove(block)
