@@ -112,7 +112,7 @@ def upscale_experiments(references, factors):
 def equal_time(build, scene_name, size, samples, reference, log):
     peak = float(reference.max())
     score = lambda image: (solvers.psnr(reference, image, data_range=peak),  # noqa: E731
-                           solvers.ssim(reference, image, data_range=peak))
+                           solvers.ssim(reference, image, data_range=peak), solvers.display_psnr(reference, image))
     scene = build(*size, samples)
     rows = []
 
@@ -121,24 +121,24 @@ def equal_time(build, scene_name, size, samples, reference, log):
         recovered, seconds = timed(solvers.recover_channels, sparse.pixels, sparse.channels, sparse.mask, method)
         rgb = solvers.combined_rgb(recovered, sparse.channels)
         rows.append({"option": f"(d) compressive 25%, {method.upper()}", "seconds": sparse.seconds + seconds,
-                     "samples": samples, **dict(zip(("psnr", "ssim"), score(rgb)))})
+                     "samples": samples, **dict(zip(("psnr", "ssim", "display_psnr"), score(rgb)))})
         if method == "ss":
             albedo = passes(recovered, sparse.channels, "Denoising Albedo")
             normal = passes(recovered, sparse.channels, "Denoising Normal")
             denoised, denoise_seconds = timed(denoise, rgb, albedo, normal)
             rows.append({"option": "(e) compressive 25%, SS, then OpenImageDenoise",
                          "seconds": sparse.seconds + seconds + denoise_seconds, "samples": samples,
-                         **dict(zip(("psnr", "ssim"), score(denoised)))})
+                         **dict(zip(("psnr", "ssim", "display_psnr"), score(denoised)))})
 
     quarter = max(1, samples // 4)
     fewer = operators.render_sparse(scene, 1.0, backend="mask", samples=quarter)
     rows.append({"option": "(a) full frame, fewer samples", "seconds": fewer.seconds, "samples": quarter,
-                 **dict(zip(("psnr", "ssim"), score(solvers.combined_rgb(fewer.pixels, fewer.channels))))})
+                 **dict(zip(("psnr", "ssim", "display_psnr"), score(solvers.combined_rgb(fewer.pixels, fewer.channels))))})
     scene.cycles.use_denoising = True
     denoised = operators.render_sparse(scene, 1.0, backend="mask", samples=quarter)
     scene.cycles.use_denoising = False
     rows.append({"option": "(b) full frame, fewer samples, OpenImageDenoise", "seconds": denoised.seconds,
-                 "samples": quarter, **dict(zip(("psnr", "ssim"), score(solvers.combined_rgb(denoised.pixels, denoised.channels))))})
+                 "samples": quarter, **dict(zip(("psnr", "ssim", "display_psnr"), score(solvers.combined_rgb(denoised.pixels, denoised.channels))))})
     scene.render.resolution_percentage = 50
     half = operators.render_sparse(scene, 1.0, backend="mask")
     scene.render.resolution_percentage = 100
@@ -149,7 +149,7 @@ def equal_time(build, scene_name, size, samples, reference, log):
                                          roi=io.ROI(0, w, 0, h, 0, 1, 0, 3))
     image = np.asarray(upscaled.get_pixels(io.FLOAT), dtype=np.float32).reshape(h, w, 3)
     rows.append({"option": "(c) half resolution, lanczos3 upscale", "seconds": half.seconds + resample_seconds,
-                 "samples": samples, **dict(zip(("psnr", "ssim"), score(image)))})
+                 "samples": samples, **dict(zip(("psnr", "ssim", "display_psnr"), score(image)))})
     log(f"  equal time: {scene_name}")
     return sorted(rows, key=lambda r: r["option"])
 
@@ -237,12 +237,12 @@ def markdown(rows, upscale_rows, equal_rows, references, size, fractions_missing
             cells = [next(f"{r['psnr']:.2f}" for r in upscale_rows if r["scene"] == scene_name and r["factor"] == factor
                           and r["method"] == m) for m in ("ss", "tv", "lanczos3")]
             lines.append(f"| {scene_name} | x{factor} | " + " | ".join(cells) + " |")
-    lines += ["", "### Equal time: PSNR (dB) / SSIM / seconds against the reference", "",
-              "| image | option | samples | PSNR | SSIM | seconds |", "|---|---|---|---|---|---|"]
+    lines += ["", "### Equal time: PSNR (dB) / SSIM / display PSNR (dB, clipped, gamma 2.2) / seconds against the reference", "",
+              "| image | option | samples | PSNR | SSIM | display PSNR | seconds |", "|---|---|---|---|---|---|---|"]
     for scene_name, equal in equal_rows.items():
         for r in equal:
             lines.append(f"| {scene_name} | {r['option']} | {r['samples']} | {r['psnr']:.2f} | {r['ssim']:.4f} | "
-                         f"{r['seconds']:.1f} |")
+                         f"{r['display_psnr']:.2f} | {r['seconds']:.1f} |")
     return "\n".join(lines) + "\n"
 
 

@@ -141,10 +141,6 @@ def full_hd(tgv_maxiter):
     return "\n".join(lines)
 
 
-def display(x):
-    return np.clip(x, 0, 1) ** (1 / 2.2)
-
-
 #: the Cycles table's columns: (name, recovery of (sparse, mask))
 CYCLES_COLUMNS = [
     ("ss linear", lambda sparse, mask: solvers.recover(sparse, mask, "ss", perceptual=False)),
@@ -170,7 +166,7 @@ def cycles_table(width, height):
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     out, seconds = timed(lambda: recovery(sparse, mask))
-                cells[column] = (solvers.psnr(display(reference), display(out)),
+                cells[column] = (solvers.display_psnr(reference, out),
                                  solvers.psnr(reference, out, data_range=peak), seconds)
             rows.append((name, samples, fraction, cells))
             line = "  ".join(f"{k} {v[0]:.2f}/{v[1]:.2f}dB {v[2]:.1f}s" for k, v in cells.items())

@@ -8,7 +8,7 @@ files.
 """
 
 from .masks import DISTRIBUTIONS, grid_mask, lps_mask, lps_order, make_mask, poisson_mask, random_mask
-from .metrics import delta_e_luv, error_image, evaluate, psnr, ssim
+from .metrics import delta_e_luv, display_psnr, error_image, evaluate, psnr, ssim
 from .passes import combined_channels, combined_rgb, pass_groups, recover_channels
 from .recover import METHODS, method_options, place_on_lattice, recover, upscale
 
@@ -17,5 +17,5 @@ __all__ = [
     "grid_mask", "lps_mask", "lps_order", "make_mask", "poisson_mask", "random_mask",
     "recover", "upscale", "place_on_lattice", "method_options",
     "pass_groups", "recover_channels", "combined_channels", "combined_rgb",
-    "psnr", "ssim", "delta_e_luv", "error_image", "evaluate",
+    "psnr", "display_psnr", "ssim", "delta_e_luv", "error_image", "evaluate",
 ]

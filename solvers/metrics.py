@@ -29,6 +29,13 @@ def _pair(reference, candidate):
     return reference, candidate
 
 
+def display_psnr(reference, candidate, *, gamma: float = 2.2) -> float:
+    """PSNR of what a display shows: linear values clipped to [0, 1] and gamma-encoded (peak 1)."""
+    reference, candidate = _pair(reference, candidate)
+    encode = lambda v: np.clip(v, 0.0, 1.0) ** (1.0 / gamma)  # noqa: E731
+    return psnr(encode(reference), encode(candidate))
+
+
 def psnr(reference, candidate, *, data_range: float = 1.0) -> float:
     """Peak signal-to-noise ratio in dB, ``10 log10(data_range^2 / MSE)``."""
     reference, candidate = _pair(reference, candidate)

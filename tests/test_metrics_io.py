@@ -58,3 +58,12 @@ def test_unreadable_files(tmp_path):
     (tmp_path / "bad.exr").write_bytes(b"not an image")
     with pytest.raises(image_io.ImageIOError, match="cannot read"):
         image_io.read_image(tmp_path / "bad.exr")
+
+
+def test_display_psnr_scores_what_a_display_shows():
+    reference = np.full((8, 8, 3), 0.25, np.float32)
+    brighter = reference * 1.1
+    expected = solvers.psnr(reference ** (1 / 2.2), brighter ** (1 / 2.2))
+    assert abs(solvers.display_psnr(reference, brighter) - expected) < 1e-4
+    # above white, nothing more is seen: an HDR difference there costs nothing
+    assert solvers.display_psnr(np.full((4, 4), 2.0), np.full((4, 4), 5.0)) == float("inf")
