@@ -1,20 +1,23 @@
-"""Blender operators: Render Compressive (still and animation) and Recover Image.
+"""Blender operators: Render Compressive (still and animation), Show Result and Recover Image.
 
 They stay thin: gather the scene's settings, hand them to ``operators``
 (the library floor), report. The render operators run modally where there is
-a window: the render of a frame's pixels on the main thread, its recovery in
-a worker thread polled by a timer, progress in the status bar and the window
-manager's progress, Esc to cancel. Without a window (``blender --background``)
-they run to the end in ``execute``.
+a window: a background Blender renders the pixels of a saved copy of the open
+file (``operators.background_task``; or, by preference, this Blender's main
+thread), recoveries run in worker threads polled by a timer, a still shows
+live previews, progress shows in the status bar, Esc cancels at once. Without
+a window (``blender --background``) they run to the end in ``execute``.
 """
 
 import os
+import time
 
 import bpy
 import numpy as np
-from bpy.props import EnumProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, StringProperty
 
 from .. import operators as library
+from ..operators.background_task import BackgroundTask, preview_stages
 from ..operators.tasks import RUNNING, CompressiveTask
 from .. import solvers
 from ..solvers import image_io
@@ -41,7 +44,7 @@ def recovery_options(context, settings) -> dict:
 
 
 class _CompressiveRender:
-    """Shared by the still and the animation operator: a CompressiveTask, stepped by a timer."""
+    """Shared by the still and the animation operator: a task (background or in-process), stepped by a timer."""
 
     bl_options = {"REGISTER"}
 
@@ -51,30 +54,82 @@ class _CompressiveRender:
     def output(self, context):
         return None
 
-    def make_task(self, context):
+    def _callbacks(self, context) -> dict:
         scene = context.scene
-        settings = scene.cvr
-        reference = None
-        if settings.compare and self.frames(scene) is None:
-            full = library.render_sparse(scene, 1.0, backend="mask", scale=settings.upscale)
-            reference = full.pixels[..., library.combined_channels(full.channels)]
+        self._presented = False
+        self._previews = []  # seconds after the start at which each preview was shown
+        self._summary = None
+
+        def show(image):
+            if not self._presented:
+                self._presented = True
+                try:
+                    results.present(context, image)
+                except (RuntimeError, AttributeError, TypeError):  # no window to show it in: the image stays
+                    pass
 
         def on_frame(frame):
-            results.show_frame(context, frame, reference, keep_sparse=settings.keep_sparse)
+            images = results.show_frame(scene, frame)
+            self._summary = images["recovered"][results.SUMMARY]
+            show(images["recovered"])
+
+        def on_preview(frame, stage, stages):
+            images = results.show_frame(scene, frame, summary=f"preview {stage + 1} of {stages}: "
+                                                              f"{results.frame_summary(frame)}")
+            self._previews.append(time.perf_counter() - self._started)
+            show(images["recovered"])
+
+        def on_reference(frame, reference, seconds):
+            full = reference.pixels[..., library.combined_channels(reference.channels)]
+            self._summary = results.show_comparison(scene, frame, full, seconds)
+
+        return {"on_frame": on_frame, "on_preview": on_preview, "on_reference": on_reference}
+
+    def make_task(self, context):
+        """The in-process task: renders on this Blender's main thread (scripts, or the preference)."""
+        scene = context.scene
+        settings = scene.cvr
+        callbacks = self._callbacks(context)
+        compare = settings.compare and self.frames(scene) is None
+        full = library.render_sparse(scene, 1.0, backend="mask", scale=settings.upscale) if compare else None
+
+        def on_frame(frame):
+            callbacks["on_frame"](frame)
+            if full is not None:
+                callbacks["on_reference"](frame, full, full.seconds)
 
         return CompressiveTask(
             scene, render_options=render_options(settings), method=settings.method,
             options=recovery_options(context, settings), frames=self.frames(scene), output=self.output(context),
             keep_sparse=settings.keep_sparse, on_frame=on_frame)
 
+    def make_background_task(self, context, executable: str):
+        """The task whose pixels a background Blender renders from a copy of the open file."""
+        scene = context.scene
+        settings = scene.cvr
+        options = render_options(settings)
+        still = self.frames(scene) is None
+        live = preferences.live_preview(context) and still
+
+        def save_copy(path):
+            bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True, check_existing=False)
+
+        return BackgroundTask(
+            scene, executable=executable, save_copy=save_copy,
+            blend_name=os.path.basename(bpy.data.filepath) or "untitled.blend", render_options=options,
+            method=settings.method, options=recovery_options(context, settings), frames=self.frames(scene),
+            output=self.output(context), keep_sparse=settings.keep_sparse, compare=settings.compare and still,
+            stages=preview_stages(options["fraction"], options) if live else None, **self._callbacks(context))
+
     def execute(self, context):
+        self._started = time.perf_counter()
         try:
             task = self.make_task(context)
             task.run()
         except (library.SparseRenderError, library.RenderCancelled, OSError, ValueError) as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        self.report({"INFO"}, self.summary(task))
+        self.report({"INFO"}, self.summary(context, task))
         return {"FINISHED"}
 
     def invoke(self, context, event):
@@ -86,10 +141,19 @@ class _CompressiveRender:
         return {"RUNNING_MODAL"}
 
     def begin(self, context) -> bool:
-        """Start the task (and its timer where there is a window); False after reporting an error."""
+        """Start the task (and its timer where there is a window); False after reporting an error.
+
+        The pixels render in a background Blender unless the preferences say otherwise or there is no
+        Blender executable to start (``bpy`` as a Python module)."""
+        self._started = time.perf_counter()
+        executable = None
+        if preferences.render_in_background(context):
+            executable = library.blender_executable(preferences.blender_executable(context))
+            if executable is None:
+                self.report({"INFO"}, "No Blender executable to render in the background: rendering here")
         try:
-            self._task = self.make_task(context)
-        except (library.SparseRenderError, OSError, ValueError) as error:
+            self._task = self.make_background_task(context, executable) if executable else self.make_task(context)
+        except (library.SparseRenderError, OSError, ValueError, RuntimeError) as error:
             self.report({"ERROR"}, str(error))
             return False
         window_manager = context.window_manager
@@ -121,7 +185,7 @@ class _CompressiveRender:
             state = task.step()
         except Exception as error:  # a render or recovery failure: report it, leave nothing half-done
             self.end(context)
-            self.report({"ERROR"}, f"Compressive render failed: {error}")
+            self.report({"ERROR"}, f"Compressive render failed: {' '.join(str(error).split())}")
             return {"CANCELLED"}
         context.window_manager.progress_update(int(100 * task.progress))
         if context.workspace is not None:
@@ -129,13 +193,13 @@ class _CompressiveRender:
         if state == RUNNING:
             return {"RUNNING_MODAL"}
         self.end(context)
-        self.report({"INFO"}, self.summary(task))
+        self.report({"INFO"}, self.summary(context, task))
         return {"FINISHED"}
 
-    def summary(self, task) -> str:
+    def summary(self, context, task) -> str:
         if task.written:
             return f"Compressive render: wrote {len(task.written)} file(s), last {task.written[-1]}"
-        return f"Compressive render: recovered frame in the image '{results.RECOVERED}'"
+        return f"Compressive render: {self._summary} (image '{results.image_name(context.scene)}')"
 
 
 class CVR_OT_render_compressive(_CompressiveRender, bpy.types.Operator):
@@ -143,6 +207,13 @@ class CVR_OT_render_compressive(_CompressiveRender, bpy.types.Operator):
 
     bl_idname = "cvr.render_compressive"
     bl_label = "Render Compressive"
+
+    write_still: BoolProperty(
+        name="Write Image", default=False, options={"SKIP_SAVE"},
+        description="Also save the recovered frame to the scene's output path (as F12's Write Still)")
+
+    def output(self, context):
+        return context.scene.render.frame_path(frame=context.scene.frame_current) if self.write_still else None
 
 
 class CVR_OT_render_compressive_animation(_CompressiveRender, bpy.types.Operator):
@@ -163,6 +234,31 @@ class CVR_OT_render_compressive_animation(_CompressiveRender, bpy.types.Operator
             else:  # a folder
                 pattern = os.path.join(pattern, "frame_####.exr")
         return bpy.path.abspath(pattern)
+
+
+class CVR_OT_show_result(bpy.types.Operator):
+    """Show this view of the scene's last compressive render where renders are shown"""
+
+    bl_idname = "cvr.show_result"
+    bl_label = "Show Compressive Result"
+    bl_options = {"REGISTER"}
+
+    view: EnumProperty(name="View", items=[("recovered", "Recovered", "The recovered frame"),
+                                           ("sparse", "Sparse", "The rendered pixels (transparent elsewhere)"),
+                                           ("error", "Error", "CIELUV error against the full render")])
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None and results.scene_image(context.scene) is not None
+
+    def execute(self, context):
+        image = results.scene_image(context.scene, self.view)
+        if image is None:
+            self.report({"ERROR"}, f"no {self.view} image yet: " + (
+                "render with Compare with Full Render on" if self.view == "error" else "render first"))
+            return {"CANCELLED"}
+        results.present(context, image)
+        return {"FINISHED"}
 
 
 class CVR_OT_recover_image(bpy.types.Operator):
@@ -226,4 +322,5 @@ class CVR_OT_recover_image(bpy.types.Operator):
         layout.prop(self, "method")
 
 
-classes = (CVR_OT_render_compressive, CVR_OT_render_compressive_animation, CVR_OT_recover_image)
+classes = (CVR_OT_render_compressive, CVR_OT_render_compressive_animation, CVR_OT_show_result,
+           CVR_OT_recover_image)

@@ -1,4 +1,11 @@
-"""Show a recovered frame in Blender: images for the result, the sparse input and the error."""
+"""Show a compressive render in Blender: one set of images per scene, shown where renders are shown.
+
+Each scene has a recovered image, the sparse input (rendered pixels, alpha 0
+elsewhere) and, after a comparison, the error image; the panel's view buttons
+switch between them in one click. The recovered image carries the last
+render's figures (``image["cvr_summary"]``), which the panel shows. Images are
+float buffers, so Image > Save As writes them like any render.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +15,17 @@ import numpy as np
 from .. import solvers
 from ..operators import combined_channels
 
-RECOVERED, SPARSE, ERROR = "CVR Recovered", "CVR Sparse", "CVR Error"
+VIEWS = ("recovered", "sparse", "error")
+SUMMARY = "cvr_summary"
+
+
+def image_name(scene, view: str = "recovered") -> str:
+    """The name of ``scene``'s image of ``view`` (one of VIEWS), e.g. ``CVR Recovered [Scene]``."""
+    return f"CVR {view.title()} [{scene.name}]"
+
+
+def scene_image(scene, view: str = "recovered"):
+    return bpy.data.images.get(image_name(scene, view))
 
 
 def image_from_pixels(name: str, pixels: np.ndarray):
@@ -39,21 +56,73 @@ def pixels_of(image) -> np.ndarray:
     return flat.reshape(h, w, 4)[::-1].copy()
 
 
-def show_frame(context, frame, reference=None, *, keep_sparse: bool = False) -> dict:
-    """Images of ``frame`` (a CompressiveFrame): recovered, optionally sparse and error; shown in image editors."""
+def show_frame(scene, frame, *, summary: str | None = None) -> dict:
+    """The recovered and sparse images of ``frame`` (a CompressiveFrame) for ``scene``: ``{view: image}``."""
     index = combined_channels(frame.channels)
-    recovered = frame.recovered[..., index]
-    images = {RECOVERED: image_from_pixels(RECOVERED, recovered)}
-    if keep_sparse:
-        sparse = frame.sparse.pixels[..., index].copy()
-        if sparse.shape[-1] == 4:
-            sparse[..., 3] = frame.sparse.mask
-        images[SPARSE] = image_from_pixels(SPARSE, sparse)
-    if reference is not None:
-        images[ERROR] = image_from_pixels(ERROR, solvers.error_image(reference[..., :3], recovered[..., :3]))
-    window_manager = context.window_manager if context else None
-    for window in (window_manager.windows if window_manager else []):
-        for area in window.screen.areas:
-            if area.type == "IMAGE_EDITOR":
-                area.spaces.active.image = images[RECOVERED]
+    recovered = image_from_pixels(image_name(scene, "recovered"), frame.recovered[..., index])
+    sparse = frame.sparse.pixels[..., index].copy()
+    if sparse.shape[-1] == 4:
+        sparse[..., 3] = frame.sparse.mask
+    images = {"recovered": recovered, "sparse": image_from_pixels(image_name(scene, "sparse"), sparse)}
+    recovered[SUMMARY] = summary or frame_summary(frame)
     return images
+
+
+def frame_summary(frame) -> str:
+    sparse = frame.sparse
+    return (f"{sparse.count / sparse.mask.size:.0%} of the pixels rendered in {frame.render_seconds:.1f} s, "
+            f"recovered in {frame.recovery_seconds or 0.0:.1f} s")
+
+
+def show_comparison(scene, frame, reference_pixels: np.ndarray, full_seconds: float) -> str:
+    """The error image of ``frame`` against the full render, and the figures (also on the recovered image)."""
+    index = combined_channels(frame.channels)
+    recovered = frame.recovered[..., index][..., :3]
+    reference = reference_pixels[..., :3]
+    image_from_pixels(image_name(scene, "error"), solvers.error_image(reference, recovered))
+    saved = 1.0 - frame.render_seconds / full_seconds if full_seconds > 0 else 0.0
+    summary = (f"{frame_summary(frame)}; full render {full_seconds:.1f} s ({saved:.0%} saved), "
+               f"{solvers.display_psnr(reference, recovered):.1f} dB PSNR")
+    image = scene_image(scene, "recovered")
+    if image is not None:
+        image[SUMMARY] = summary
+    return summary
+
+
+def _image_editors(window_manager):
+    return [area for window in window_manager.windows for area in window.screen.areas
+            if area.type == "IMAGE_EDITOR"]
+
+
+def present(context, image) -> str:
+    """Show ``image`` where Blender shows a render; returns where: ``editor``, ``window``, ``area`` or ``none``.
+
+    An Image Editor already showing one of this add-on's images, else any open Image Editor, takes it; with
+    none open, Blender's Preferences > Interface > Editors > Temporary Editors > Render In decides, as for
+    F12: a new window, an area of the current window (full screen for "Maximized Area"), or nowhere.
+    """
+    window_manager = context.window_manager
+    editors = _image_editors(window_manager) if window_manager else []
+    if editors:
+        ours = [area for area in editors
+                if area.spaces.active.image is not None and area.spaces.active.image.name.startswith("CVR ")]
+        (ours or editors)[0].spaces.active.image = image
+        return "editor"
+    display = context.preferences.view.render_display_type
+    window = context.window
+    if display == "NONE" or window is None or bpy.app.background:  # headless: nowhere to show it
+        return "none"
+    if display == "WINDOW":
+        with context.temp_override(window=window):
+            bpy.ops.render.view_show("INVOKE_DEFAULT")
+        editors = _image_editors(window_manager)
+        if editors:
+            editors[-1].spaces.active.image = image
+            return "window"
+    area = max(window.screen.areas, key=lambda a: a.width * a.height)
+    area.type = "IMAGE_EDITOR"
+    area.spaces.active.image = image
+    if display == "SCREEN":
+        with context.temp_override(window=window, area=area):
+            bpy.ops.screen.screen_full_area()
+    return "area"

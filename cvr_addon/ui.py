@@ -5,7 +5,11 @@ from __future__ import annotations
 import bpy
 
 from .. import operators as library
-from .operators import CVR_OT_recover_image, CVR_OT_render_compressive, CVR_OT_render_compressive_animation
+from . import results
+from .operators import (CVR_OT_recover_image, CVR_OT_render_compressive, CVR_OT_render_compressive_animation,
+                        CVR_OT_show_result)
+
+RESULT_VIEWS = (("recovered", "IMAGE_RGB"), ("sparse", "IMAGE_ALPHA"), ("error", "IMAGE_ZDEPTH"))
 
 
 def camera_backend_problem(scene) -> str | None:
@@ -54,7 +58,22 @@ class RENDER_PT_compressive(CompressivePanel, bpy.types.Panel):
         row = layout.row(align=True)
         row.operator(CVR_OT_render_compressive.bl_idname, icon="RENDER_STILL")
         row.operator(CVR_OT_render_compressive_animation.bl_idname, text="Animation", icon="RENDER_ANIMATION")
+        draw_result(layout, context.scene)
         layout.operator(CVR_OT_recover_image.bl_idname, icon="IMAGE_DATA")
+
+
+def draw_result(layout, scene) -> None:
+    """The last render's views, one click apart, and its figures."""
+    image = results.scene_image(scene)
+    if image is None:
+        return
+    row = layout.row(align=True)
+    for view, icon in RESULT_VIEWS:
+        button = row.row(align=True)
+        button.enabled = results.scene_image(scene, view) is not None
+        button.operator(CVR_OT_show_result.bl_idname, text=view.title(), icon=icon).view = view
+    for line in _wrap(image.get(results.SUMMARY, ""), 48):
+        layout.label(text=line)
 
 
 class RENDER_PT_compressive_pixels(CompressivePanel, bpy.types.Panel):

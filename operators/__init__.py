@@ -4,6 +4,7 @@ Everything here needs ``bpy``; it is imported lazily so that the package
 imports where Blender is absent.
 """
 
+from .background import BackgroundRenderError, blender_executable
 from .compressive import CompressiveFrame, render_compressive
 from .errors import SparseRenderError
 from ..solvers.image_io import frame_path
@@ -13,7 +14,7 @@ from .render_output import RenderCancelled
 from .sparse import BACKENDS, SparseRender, choose_backend, frame_shape, refine, render_sparse, upscale_lattice
 
 __all__ = [
-    "BACKENDS", "CompressiveFrame", "RenderCancelled", "SparseRender", "SparseRenderError", "choose_backend",
+    "BACKENDS", "BackgroundRenderError", "blender_executable", "CompressiveFrame", "RenderCancelled", "SparseRender", "SparseRenderError", "choose_backend",
     "combined_channels", "frame_path", "frame_shape", "pass_groups", "recover_channels", "refine",
     "render_compressive", "render_sparse", "sparse_path", "sparse_settings", "upscale_lattice", "write_frame",
 ]

@@ -13,6 +13,7 @@ import threading
 import time
 
 from ..solvers.passes import recover_channels
+from ..solvers.sparse_file import read_sparse
 
 
 class RecoveryCancelled(Exception):
@@ -23,7 +24,11 @@ class RecoveryJob:
     """``recover_channels`` of one sparse render in a worker thread."""
 
     def __init__(self, pixels, channels, mask, method: str = "ss", options: dict | None = None):
-        self._arguments = (pixels, list(channels), mask, method, dict(options or {}))
+        self._arguments = (pixels, list(channels) if channels is not None else None, mask, method,
+                           dict(options or {}))
+        self._path = None
+        #: the sparse-render file read by a job made with :meth:`from_file`
+        self.sparse = None
         self._cancel = threading.Event()
         self._thread = None
         self.progress = 0.0
@@ -31,6 +36,13 @@ class RecoveryJob:
         self.error = None
         #: seconds the recovery ran (set when it ends)
         self.seconds = None
+
+    @classmethod
+    def from_file(cls, path, method: str = "ss", options: dict | None = None) -> "RecoveryJob":
+        """A job that reads the sparse-render file at ``path`` in its thread too (the UI thread never waits)."""
+        job = cls(None, None, None, method, options)
+        job._path = path
+        return job
 
     def _report(self, fraction: float) -> None:
         if self._cancel.is_set():
@@ -41,6 +53,9 @@ class RecoveryJob:
         pixels, channels, mask, method, options = self._arguments
         start = time.perf_counter()
         try:
+            if self._path is not None:
+                self.sparse = read_sparse(self._path)
+                pixels, channels, mask = self.sparse.pixels, self.sparse.channels, self.sparse.mask
             self.result = recover_channels(pixels, channels, mask, method, progress=self._report, **options)
         except RecoveryCancelled:
             self.error = RecoveryCancelled("cancelled")

@@ -24,6 +24,18 @@ from .sparse import render_sparse
 RUNNING, FINISHED, CANCELLED = "RUNNING", "FINISHED", "CANCELLED"
 
 
+def write_frame_files(scene, frame: CompressiveFrame, path, *, keep_sparse: bool, method: str, options: dict,
+                      render_options: dict) -> list:
+    """Write a recovered frame to ``path`` (and its rendered pixels beside it if ``keep_sparse``): the paths."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    written = [write_frame(path, frame.recovered, frame.channels, scene)]
+    if keep_sparse:
+        sparse = frame.sparse
+        settings = sparse_settings(scene, sparse, method=method, method_options=options, **render_options)
+        written.append(write_sparse(sparse_path(path), sparse.pixels, sparse.channels, sparse.mask, settings))
+    return written
+
+
 class CompressiveTask:
     """Render and recover ``frames`` of ``scene`` (None: the current frame only).
 
@@ -115,16 +127,9 @@ class CompressiveTask:
                                  recovery_seconds=job.seconds)
         number = self.frames[self._index]
         if self.output:
-            path = frame_path(self.output, number)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            write_frame(path, frame.recovered, frame.channels, self.scene)
-            self.written.append(path)
-            if self.keep_sparse:
-                sparse = frame.sparse
-                settings = sparse_settings(self.scene, sparse, method=self.method, method_options=self.options,
-                                           **self.render_options)
-                self.written.append(write_sparse(sparse_path(path), sparse.pixels, sparse.channels, sparse.mask,
-                                                 settings))
+            self.written += write_frame_files(self.scene, frame, frame_path(self.output, number),
+                                              keep_sparse=self.keep_sparse, method=self.method,
+                                              options=self.options, render_options=self.render_options)
         if self.on_frame:
             self.on_frame(frame)
         self._index += 1

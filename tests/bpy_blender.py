@@ -11,19 +11,31 @@ It is not Blender; it lets the tests execute the exact commands a job emits.
 import runpy
 import sys
 import types
+from pathlib import Path
+
+
+def write_wrapper(folder) -> Path:
+    """An executable ``folder/bpy-blender`` that runs this stand-in with this Python."""
+    path = Path(folder) / "bpy-blender"
+    path.write_text(f'#!/bin/sh\nexec "{sys.executable}" "{Path(__file__).resolve()}" "$@"\n')
+    path.chmod(0o755)
+    return path
 
 
 def main(argv):
     import bpy
 
-    import cvr
-
-    package = types.ModuleType("bl_ext")
-    repository = types.ModuleType("bl_ext.user_default")
-    repository.compressive_rendering = cvr
-    package.user_default = repository
-    sys.modules.update({"bl_ext": package, "bl_ext.user_default": repository,
-                        "bl_ext.user_default.compressive_rendering": cvr})
+    try:
+        import cvr
+    except ImportError:  # a Python with the extension only (its own folder name), not the cvr package
+        cvr = None
+    if cvr is not None:
+        package = types.ModuleType("bl_ext")
+        repository = types.ModuleType("bl_ext.user_default")
+        repository.compressive_rendering = cvr
+        package.user_default = repository
+        sys.modules.update({"bl_ext": package, "bl_ext.user_default": repository,
+                            "bl_ext.user_default.compressive_rendering": cvr})
 
     args = list(argv)
     tail = args[args.index("--"):] if "--" in args else []

@@ -22,6 +22,8 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
+from bpy_blender import write_wrapper
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 BINARIES = ROOT.parent / "shared" / "tools" / "flamenco"
@@ -67,9 +69,7 @@ class Farm:
             shutil.copy(BINARIES / name, where / name)
             (where / name).chmod(0o755)
         shutil.copy(ROOT / "flamenco" / "compressive_render.js", manager / "scripts")
-        blender = self.folder / "bpy-blender"
-        blender.write_text(f'#!/bin/sh\nexec "{sys.executable}" "{HERE / "bpy_blender.py"}" "$@"\n')
-        blender.chmod(0o755)
+        blender = write_wrapper(self.folder)
         (manager / "flamenco-manager.yaml").write_text(f"""_meta:
   version: 3
 manager_name: cvr-test

@@ -1,0 +1,103 @@
+"""Run inside a background Blender: render the sparse pixels of a job and write them to files.
+
+Started by :class:`operators.background.BackgroundRender` as
+``blender -b COPY.blend --python background_child.py -- JOB.json``. It loads the
+add-on's package from its own folder (whatever name Blender installed it
+under), renders each frame's pixels (in stages, each a refinement of the last,
+when the job asks for a live preview), writes each stage as a sparse-render
+file and prints one ``CVR-EVENT {json}`` line per event on stdout, which the
+parent reads. Errors end it with one ``error`` event and exit code 1.
+"""
+
+import importlib
+import importlib.util
+import json
+import os
+import sys
+import time
+import traceback
+from pathlib import Path
+
+EVENT = "CVR-EVENT "
+PACKAGE = "cvr_background"
+
+
+def emit(kind: str, **fields) -> None:
+    print(EVENT + json.dumps({"event": kind, **fields}), flush=True)
+
+
+def load_package():
+    """The add-on's package, loaded from the folder above this file under a private name."""
+    for entry in os.environ.get("CVR_PARENT_SYS_PATH", "").split(os.pathsep):
+        if entry and entry not in sys.path:  # the parent's dependencies (e.g. an extension's wheels)
+            sys.path.append(entry)
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location(PACKAGE, root / "__init__.py",
+                                                  submodule_search_locations=[str(root)])
+    package = importlib.util.module_from_spec(spec)
+    sys.modules[PACKAGE] = package
+    spec.loader.exec_module(package)
+    return importlib.import_module(PACKAGE + ".operators")
+
+
+def render_frame(library, scene, job: dict, frame: int, out: Path) -> None:
+    from importlib import import_module
+
+    write_sparse = import_module(PACKAGE + ".solvers.sparse_file").write_sparse
+    options = dict(job["render_options"])
+    stages = list(job.get("stages") or [options["fraction"]])
+    if len(stages) > 1:
+        chosen, _ = library.choose_backend(scene, options.get("backend", "auto"), None)
+        if chosen != "camera" or options.get("distribution") != "lps":
+            stages = stages[-1:]  # only the sparse camera renders a continuation at its cost
+    options["fraction"] = stages[0]
+    sparse = None
+    for stage, fraction in enumerate(stages):
+        emit("rendering", frame=frame, stage=stage, stages=len(stages), fraction=fraction)
+        start = time.perf_counter()
+        if sparse is None:
+            sparse = library.render_sparse(scene, **options)
+        else:
+            sparse = library.refine(scene, sparse, fraction, backend=options.get("backend", "auto"),
+                                    samples=options.get("samples"))
+        seconds = time.perf_counter() - start
+        path = out / f"frame_{frame}_stage_{stage}.sparse.exr"
+        settings = library.sparse_settings(scene, sparse, method=job["method"], method_options=job["method_options"],
+                                           **{**options, "fraction": fraction})
+        write_sparse(path, sparse.pixels, sparse.channels, sparse.mask, settings)
+        emit("sparse", frame=frame, stage=stage, stages=len(stages), path=str(path), seconds=seconds,
+             backend=sparse.backend, notes=sparse.notes, rendered=sparse.rendered, count=sparse.count)
+    if job.get("compare"):
+        emit("rendering", frame=frame, stage="full")
+        start = time.perf_counter()
+        full = library.render_sparse(scene, 1.0, backend="mask", scale=options.get("scale", 1),
+                                     samples=options.get("samples"))
+        seconds = time.perf_counter() - start
+        path = out / f"frame_{frame}_full.sparse.exr"
+        write_sparse(path, full.pixels, full.channels, full.mask, {"frame": frame})
+        emit("full", frame=frame, path=str(path), seconds=seconds)
+
+
+def main(argv) -> int:
+    job_path = Path(argv[argv.index("--") + 1])
+    job = json.loads(job_path.read_text())
+    try:
+        library = load_package()
+        import bpy
+
+        scene = bpy.data.scenes.get(job["scene"]) or bpy.context.scene
+        out = job_path.parent
+        for frame in job["frames"]:
+            if scene.frame_current != frame:
+                scene.frame_set(frame)
+            render_frame(library, scene, job, frame, out)
+    except Exception as error:  # one line for the parent; the traceback for the log
+        traceback.print_exc(file=sys.stdout)
+        emit("error", message=" ".join(str(error).split()) or type(error).__name__)
+        return 1
+    emit("done")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))

@@ -1,0 +1,268 @@
+"""The panel's Render Compressive as an artist gets it: a background Blender renders, this one stays responsive.
+
+The operators' modal path is driven with timer events, as Blender's event
+loop would (the same way as tests/test_extension.py). The background Blender
+is ``bpy-blender``, tests/bpy_blender.py: the bpy module behind Blender's
+command line (``-b FILE --python SCRIPT -- ARGS``), so the command and the
+child script are exactly those a real Blender runs; it is not Blender's own
+executable, which the bpy module does not have.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from blender_scenes import diff, emission_plane_scene, fingerprint  # noqa: E402
+from bpy_blender import write_wrapper  # noqa: E402
+
+import cvr  # noqa: E402
+from cvr import solvers  # noqa: E402
+from cvr.cvr_addon import operators as addon_operators, results  # noqa: E402
+from cvr.operators import demo_scene  # noqa: E402
+from cvr.operators.background_task import BackgroundTask  # noqa: E402
+from cvr.solvers import image_io, masks  # noqa: E402
+
+
+class Event:
+    def __init__(self, kind):
+        self.type, self.value = kind, "PRESS"
+
+
+class Run(types.SimpleNamespace):
+    pass
+
+
+def modal_operator(operator_class, **properties):
+    """An instance of ``operator_class``'s methods (Blender makes operator instances only when it runs them)."""
+    reports = []
+    namespace = {name: value for name, value in vars(operator_class).items() if callable(value)}
+    namespace["report"] = lambda self, kind, text: reports.append((sorted(kind)[0], text))
+    driver = type("ModalDriver", (addon_operators._CompressiveRender,), namespace)()
+    driver.write_still = False
+    for name, value in properties.items():
+        setattr(driver, name, value)
+    return driver, reports
+
+
+def drive(operator_class, *, escape_when=None, timeout=300, **properties) -> Run:
+    """Begin the operator and send it timer events every 0.05 s until it ends; each step is timed."""
+    driver, reports = modal_operator(operator_class, **properties)
+    start = time.perf_counter()
+    began = driver.begin(bpy.context)
+    begin_seconds = time.perf_counter() - start
+    state, steps, longest = ({"RUNNING_MODAL"} if began else {"CANCELLED"}), 0, 0.0
+    while state == {"RUNNING_MODAL"} and time.perf_counter() - start < timeout:
+        kind = "ESC" if escape_when is not None and escape_when(driver) else "TIMER"
+        before = time.perf_counter()
+        state = driver.modal(bpy.context, Event(kind))
+        longest = max(longest, time.perf_counter() - before)
+        steps += 1
+        time.sleep(0.05)
+    return Run(state=sorted(state)[0], steps=steps, longest=longest, seconds=time.perf_counter() - start,
+               begin_seconds=begin_seconds, reports=reports, driver=driver,
+               task=getattr(driver, "_task", None))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def addon(tmp_path_factory):
+    """The add-on registered from source, its background Blender the bpy-module stand-in."""
+    wrapper = write_wrapper(tmp_path_factory.mktemp("blender"))
+    previous = os.environ.get("CVR_BLENDER")
+    os.environ["CVR_BLENDER"] = str(wrapper)
+    cvr.register()
+    yield wrapper
+    cvr.unregister()
+    if previous is None:
+        os.environ.pop("CVR_BLENDER", None)
+    else:
+        os.environ["CVR_BLENDER"] = previous
+
+
+def recovered_of(scene):
+    return results.pixels_of(results.scene_image(scene, "recovered"))
+
+
+@pytest.fixture(scope="module")
+def long_render(addon):
+    """One still of the demo volume, long enough (>= 10 s) to show what a user waits through."""
+    scene = demo_scene.build_demo_scene(width=480, height=270, samples=128)
+    scene.render.threads_mode, scene.render.threads = "FIXED", 1  # a core stays free for this Blender
+    scene.cvr.fraction = 0.25
+    before = fingerprint(scene)
+    run = drive(bpy.types.CVR_OT_render_compressive)
+    run.previews = run.driver._previews
+    run.before, run.after = before, fingerprint(scene)
+    run.scene = scene
+    run.image = recovered_of(scene)
+    run.sparse = results.pixels_of(results.scene_image(scene, "sparse"))
+    return run
+
+
+def test_modal_responsive(long_render):
+    run = long_render
+    print(f"modal steps: {run.steps}, longest {run.longest:.3f} s, render {run.seconds:.1f} s")
+    print(f"(begin: {run.begin_seconds:.2f} s to save the copy and start the background Blender)")
+    assert run.state == "FINISHED", run.reports
+    assert isinstance(run.task, BackgroundTask)
+    assert run.seconds >= 10.0
+    assert run.longest <= 0.1
+
+
+def test_live_preview_stages(long_render):
+    run = long_render
+    first = run.previews[0]
+    print(f"live preview: first after {first:.2f} s of {run.seconds:.1f} s ({first / run.seconds:.0%}), "
+          f"{len(run.previews)} previews")
+    assert len(run.previews) == 2  # 1% and 4% of the pixels, then the frame (25%)
+    assert first <= 0.15 * run.seconds
+
+
+def test_background_render_is_the_recovery_of_its_pixels_and_leaves_the_scene(long_render):
+    run = long_render
+    mask = run.sparse[..., 3] > 0.5
+    assert np.array_equal(mask, masks.lps_mask(mask.shape, 0.25))  # the stages together: the LPS prefix
+    direct = solvers.recover(np.concatenate([run.sparse[..., :3], np.ones(mask.shape + (1,), np.float32)], -1),
+                             mask, "ss", lam=run.scene.cvr.smoothing)
+    assert np.abs(direct - run.image).max() < 1e-4
+    assert diff(run.before, run.after) == [".images: [] -> ['CVR Recovered [Compressive demo]', " \
+                                          "'CVR Sparse [Compressive demo]']"]
+    summary = results.scene_image(run.scene)[results.SUMMARY]
+    assert summary.startswith("25% of the pixels rendered in ")
+    assert run.reports[-1][0] == "INFO" and summary in run.reports[-1][1]
+
+
+def small_scene(strength=1.0):
+    scene = emission_plane_scene(width=48, height=36, samples=4)
+    material = bpy.data.materials["Pattern"]
+    material.node_tree.nodes["Emission"].inputs["Strength"].default_value = strength
+    scene.cvr.fraction = 0.3
+    return scene
+
+
+def test_unsaved_changes_are_rendered_and_the_file_is_untouched(tmp_path):
+    scene = small_scene()
+    blend = tmp_path / "shot.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    saved = blend.read_bytes()
+    assert sorted(bpy.ops.cvr.render_compressive()) == ["FINISHED"]  # in this Blender, as saved
+    as_saved = recovered_of(scene)[..., :3].mean()
+    bpy.data.materials["Pattern"].node_tree.nodes["Emission"].inputs["Strength"].default_value = 3.0  # unsaved
+
+    run = drive(bpy.types.CVR_OT_render_compressive)
+    assert run.state == "FINISHED", run.reports
+    assert isinstance(run.task, BackgroundTask)
+    assert recovered_of(scene)[..., :3].mean() == pytest.approx(3.0 * as_saved, rel=0.02)
+    assert blend.read_bytes() == saved and bpy.data.filepath == str(blend)
+    assert not run.task.process.folder.exists()  # the copy and the sparse files are gone
+
+
+def test_escape_ends_the_background_blender_at_once(tmp_path):
+    scene = demo_scene.build_demo_scene(width=320, height=180, samples=256)
+    before = fingerprint(scene)
+    run = drive(bpy.types.CVR_OT_render_compressive, escape_when=lambda driver: driver._previews)
+    assert run.state == "CANCELLED" and run.reports[-1] == ("WARNING", "Compressive render cancelled")
+    assert run.longest <= 0.5  # the Esc step included: the process is killed, not waited for
+    assert run.task.process.returncode == -9  # killed while it rendered
+    assert not run.task.process.folder.exists()
+    assert diff(before, fingerprint(scene)) == [".images: [] -> ['CVR Recovered [Compressive demo]', " \
+                                                "'CVR Sparse [Compressive demo]']"]  # the first preview only
+    assert results.scene_image(scene)[results.SUMMARY].startswith("preview ")
+
+
+def test_a_scene_the_background_blender_cannot_render_is_one_line_with_its_log():
+    scene = small_scene()
+    scene.camera = None
+    run = drive(bpy.types.CVR_OT_render_compressive)
+    assert run.state == "CANCELLED"
+    kind, text = run.reports[-1]
+    assert kind == "ERROR" and text.startswith("Compressive render failed: ") and "\n" not in text
+    assert "camera" in text
+    log = Path(text.rsplit("(log: ", 1)[1].rstrip(")"))
+    assert "Traceback" in log.read_text()
+    assert results.scene_image(scene) is None and not run.task.process.folder.exists()
+
+
+def test_a_crashing_background_blender_is_reported_with_its_last_words(tmp_path, monkeypatch):
+    crash = tmp_path / "crashing-blender"
+    crash.write_text("#!/bin/sh\necho 'Writing: /tmp/blender.crash.txt'\necho 'Segmentation fault' >&2\nexit 139\n")
+    crash.chmod(0o755)
+    monkeypatch.setenv("CVR_BLENDER", str(crash))
+    scene = small_scene()
+    run = drive(bpy.types.CVR_OT_render_compressive)
+    assert run.state == "CANCELLED"
+    kind, text = run.reports[-1]
+    assert kind == "ERROR" and "the background Blender ended with exit code 139: Segmentation fault" in text
+    assert results.scene_image(scene) is None
+
+
+def test_compare_renders_the_full_frame_in_the_background_and_shows_the_figures(monkeypatch):
+    scene = small_scene()
+    scene.cvr.compare = True
+    figures = []
+    for where in ("background", "here"):
+        if where == "here":  # no Blender executable to start: the in-process path, which renders the same
+            monkeypatch.delenv("CVR_BLENDER")
+        run = drive(bpy.types.CVR_OT_render_compressive)
+        assert run.state == "FINISHED", run.reports
+        assert isinstance(run.task, BackgroundTask) == (where == "background")
+        error = results.scene_image(scene, "error")
+        assert error is not None
+        summary = results.scene_image(scene)[results.SUMMARY]
+        assert "full render" in summary and "saved" in summary and summary.endswith("dB PSNR")
+        figures.append(float(summary.rsplit(" ", 3)[-3]))
+        bpy.data.images.remove(error)
+    assert run.reports[0] == ("INFO", "No Blender executable to render in the background: rendering here")
+    assert abs(figures[0] - figures[1]) < 0.5, figures  # the same pixels, rendered in another process
+
+
+def test_write_still_only_when_asked(tmp_path):
+    scene = small_scene()
+    scene.render.filepath = str(tmp_path / "still_")
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    expected = Path(scene.render.frame_path(frame=scene.frame_current))
+    assert sorted(bpy.ops.cvr.render_compressive()) == ["FINISHED"]
+    assert not expected.exists()
+    assert sorted(bpy.ops.cvr.render_compressive(write_still=True)) == ["FINISHED"]
+    pixels, channels, _ = image_io.read_image(expected)
+    combined = [channels.index(f"ViewLayer.Combined.{c}") for c in "RGB"]
+    assert np.abs(pixels[..., combined] - recovered_of(scene)[..., :3]).max() < 1e-5
+
+
+def test_the_recovered_image_saves_like_a_render(tmp_path):
+    scene = small_scene()
+    assert sorted(bpy.ops.cvr.render_compressive()) == ["FINISHED"]
+    image = results.scene_image(scene)
+    path = tmp_path / "saved.exr"
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    image.save_render(str(path), scene=scene)  # what Image > Save As writes
+    pixels, _, _ = image_io.read_image(path)
+    assert np.abs(pixels[..., :3] - recovered_of(scene)[..., :3]).max() < 1e-5
+
+
+def test_present_takes_an_open_image_editor_else_follows_the_render_display_preference():
+    image = object()
+    ours = types.SimpleNamespace(image=types.SimpleNamespace(name="CVR Recovered [Scene]"))
+    other = types.SimpleNamespace(image=None)
+    areas = [types.SimpleNamespace(type="VIEW_3D", spaces=None),
+             types.SimpleNamespace(type="IMAGE_EDITOR", spaces=types.SimpleNamespace(active=other)),
+             types.SimpleNamespace(type="IMAGE_EDITOR", spaces=types.SimpleNamespace(active=ours))]
+    window = types.SimpleNamespace(screen=types.SimpleNamespace(areas=areas))
+    context = types.SimpleNamespace(window_manager=types.SimpleNamespace(windows=[window]), window=window,
+                                    preferences=types.SimpleNamespace(view=types.SimpleNamespace(
+                                        render_display_type="WINDOW")))
+    assert results.present(context, image) == "editor"
+    assert ours.image is image and other.image is None  # the editor showing our last result
+    areas.pop()
+    assert results.present(context, image) == "editor" and other.image is image
+    areas.pop()
+    context.preferences.view.render_display_type = "NONE"
+    assert results.present(context, image) == "none"
+    assert [a.type for a in areas] == ["VIEW_3D"]  # nothing of the layout changed
