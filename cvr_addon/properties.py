@@ -60,7 +60,8 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         description="Output at this many times the scene's resolution")
     keep_sparse: BoolProperty(
         name="Keep Sparse Pixels", default=False,
-        description="Also keep the rendered pixels as an image (and write them beside each animation frame)")
+        description="Write the rendered pixels beside each animation frame (name.sparse.exr, what `cvr recover` "
+        "reads); a still always keeps them as its Sparse image")
     compare: BoolProperty(
         name="Compare with Full Render", default=False,
         description="Also render the full frame (costs a full render) to show the error image of the recovery")

@@ -26,6 +26,16 @@ def emit(kind: str, **fields) -> None:
     print(EVENT + json.dumps({"event": kind, **fields}), flush=True)
 
 
+def peak_memory_mib() -> float | None:
+    """This process's peak resident memory (what a second Blender costs), where the platform says."""
+    try:
+        import resource
+    except ImportError:  # Windows
+        return None
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / (1024.0 * 1024.0) if sys.platform == "darwin" else peak / 1024.0
+
+
 def load_package():
     """The add-on's package, loaded from the folder above this file under a private name."""
     for entry in os.environ.get("CVR_PARENT_SYS_PATH", "").split(os.pathsep):
@@ -95,7 +105,7 @@ def main(argv) -> int:
         traceback.print_exc(file=sys.stdout)
         emit("error", message=" ".join(str(error).split()) or type(error).__name__)
         return 1
-    emit("done")
+    emit("done", peak_memory_mib=peak_memory_mib())
     return 0
 
 

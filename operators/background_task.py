@@ -86,6 +86,8 @@ class BackgroundTask:
         self.on_frame, self.on_preview, self.on_reference = on_frame, on_preview, on_reference
         self.stages = list(stages or [self.render_options["fraction"]])
         self.written = []
+        #: the background Blender's peak resident memory, when it has said
+        self.background_memory_mib = None
         self.status = "starting a background Blender"
         self._state = RUNNING
         h, w = frame_shape(scene)
@@ -155,6 +157,8 @@ class BackgroundTask:
                 if self._preview is not None:  # superseded by a newer stage
                     self._preview[1].cancel()
                 self._preview = (event, RecoveryJob.from_file(event["path"], self.method, self.options).start())
+        elif kind == "done":
+            self.background_memory_mib = event.get("peak_memory_mib")
         elif kind == "full":
             self._rendered += self._frame_pixels
             self._references.append((number, event["seconds"], _FileRead(event["path"])))

@@ -61,6 +61,7 @@ class Layout:
         assert hasattr(getattr(bpy.ops, module), name), f"no operator {idname}"
         self._icon(kwargs)
         self.calls.append(("operator", idname))
+        return types.SimpleNamespace()  # the operator's properties, which the panel may set
 
     def label(self, text="", **kwargs):
         self._icon(kwargs)
@@ -89,6 +90,7 @@ def drive_modal(operator_class, context, *, cancel_after=None, limit=600):
     namespace = {name: value for name, value in vars(operator_class).items() if callable(value)}
     namespace["report"] = lambda self, kind, text: reports.append((sorted(kind), text))
     driver = type("ModalDriver", (module._CompressiveRender,), namespace)()
+    driver.write_still = False  # the still operator's property, at its default
     assert driver.begin(context)
     state, steps = {"RUNNING_MODAL"}, 0
     while state == {"RUNNING_MODAL"} and steps < limit:
@@ -136,8 +138,8 @@ def main(zip_path, out_dir):
 
     # the execute path
     facts["execute"] = sorted(bpy.ops.cvr.render_compressive())
-    recovered = image_pixels("CVR Recovered")
-    sparse = image_pixels("CVR Sparse")
+    recovered = image_pixels(f"CVR Recovered [{scene.name}]")
+    sparse = image_pixels(f"CVR Sparse [{scene.name}]")
     mask = sparse[..., 3] > 0.5
     facts["mask_is_lps"] = bool(np.array_equal(mask, solvers.lps_mask(mask.shape, 0.3)))
     rgba = np.concatenate([sparse[..., :3], np.ones(mask.shape + (1,), np.float32)], axis=-1)
@@ -145,11 +147,25 @@ def main(zip_path, out_dir):
     facts["execute_vs_library"] = float(np.abs(direct - recovered).max())
     facts["fingerprint_after_execute"] = diff(before, fingerprint(scene))
 
-    # the modal path, timer driven
-    bpy.data.images.remove(bpy.data.images["CVR Recovered"])
+    # the modal path, timer driven: in this Blender (the bpy module has no executable to start)
+    bpy.data.images.remove(bpy.data.images[f"CVR Recovered [{scene.name}]"])
     state, steps, reports = drive_modal(bpy.types.CVR_OT_render_compressive, bpy.context)
     facts["modal"] = {"state": state, "steps": steps, "reports": reports}
-    facts["modal_vs_execute"] = float(np.abs(image_pixels("CVR Recovered") - recovered).max())
+    facts["modal_vs_execute"] = float(np.abs(image_pixels(f"CVR Recovered [{scene.name}]") - recovered).max())
+
+    # ... and in a background Blender (the bpy-module stand-in) running the installed extension's child script
+    from bpy_blender import write_wrapper
+
+    os.environ["CVR_BLENDER"] = str(write_wrapper(out_dir))
+    state, steps, reports = drive_modal(bpy.types.CVR_OT_render_compressive, bpy.context)
+    del os.environ["CVR_BLENDER"]
+    sparse_bg = image_pixels(f"CVR Sparse [{scene.name}]")
+    mask_bg = sparse_bg[..., 3] > 0.5
+    rgba_bg = np.concatenate([sparse_bg[..., :3], np.ones(mask_bg.shape + (1,), np.float32)], axis=-1)
+    facts["background"] = {
+        "state": state, "reports": reports, "mask_is_lps": bool(np.array_equal(mask_bg, mask)),
+        "vs_library": float(np.abs(solvers.recover(rgba_bg, mask_bg, "ss", lam=settings.smoothing)
+                                   - image_pixels(f"CVR Recovered [{scene.name}]")).max())}
 
     # cancel during the animation: nothing written, frame put back
     settings.output = str(out_dir / "cancelled" / "frame_####.exr")

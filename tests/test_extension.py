@@ -104,11 +104,16 @@ def test_installed_extension_in_blender(extension_zip, tmp_path):
     # the execute path: the recovered image is the library's recovery of the rendered pixels
     assert facts["execute"] == ["FINISHED"] and facts["mask_is_lps"]
     assert facts["execute_vs_library"] < 1e-5
-    assert facts["fingerprint_after_execute"] == [".images: [] -> ['CVR Recovered', 'CVR Sparse']"]
+    assert facts["fingerprint_after_execute"] == [".images: [] -> ['CVR Recovered [Scene]', 'CVR Sparse [Scene]']"]
 
-    # the modal path, timer driven, gives the same image
+    # the modal path, timer driven, gives the same image; without a Blender executable it renders in-process
     assert facts["modal"]["state"] == ["FINISHED"] and facts["modal"]["steps"] >= 2
+    assert facts["modal"]["reports"][0] == [["INFO"], "No Blender executable to render in the background: "
+                                                      "rendering here"]
     assert facts["modal_vs_execute"] < 1e-5
+    # in a background Blender, the installed extension's own child script: the same pixels, recovered here
+    assert facts["background"]["state"] == ["FINISHED"], facts["background"]["reports"]
+    assert facts["background"]["mask_is_lps"] and facts["background"]["vs_library"] < 1e-4
 
     # Esc: cancelled, no frame written, the scene's frame put back
     assert facts["cancel"]["state"] == ["CANCELLED"] and facts["cancel"]["files"] == []
@@ -126,7 +131,7 @@ def test_installed_extension_in_blender(extension_zip, tmp_path):
     assert facts["panel_states"] == 40
     assert ("prop", "perceptual") in [tuple(c) for c in facts["panel_props"]]
     assert set(facts["panel_operators"]) == {"cvr.render_compressive", "cvr.render_compressive_animation",
-                                             "cvr.recover_image"}
+                                             "cvr.recover_image", "cvr.show_result"}
     assert any("CUDA" in label for label in facts["panel_labels"])  # says why the sparse camera is unavailable
 
     for round_ in (0, 1):

@@ -109,7 +109,11 @@ def long_render(addon):
 def test_modal_responsive(long_render):
     run = long_render
     print(f"modal steps: {run.steps}, longest {run.longest:.3f} s, render {run.seconds:.1f} s")
-    print(f"(begin: {run.begin_seconds:.2f} s to save the copy and start the background Blender)")
+    import resource
+
+    here = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(f"(begin: {run.begin_seconds:.2f} s to save the copy and start the background Blender; its peak "
+          f"memory {run.task.background_memory_mib:.0f} MiB, this Blender's {here:.0f} MiB)")
     assert run.state == "FINISHED", run.reports
     assert isinstance(run.task, BackgroundTask)
     assert run.seconds >= 10.0
@@ -266,3 +270,27 @@ def test_present_takes_an_open_image_editor_else_follows_the_render_display_pref
     context.preferences.view.render_display_type = "NONE"
     assert results.present(context, image) == "none"
     assert [a.type for a in areas] == ["VIEW_3D"]  # nothing of the layout changed
+
+
+def test_animation_in_the_background_writes_every_frame_and_leaves_the_frame(tmp_path):
+    scene = small_scene()
+    scene.frame_start, scene.frame_end = 1, 2
+    scene.frame_set(5)
+    scene.cvr.output = str(tmp_path / "anim" / "frame_####.exr")
+    scene.cvr.keep_sparse = True
+    run = drive(bpy.types.CVR_OT_render_compressive_animation)
+    assert run.state == "FINISHED", run.reports
+    assert isinstance(run.task, BackgroundTask)
+    assert sorted(p.name for p in (tmp_path / "anim").iterdir()) == [
+        "frame_0001.exr", "frame_0001.sparse.exr", "frame_0002.exr", "frame_0002.sparse.exr"]
+    assert scene.frame_current == 5
+    from cvr.solvers.sparse_file import read_sparse
+    from cvr.solvers.passes import recover_channels
+
+    for frame in (1, 2):
+        sparse = read_sparse(tmp_path / "anim" / f"frame_{frame:04d}.sparse.exr")
+        assert sparse.settings["frame"] == frame and sparse.mask.sum() == masks.pixel_count(sparse.mask.shape, 0.3)
+        pixels, channels, _ = image_io.read_image(tmp_path / "anim" / f"frame_{frame:04d}.exr")
+        assert channels == sparse.channels
+        expected = recover_channels(sparse.pixels, sparse.channels, sparse.mask, "ss", lam=scene.cvr.smoothing)
+        assert np.abs(pixels - expected).max() < 1e-5
