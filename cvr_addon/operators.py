@@ -32,8 +32,9 @@ def render_options(settings) -> dict:
         fraction, distribution = library.upscale_lattice(settings.upscale)
         return {"fraction": fraction, "distribution": distribution, "seed": settings.seed,
                 "backend": settings.backend, "scale": settings.upscale}
-    return {"fraction": settings.fraction, "distribution": settings.distribution, "seed": settings.seed,
-            "backend": settings.backend}
+    denoise, _ = settings.denoise_choice()
+    return {"fraction": settings.fraction, "distribution": "grid" if denoise else settings.distribution,
+            "seed": settings.seed, "backend": settings.backend, "denoise": denoise}
 
 
 def recovery_options(context, settings) -> dict:

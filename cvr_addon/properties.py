@@ -25,6 +25,12 @@ METHOD_ITEMS = [
     ("cs-wavelet", "CS-Wavelet", "Compressive sensing baseline (blurred wavelets)"),
     ("cs-gradient", "CS-Gradient", "Compressive sensing baseline (gradient domain)"),
 ]
+DENOISE_ITEMS = [
+    ("auto", "Automatic", "On for volume scenes (measured: a denoised full render's quality in less time), off "
+     "for surfaces; the panel says why"),
+    ("on", "On", "Render a lattice (grid, 1/k^2 of the pixels), denoise it at its resolution, then recover"),
+    ("off", "Off", "Recover the samples as rendered"),
+]
 BACKEND_ITEMS = [
     ("auto", "Automatic", "Grid for lattices, else the sparse camera where it can reproduce the scene camera, "
      "else a full render"),
@@ -55,6 +61,10 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         description="Recover colour passes in display-like values (errors weighted as they are seen); off: in "
         "scene-linear values")
     backend: EnumProperty(name="Back-end", items=BACKEND_ITEMS, default="auto")
+    denoise: EnumProperty(
+        name="Denoise Samples", items=DENOISE_ITEMS, default="auto",
+        description="Denoise the rendered samples on a lattice (OpenImageDenoise at its resolution) before "
+        "recovering the frame")
     upscale: IntProperty(
         name="Upscale", default=1, min=1, max=8,
         description="Output at this many times the scene's resolution")
@@ -74,6 +84,14 @@ class CompressiveSettings(bpy.types.PropertyGroup):
     def takes_smoothing(self) -> bool:
         """The method's main parameter is the spline weight (the others take a noise tolerance)."""
         return "lam" in solvers.method_options(self.method)
+
+    def denoise_choice(self) -> tuple[bool, str]:
+        """(denoise the samples?, why) for this scene and these settings."""
+        from ..operators.advice import choose_denoise
+
+        distribution = None if self.distribution in ("lps", "grid") else self.distribution
+        return choose_denoise(self.id_data, self.denoise, fraction=self.fraction, backend=self.backend,
+                              scale=self.upscale, distribution=distribution)
 
     def method_options(self) -> dict:
         options = {"lam": self.smoothing} if self.takes_smoothing else {"eps": self.tolerance}

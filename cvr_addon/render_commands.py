@@ -75,7 +75,7 @@ def blender_time(seconds: float) -> str:
 
 def command_render(args, method_options: dict) -> None:
     from .. import operators
-    from ..solvers.sparse_file import write_sparse
+    from ..operators.advice import choose_denoise
 
     scene = _open_blend(args.scene)
     frames = parse_frames(args.frames) or [scene.frame_current]
@@ -86,9 +86,14 @@ def command_render(args, method_options: dict) -> None:
         raise RenderCommandError("--sparse-only writes multilayer EXR: give -o NAME.exr")
     if args.keep_sparse is not None:
         args.keep_sparse.mkdir(parents=True, exist_ok=True)
-    fraction, distribution = args.fraction, args.distribution
+    fraction, distribution = args.fraction, args.distribution or "lps"
     if fraction is None:  # with --scale K: the lattice of a render at the scene's resolution
         fraction, distribution = operators.upscale_lattice(args.scale) if args.scale > 1 else (0.25, distribution)
+    denoise, why = choose_denoise(scene, args.denoise, fraction=fraction, backend=args.backend, scale=args.scale,
+                                  distribution=args.distribution)
+    if denoise:
+        distribution = "grid"
+    print(f"denoise the samples: {'on' if denoise else 'off'} ({why})", flush=True)
     args.distribution = distribution
     for number in frames:
         path = operators.frame_path(args.output, number)
@@ -100,12 +105,12 @@ def command_render(args, method_options: dict) -> None:
             continue
         scene.frame_set(number)
         render_options = dict(fraction=fraction, distribution=distribution, seed=args.seed, backend=args.backend,
-                              samples=args.samples, scale=args.scale)
+                              samples=args.samples, scale=args.scale, denoise=denoise)
 
         def save_sparse(target, sparse):
             settings = operators.sparse_settings(scene, sparse, method=args.method, method_options=method_options,
                                                  **render_options)
-            write_sparse(target, sparse.pixels, sparse.channels, sparse.mask, settings)
+            operators.save_sparse(target, sparse, settings)
 
         try:
             if args.sparse_only:
@@ -137,6 +142,7 @@ def command_render(args, method_options: dict) -> None:
 
 def command_demo(args) -> None:
     from .. import operators
+    from ..operators.advice import choose_denoise
     from ..operators import demo_scene
 
     _bpy()
@@ -146,7 +152,10 @@ def command_demo(args) -> None:
     print(f"demo: a procedural volume, {args.width}x{args.height}, {args.samples} samples per pixel", flush=True)
     full = operators.render_sparse(scene, 1.0, backend="mask")
     print(f"full render: {full.seconds:.1f} s", flush=True)
-    frame = operators.render_compressive(scene, fraction=args.fraction, method=args.method, report=_progress)
+    denoise, why = choose_denoise(scene, args.denoise, fraction=args.fraction)
+    print(f"denoise the samples: {'on' if denoise else 'off'} ({why})", flush=True)
+    frame = operators.render_compressive(scene, fraction=args.fraction, distribution="grid" if denoise else "lps",
+                                         method=args.method, denoise=denoise, report=_progress)
     reference = solvers.combined_rgb(full.pixels, full.channels)
     recovered = solvers.combined_rgb(frame.recovered, frame.channels)
     operators.write_frame(out / "full.png", full.pixels, full.channels, scene)
@@ -173,6 +182,7 @@ def add_progress_lines_flag(parser) -> None:
 
 
 def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, methods) -> None:
+    from ..operators.advice import DENOISE_MODES
     from ..solvers.masks import DISTRIBUTIONS
 
     render = sub.add_parser(
@@ -186,7 +196,12 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
                         "scene's view transform; # becomes the frame number (out_####.exr)")
     render.add_argument("--fraction", type=fraction_type, default=None,
                         help="fraction of the pixels to render (default 0.25; with --scale: 1/K^2)")
-    render.add_argument("--distribution", choices=DISTRIBUTIONS, default="lps", help="pixel distribution")
+    render.add_argument("--distribution", choices=DISTRIBUTIONS, default=None,
+                        help="pixel distribution (default lps; grid where the samples are denoised)")
+    render.add_argument("--denoise", choices=DENOISE_MODES, default="auto",
+                        help="denoise the samples on a lattice (grid, 1/k^2 of the pixels) before recovering them: "
+                        "auto (default: on for volume scenes, where it wins at equal time; the reason is "
+                        "printed), on, off")
     render.add_argument("--seed", type=int, default=0, help="random/poisson seed; LPS ordering offset")
     render.add_argument("--method", choices=methods, default="ss", help="recovery method (default ss)")
     render.add_argument("--backend", choices=("auto", "camera", "grid", "mask"), default="auto",
@@ -213,6 +228,8 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
     demo.add_argument("-o", "--output", default="demo_out", help="folder for the images (default demo_out)")
     demo.add_argument("--fraction", type=fraction_type, default=0.25)
     demo.add_argument("--method", choices=methods, default="ss")
+    demo.add_argument("--denoise", choices=DENOISE_MODES, default="auto",
+                      help="denoise the samples on a lattice first (auto: on, the demo is a volume)")
     demo.add_argument("--width", type=positive_int, default=960)
     demo.add_argument("--height", type=positive_int, default=540)
     demo.add_argument("--samples", type=positive_int, default=32)

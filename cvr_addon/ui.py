@@ -55,6 +55,11 @@ class RENDER_PT_compressive(CompressivePanel, bpy.types.Panel):
         column.prop(settings, "fraction")
         column.prop(settings, "distribution")
         layout.prop(settings, "method")
+        layout.prop(settings, "denoise")
+        denoise, why = settings.denoise_choice()
+        if settings.denoise == "auto":
+            for i, line in enumerate(_wrap(f"{'On' if denoise else 'Off'}: {why}", 48)):
+                layout.label(text=line, icon="INFO" if i == 0 else "NONE")
         row = layout.row(align=True)
         row.operator(CVR_OT_render_compressive.bl_idname, icon="RENDER_STILL")
         row.operator(CVR_OT_render_compressive_animation.bl_idname, text="Animation", icon="RENDER_ANIMATION")

@@ -14,6 +14,7 @@
 const DISTRIBUTIONS = ["lps", "random", "poisson", "grid"];
 const METHODS = ["ss", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"];
 const BACKENDS = ["auto", "camera", "grid", "mask"];
+const DENOISE = ["auto", "on", "off"];
 
 // Flamenco's Blender add-on evaluates `eval` of a visible setting only when the setting has
 // evalInfo.showLinkButton (then the value follows the scene unless the user unlinks it).
@@ -46,6 +47,9 @@ const JOB_TYPE = {
         Object.assign({ key: "backend", type: "string", required: true, choices: BACKENDS, visible: "submission",
                         description: "Sparse rendering back-end (the sparse camera needs CPU or OptiX)" },
                       fromScene("C.scene.cvr.backend", "'auto'", "The scene's Compressive Rendering panel")),
+        Object.assign({ key: "denoise", type: "string", required: true, choices: DENOISE, visible: "submission",
+                        description: "Denoise the samples on a lattice before recovery (auto: on for volume scenes)" },
+                      fromScene("C.scene.cvr.denoise", "'auto'", "The scene's Compressive Rendering panel")),
         { key: "samples", type: "int32", default: 0, propargs: { min: 0 }, visible: "submission",
           description: "Samples per pixel (0: the scene's)" },
         { key: "addon_module", type: "string", required: true, default: "bl_ext.user_default.compressive_rendering",
@@ -86,8 +90,9 @@ function compileJob(job) {
             blendfile: settings.blendfile,
             args: cvrArguments(settings, ["render", "--sparse-only", "--progress-lines", "-o", sparsePattern,
                                           "--frames", chunk, "--fraction", shortest(settings.fraction),
-                                          "--distribution", settings.distribution,
-                                          "--method", settings.method, "--backend", settings.backend]
+                                          "--method", settings.method, "--backend", settings.backend,
+                                          "--denoise", settings.denoise]
+                                         .concat(distributionArguments(settings))
                                          .concat(settings.samples > 0 ? ["--samples", `${settings.samples}`] : [])),
         });
         render.totalStepCount = frames.length;  // one "Time:" or "skipping" line per frame
@@ -112,9 +117,18 @@ function compileJob(job) {
     }
 }
 
+// The panel's default distribution (LPS) leaves `--denoise auto` free to render a lattice, as in the panel.
+function distributionArguments(settings) {
+    return settings.denoise === "auto" && settings.distribution === "lps" ? []
+        : ["--distribution", settings.distribution];
+}
+
 // The Manager validates nothing (a job posted to its API may lack any setting): check each one here.
 function checkedSettings(settings) {
     const missing = (key) => settings[key] === undefined || settings[key] === null || settings[key] === "";
+    if (missing("denoise")) {
+        settings.denoise = "auto";  // jobs from before the setting existed
+    }
     for (const key of ["frames", "chunk_size", "fraction", "distribution", "method", "backend", "addon_module",
                        "render_output_path", "blendfile"]) {
         if (missing(key)) {
@@ -133,7 +147,8 @@ function checkedSettings(settings) {
     if (!Number.isInteger(samples) || samples < 0) {
         throw `setting "samples" must be a whole number of at least 0, got ${settings.samples}`;
     }
-    for (const [key, allowed] of [["distribution", DISTRIBUTIONS], ["method", METHODS], ["backend", BACKENDS]]) {
+    for (const [key, allowed] of [["distribution", DISTRIBUTIONS], ["method", METHODS], ["backend", BACKENDS],
+                                  ["denoise", DENOISE]]) {
         if (!allowed.includes(settings[key])) {
             throw `setting "${key}" must be one of ${allowed.join(", ")}, got "${settings[key]}"`;
         }

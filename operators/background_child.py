@@ -74,7 +74,7 @@ def render_frame(library, scene, job: dict, frame: int, out: Path) -> None:
         path = out / f"frame_{frame}_stage_{stage}.sparse.exr"
         settings = library.sparse_settings(scene, sparse, method=job["method"], method_options=job["method_options"],
                                            **{**options, "fraction": fraction})
-        write_sparse(path, sparse.pixels, sparse.channels, sparse.mask, settings)
+        library.save_sparse(path, sparse, settings)
         emit("sparse", frame=frame, stage=stage, stages=len(stages), path=str(path), seconds=seconds,
              backend=sparse.backend, notes=sparse.notes, rendered=sparse.rendered, count=sparse.count)
     if job.get("compare"):

@@ -168,7 +168,8 @@ class BackgroundTask:
         render = SparseRender(pixels=sparse.pixels, channels=list(sparse.channels), mask=sparse.mask,
                               backend=event["backend"], frame=event["frame"],
                               seconds=self._seconds.get(event["frame"], event["seconds"]),
-                              rendered=event["count"], notes=list(event.get("notes") or []))
+                              rendered=event["count"], notes=list(event.get("notes") or []),
+                              undenoised=sparse.undenoised, undenoised_channels=list(sparse.undenoised_channels))
         return CompressiveFrame(sparse=render, recovered=job.result, render_seconds=render.seconds,
                                 recovery_seconds=job.seconds)
 

@@ -40,8 +40,14 @@ def check_grid(shape, factor: int) -> None:
                               f"factor {factor}: change the resolution, the fraction, or use the camera back-end")
 
 
-def render_pixels(setup, indices: np.ndarray, shape, *, factor: int):
-    """Render the lattice pixels ``indices`` of ``setup.scene``; returns ``(values (M, C), channel names)``."""
+def render_pixels(setup, indices: np.ndarray, shape, *, factor: int, denoise: bool = False):
+    """Render the lattice pixels ``indices`` of ``setup.scene``; returns ``(values (M, C), channel names)``.
+
+    With ``denoise`` Cycles denoises the low-resolution image it renders (OpenImageDenoise with its own
+    albedo and normal passes): the lattice's samples form a proper image at that resolution, so a denoiser
+    sees neighbours as neighbours. Cycles then also writes the undenoised Combined ("Noisy Image") and its
+    guide passes ("Denoising ..."), which come back with the others.
+    """
     scene = setup.scene
     h, w = shape
     check_grid(shape, factor)
@@ -81,8 +87,14 @@ def render_pixels(setup, indices: np.ndarray, shape, *, factor: int):
         scene.cycles.filter_width = 1.0 / factor
     else:
         scene.cycles.filter_width = scene.cycles.filter_width / factor
-    if scene.render.engine == "CYCLES":
-        # denoising at low resolution would blur across k full pixels at once
+    if scene.render.engine == "CYCLES" and denoise:
+        scene.cycles.use_denoising = True
+        scene.cycles.denoiser = "OPENIMAGEDENOISE"
+        scene.cycles.denoising_input_passes = "RGB_ALBEDO_NORMAL"
+        for layer in scene.view_layers:
+            layer.cycles.denoising_store_passes = True
+    elif scene.render.engine == "CYCLES":
+        # the scene's own denoiser at low resolution would blur across k full pixels at once: only on request
         scene.cycles.use_denoising = False
 
     pixels, channels = render_layers(setup, "lattice")

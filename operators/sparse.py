@@ -53,6 +53,9 @@ class SparseRender:
     rendered: int
     order: np.ndarray | None = None
     notes: list = field(default_factory=list)
+    #: with ``denoise``: the samples as rendered, before Cycles denoised them (``(H, W, K)``, zero elsewhere)
+    undenoised: np.ndarray | None = None
+    undenoised_channels: list = field(default_factory=list)
 
     @property
     def count(self) -> int:
@@ -145,7 +148,29 @@ def choose_backend(scene, requested: str, lattice_factor: int | None, shape=None
     return "mask", [f"rendering the full frame (mask back-end, no time saved): {camera_problem}"]
 
 
-def _render(scene, indices, shape, backend: str, lattice_factor, samples, report):
+#: what Cycles adds to a view layer when it denoises with its passes stored: the undenoised Combined and
+#: guides named "Denoising ..." (Albedo, Normal, Depth; 5.x adds Specular Albedo and Roughness)
+UNDENOISED_PASS = "Noisy Image"
+DENOISING_GUIDES = "Denoising "
+
+
+def _split_denoising_passes(scene, values, channels):
+    """``(values, channels, undenoised values, their channels)``: the passes a denoised render added are taken
+    out (the undenoised Combined kept apart, the guides dropped), except on layers that store them anyway."""
+    kept, undenoised = [], []
+    storing = {layer.name for layer in scene.view_layers if layer.cycles.denoising_store_passes}
+    for i, channel in enumerate(channels):
+        layer, _, rest = channel.partition(".")
+        name = rest.rpartition(".")[0]
+        if layer in storing or not (name == UNDENOISED_PASS or name.startswith(DENOISING_GUIDES)):
+            kept.append(i)
+        elif name == UNDENOISED_PASS:
+            undenoised.append(i)
+    return (values[:, kept], [channels[i] for i in kept], values[:, undenoised],
+            [channels[i] for i in undenoised])
+
+
+def _render(scene, indices, shape, backend: str, lattice_factor, samples, report, denoise=False):
     if report:
         report(f"rendering {len(indices)} of {shape[0] * shape[1]} pixels ({backend} back-end)")
     with render_copy(scene) as setup:
@@ -163,7 +188,7 @@ def _render(scene, indices, shape, backend: str, lattice_factor, samples, report
             lattice = (lattice_factor, grid_backend.lattice_offset(lattice_factor)) if lattice_factor else None
             return camera_backend.render_pixels(setup, indices, shape, lattice=lattice)
         if backend == "grid":
-            return grid_backend.render_pixels(setup, indices, shape, factor=lattice_factor)
+            return grid_backend.render_pixels(setup, indices, shape, factor=lattice_factor, denoise=denoise)
         return mask_backend.render_pixels(setup, indices, shape)
 
 
@@ -202,7 +227,8 @@ def _selection(shape, fraction, distribution, seed, mask, order):
 
 def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "lps", seed: int = 0,
                   mask=None, order=None, backend: str = "auto", samples: int | None = None,
-                  scale: int = 1, report: Callable[[str], None] | None = None) -> SparseRender:
+                  scale: int = 1, denoise: bool = False,
+                  report: Callable[[str], None] | None = None) -> SparseRender:
     """Render a fraction of the pixels of ``scene``'s current frame.
 
     Parameters
@@ -227,6 +253,11 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
         The frame is ``scale`` times the scene's resolution (upscaling: with
         ``distribution="grid"`` and ``fraction=1/scale**2`` the rendered
         pixels are as many as a render at the scene's resolution).
+    denoise : bool, optional
+        Denoise the samples before they are recovered: a lattice (``distribution="grid"``) rendered by the
+        grid back-end is a proper low-resolution image, which Cycles denoises (OpenImageDenoise with its
+        albedo and normal passes) at that resolution. The samples as rendered come back too
+        (``undenoised``). Monte-Carlo noise, not the missing pixels, limits most Cycles frames.
     report : callable, optional
         Called with a line of text at each stage.
 
@@ -240,18 +271,39 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
     h, w = frame_shape(scene)
     shape = (h * int(scale), w * int(scale))
     indices, ordering, lattice = _selection(shape, fraction, distribution, seed, mask, order)
+    if denoise:
+        _check_denoise(scene, lattice, backend)
     chosen, notes = choose_backend(scene, backend, lattice, shape, report=report)
     for note in notes:
         if report:
             report(note)
-    values, channels = _render(scene, indices, shape, chosen, lattice, samples, report)
-    pixels = np.zeros((shape[0] * shape[1], values.shape[1]), dtype=np.float32)
-    pixels[indices] = values
+    values, channels = _render(scene, indices, shape, chosen, lattice, samples, report, denoise)
+    undenoised, undenoised_channels = None, []
+    if denoise:
+        values, channels, noisy, undenoised_channels = _split_denoising_passes(scene, values, channels)
+        undenoised = _scatter(noisy, indices, shape)
     selected = np.zeros(shape[0] * shape[1], dtype=bool)
     selected[indices] = True
-    return SparseRender(pixels=pixels.reshape(*shape, -1), channels=list(channels), mask=selected.reshape(shape),
-                        backend=chosen, frame=scene.frame_current, seconds=time.perf_counter() - start,
-                        rendered=len(indices), order=ordering, notes=notes)
+    return SparseRender(pixels=_scatter(values, indices, shape), channels=list(channels),
+                        mask=selected.reshape(shape), backend=chosen, frame=scene.frame_current,
+                        seconds=time.perf_counter() - start, rendered=len(indices), order=ordering, notes=notes,
+                        undenoised=undenoised, undenoised_channels=undenoised_channels)
+
+
+def _scatter(values, indices, shape) -> np.ndarray:
+    pixels = np.zeros((shape[0] * shape[1], values.shape[1]), dtype=np.float32)
+    pixels[indices] = values
+    return pixels.reshape(*shape, -1)
+
+
+def _check_denoise(scene, lattice, backend: str) -> None:
+    if lattice is None:
+        raise SparseRenderError("denoising the samples needs them on a lattice: distribution 'grid' "
+                                "(fraction 1/4, 1/9, 1/16, ...)")
+    if scene.render.engine != "CYCLES":
+        raise SparseRenderError(f"denoising the samples needs Cycles, the scene renders with {scene.render.engine}")
+    if backend not in ("auto", "grid"):
+        raise SparseRenderError(f"denoising the samples renders them with the grid back-end, not {backend!r}")
 
 
 def refine(scene, previous: SparseRender, fraction: float, *, backend: str = "auto", samples: int | None = None,

@@ -15,10 +15,9 @@ from __future__ import annotations
 from typing import Callable
 
 from ..solvers.image_io import frame_path
-from ..solvers.sparse_file import write_sparse
 from .compressive import CompressiveFrame
 from .jobs import RecoveryJob
-from .output import sparse_path, sparse_settings, write_frame
+from .output import save_sparse, sparse_path, sparse_settings, write_frame
 from .sparse import render_sparse
 
 RUNNING, FINISHED, CANCELLED = "RUNNING", "FINISHED", "CANCELLED"
@@ -32,7 +31,7 @@ def write_frame_files(scene, frame: CompressiveFrame, path, *, keep_sparse: bool
     if keep_sparse:
         sparse = frame.sparse
         settings = sparse_settings(scene, sparse, method=method, method_options=options, **render_options)
-        written.append(write_sparse(sparse_path(path), sparse.pixels, sparse.channels, sparse.mask, settings))
+        written.append(save_sparse(sparse_path(path), sparse, settings))
     return written
 
 

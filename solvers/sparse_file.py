@@ -2,7 +2,8 @@
 
 Channels: every rendered pass under Blender's names (``ViewLayer.Combined.R``,
 ``ViewLayer.Depth.Z``, ...), zero where not rendered, and the mask as
-``Mask.V`` (1 = rendered). Header attributes ``cvr/...``: the format tag, the
+``Mask.V`` (1 = rendered). Samples that were denoised before recovery keep
+their values as rendered under ``Undenoised.`` + the name (not recovered). Header attributes ``cvr/...``: the format tag, the
 frame, the resolution, the camera and scene, the pixel selection (fraction,
 distribution, seed, back-end, scale, samples) and the recovery to run (method
 and its options), each value as JSON text. A farm node reads it with nothing but this library.
@@ -20,6 +21,7 @@ from . import image_io
 
 FORMAT = "cvr sparse render 1"
 MASK_CHANNEL = "Mask.V"
+UNDENOISED_PREFIX = "Undenoised."
 _PREFIX = "cvr/"
 
 
@@ -33,6 +35,9 @@ class SparseFile:
     channels: list
     mask: np.ndarray
     settings: dict = field(default_factory=dict)
+    #: the samples as rendered, before they were denoised (``cvr render --denoise``), and their channels
+    undenoised: np.ndarray | None = None
+    undenoised_channels: list = field(default_factory=list)
 
     @property
     def method(self) -> str:
@@ -43,16 +48,22 @@ class SparseFile:
         return dict(self.settings.get("method_options") or {})
 
 
-def write_sparse(path, pixels: np.ndarray, channels, mask: np.ndarray, settings: dict) -> Path:
+def write_sparse(path, pixels: np.ndarray, channels, mask: np.ndarray, settings: dict, *,
+                 undenoised: np.ndarray | None = None, undenoised_channels=()) -> Path:
     """Write a sparse render (atomically: a temporary name, then renamed)."""
     pixels = np.asarray(pixels, dtype=np.float32)
-    stacked = np.concatenate([pixels, np.asarray(mask, dtype=np.float32)[..., None]], axis=-1)
+    parts = [pixels, np.asarray(mask, dtype=np.float32)[..., None]]
+    channels = [*channels, MASK_CHANNEL]
+    if undenoised is not None and len(undenoised_channels):
+        parts.append(np.asarray(undenoised, dtype=np.float32))
+        channels += [UNDENOISED_PREFIX + name for name in undenoised_channels]
+    stacked = np.concatenate(parts, axis=-1)
     attributes = {_PREFIX + "format": FORMAT}
     for key, value in settings.items():
         if value is None:
             continue
         attributes[_PREFIX + key] = json.dumps(value)  # text: exact (an EXR float attribute is float32)
-    return image_io.write_image(path, stacked, [*channels, MASK_CHANNEL], attributes)
+    return image_io.write_image(path, stacked, channels, attributes)
 
 
 def is_sparse_attributes(attributes: dict) -> bool:
@@ -67,7 +78,8 @@ def read_sparse(path) -> SparseFile:
     if MASK_CHANNEL not in channels:
         raise SparseFileError(f"{path}: the sparse render has no {MASK_CHANNEL} channel")
     k = channels.index(MASK_CHANNEL)
-    keep = [i for i in range(len(channels)) if i != k]
+    undenoised = [i for i, name in enumerate(channels) if name.startswith(UNDENOISED_PREFIX)]
+    keep = [i for i in range(len(channels)) if i != k and i not in undenoised]
     settings = {}
     for key, value in attributes.items():
         if not key.startswith(_PREFIX) or key == _PREFIX + "format":
@@ -77,4 +89,5 @@ def read_sparse(path) -> SparseFile:
         except ValueError:
             settings[key[len(_PREFIX):]] = value
     return SparseFile(pixels=pixels[..., keep], channels=[channels[i] for i in keep], mask=pixels[..., k] > 0.5,
-                      settings=settings)
+                      settings=settings, undenoised=pixels[..., undenoised] if undenoised else None,
+                      undenoised_channels=[channels[i][len(UNDENOISED_PREFIX):] for i in undenoised])

@@ -1,0 +1,183 @@
+"""Is the frame better for the same time? Display PSNR against seconds, every render timed.
+
+    .venv/bin/python benchmarks/equal_time.py           # the full run (about 30 minutes); docs/evaluation/
+    .venv/bin/python benchmarks/equal_time.py --quick   # one small volume, one budget; bench_out/equal-time/
+
+A budget of ``s`` samples per pixel of the full frame is spent five ways:
+
+- (a) the full frame at ``s`` samples;
+- (b) (a) denoised by Cycles (OpenImageDenoise, albedo and normal): what a user does instead;
+- (c) half resolution at ``4 s`` samples, upscaled by OpenImageIO's lanczos3;
+- (d) compressive: 25% of the pixels (LPS, the sparse camera) at ``4 s`` samples, SS;
+- (e) denoise, then recover: the 2x2 lattice (25%, the grid back-end) at ``4 s`` samples, denoised by
+  Cycles at that resolution, then SS (``cvr render --denoise on``).
+
+Each is scored against a reference of many samples and no denoising (the samples are in the
+table's heading). Seconds are wall time of the render and the recovery in this
+process, on the same machine one after the other. For each (b) the cheapest (e) at least as good
+in display PSNR is found and the ratio of their times printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+import bpy  # noqa: E402
+
+from cvr import operators, solvers  # noqa: E402
+from paper import oiio_upscale  # noqa: E402
+import paper_scenes  # noqa: E402
+
+#: scene -> (width, height, budgets, reference samples)
+FULL = {
+    "smooth volume": (960, 540, (2, 4, 8, 16), 256),
+    "hard-edged": (480, 270, (4, 16), 512),
+    "path traced": (480, 270, (16, 64), 1024),
+    "high-frequency texture": (480, 270, (4, 16), 512),
+}
+QUICK = {"smooth volume": (240, 136, (4,), 64)}
+
+
+def timed(function, *args, **kwargs):
+    start = time.perf_counter()
+    value = function(*args, **kwargs)
+    return value, time.perf_counter() - start
+
+
+def rgb(render):
+    return solvers.combined_rgb(render.pixels, render.channels)
+
+
+def reference(build, name, width, height, samples, cache: Path, log):
+    """The converged frame (cached per Blender version) and the PSNR of one half-sample render against it."""
+    path = cache / f"{name.replace(' ', '_')}-{width}x{height}-{samples}spp-{bpy.app.version_string}.npy"
+    scene = build(width, height, samples)
+    if not path.exists():
+        full = operators.render_sparse(scene, 1.0, backend="mask")
+        np.save(path, rgb(full))
+        log(f"  reference {name}: {samples} spp in {full.seconds:.0f} s")
+    image = np.load(path)
+    return scene, image
+
+
+def options(scene, budget: int):
+    """``{option: (image, seconds)}`` for one budget (samples per pixel of the full frame)."""
+    out = {}
+    full = operators.render_sparse(scene, 1.0, backend="mask", samples=budget)
+    out["(a) full frame"] = (rgb(full), full.seconds)
+    scene.cycles.use_denoising = True
+    denoised = operators.render_sparse(scene, 1.0, backend="mask", samples=budget)
+    scene.cycles.use_denoising = False
+    out["(b) full frame + OIDN"] = (rgb(denoised), denoised.seconds)
+    h, w = operators.frame_shape(scene)
+    half = operators.render_sparse(scene, 0.25, distribution="grid", backend="grid", samples=4 * budget)
+    lowres = rgb(half)[0::2, 0::2]
+    upscaled, seconds = timed(oiio_upscale, lowres, 2, (h, w))
+    out["(c) half res + lanczos3"] = (upscaled, half.seconds + seconds)
+    sparse = operators.render_sparse(scene, 0.25, distribution="lps", samples=4 * budget)
+    recovered, seconds = timed(solvers.recover_channels, sparse.pixels, sparse.channels, sparse.mask, "ss")
+    out["(d) 25% LPS + SS"] = (solvers.combined_rgb(recovered, sparse.channels), sparse.seconds + seconds)
+    lattice = operators.render_sparse(scene, 0.25, distribution="grid", samples=4 * budget, denoise=True)
+    recovered, seconds = timed(solvers.recover_channels, lattice.pixels, lattice.channels, lattice.mask, "ss")
+    out["(e) 25% lattice, OIDN, SS"] = (solvers.combined_rgb(recovered, lattice.channels), lattice.seconds + seconds)
+    return out
+
+
+def run(scenes: dict, cache: Path, log) -> list[dict]:
+    rows = []
+    for name, (width, height, budgets, samples) in scenes.items():
+        scene, ref = reference(paper_scenes.SCENES[name], name, width, height, samples, cache, log)
+        peak = float(ref.max())
+        for budget in budgets:
+            for option, (image, seconds) in options(scene, budget).items():
+                rows.append({"scene": name, "size": f"{width}x{height}", "budget": budget, "option": option,
+                             "seconds": round(seconds, 2), "display_psnr": round(solvers.display_psnr(ref, image), 2),
+                             "psnr": round(solvers.psnr(ref, image, data_range=peak), 2)})
+                log(f"  {name} {width}x{height} s={budget:>3} {option:<28} {seconds:6.1f} s  "
+                    f"{rows[-1]['display_psnr']:6.2f} dB display  {rows[-1]['psnr']:6.2f} dB linear")
+    return rows
+
+
+def against_b(rows) -> list[dict]:
+    """For each (b): the cheapest (e) of the same scene at least as good in display PSNR, and the time ratio."""
+    out = []
+    for b in (r for r in rows if r["option"].startswith("(b)")):
+        es = sorted((r for r in rows if r["scene"] == b["scene"] and r["option"].startswith("(e)")
+                     and r["display_psnr"] >= b["display_psnr"]), key=lambda r: r["seconds"])
+        out.append({"scene": b["scene"], "budget": b["budget"], "b_seconds": b["seconds"],
+                    "b_display_psnr": b["display_psnr"],
+                    "e_budget": es[0]["budget"] if es else None, "e_seconds": es[0]["seconds"] if es else None,
+                    "ratio": round(es[0]["seconds"] / b["seconds"], 2) if es else None})
+    return out
+
+
+def markdown(rows, ratios, scenes) -> str:
+    references = ", ".join(f"{name} {w}x{h} {spp} spp" for name, (w, h, _, spp) in scenes.items())
+    lines = [f"Blender {bpy.app.version_string}; references (no denoising): {references}; display PSNR "
+             "(clipped, gamma 2.2) and linear PSNR in dB", "", "| scene | budget (spp) | option | seconds | display PSNR | PSNR |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['scene']} {r['size']} | {r['budget']} | {r['option']} | {r['seconds']:.1f} | "
+                     f"{r['display_psnr']:.2f} | {r['psnr']:.2f} |")
+    lines += ["", "(b)'s quality by (e): the cheapest (e) at least as good in display PSNR", "",
+              "| scene | (b) budget | (b) seconds | (b) display PSNR | (e) budget | (e) seconds | (e) / (b) time |",
+              "|---|---|---|---|---|---|---|"]
+    for r in ratios:
+        e = (f"{r['e_budget']} | {r['e_seconds']:.1f} | {r['ratio']:.2f}" if r["e_budget"] is not None
+             else "none as good | - | -")
+        lines.append(f"| {r['scene']} | {r['budget']} | {r['b_seconds']:.1f} | {r['b_display_psnr']:.2f} | {e} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(rows, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenes = list(dict.fromkeys(r["scene"] for r in rows))
+    figure, axes = plt.subplots(1, len(scenes), figsize=(4.2 * len(scenes), 3.6), squeeze=False)
+    for ax, scene in zip(axes[0], scenes):
+        for option in dict.fromkeys(r["option"] for r in rows):
+            points = sorted((r["seconds"], r["display_psnr"]) for r in rows if r["scene"] == scene
+                            and r["option"] == option)
+            ax.plot(*zip(*points), marker="o", label=option)
+        ax.set_title(scene)
+        ax.set_xlabel("seconds")
+        ax.set_xscale("log")
+        ax.set_ylabel("display PSNR (dB)")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(out / "equal_time.png", dpi=110)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="one small volume at one budget (CI)")
+    parser.add_argument("--out", type=Path, help="folder for the table, the JSON and the plot")
+    args = parser.parse_args(argv)
+    out = args.out or Path("bench_out/equal-time" if args.quick else "docs/evaluation")
+    out.mkdir(parents=True, exist_ok=True)
+    cache = Path("bench_out/renders")
+    cache.mkdir(parents=True, exist_ok=True)
+    scenes = QUICK if args.quick else FULL
+    rows = run(scenes, cache, lambda text: print(text, flush=True))
+    ratios = against_b(rows)
+    text = markdown(rows, ratios, scenes)
+    (out / "equal_time.md").write_text(text)
+    (out / "equal_time.json").write_text(json.dumps({"blender": bpy.app.version_string, "rows": rows,
+                                                     "against_b": ratios}, indent=1))
+    plot(rows, out)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
