@@ -36,14 +36,15 @@ from cvr import operators, solvers  # noqa: E402
 from paper import oiio_upscale  # noqa: E402
 import paper_scenes  # noqa: E402
 
-#: scene -> (width, height, budgets, reference samples)
-FULL = {
-    "smooth volume": (960, 540, (2, 4, 8, 16), 256),
-    "hard-edged": (480, 270, (4, 16), 512),
-    "path traced": (480, 270, (16, 64), 1024),
-    "high-frequency texture": (480, 270, (4, 16), 512),
-}
-QUICK = {"smooth volume": (240, 136, (4,), 64)}
+#: (scene, width, height, budgets, reference samples)
+FULL = [
+    ("smooth volume", 960, 540, (2, 4, 8, 16), 256),
+    ("smooth volume", 1920, 1080, (2, 4, 8), 128),
+    ("hard-edged", 480, 270, (4, 16), 512),
+    ("path traced", 480, 270, (16, 64), 1024),
+    ("high-frequency texture", 480, 270, (4, 16), 512),
+]
+QUICK = [("smooth volume", 240, 136, (4,), 64)]
 
 
 def timed(function, *args, **kwargs):
@@ -91,9 +92,9 @@ def options(scene, budget: int):
     return out
 
 
-def run(scenes: dict, cache: Path, log) -> list[dict]:
+def run(scenes: list, cache: Path, log) -> list[dict]:
     rows = []
-    for name, (width, height, budgets, samples) in scenes.items():
+    for name, width, height, budgets, samples in scenes:
         scene, ref = reference(paper_scenes.SCENES[name], name, width, height, samples, cache, log)
         peak = float(ref.max())
         for budget in budgets:
@@ -110,9 +111,10 @@ def against_b(rows) -> list[dict]:
     """For each (b): the cheapest (e) of the same scene at least as good in display PSNR, and the time ratio."""
     out = []
     for b in (r for r in rows if r["option"].startswith("(b)")):
-        es = sorted((r for r in rows if r["scene"] == b["scene"] and r["option"].startswith("(e)")
-                     and r["display_psnr"] >= b["display_psnr"]), key=lambda r: r["seconds"])
-        out.append({"scene": b["scene"], "budget": b["budget"], "b_seconds": b["seconds"],
+        es = sorted((r for r in rows if (r["scene"], r["size"]) == (b["scene"], b["size"])
+                     and r["option"].startswith("(e)") and r["display_psnr"] >= b["display_psnr"]),
+                    key=lambda r: r["seconds"])
+        out.append({"scene": f"{b['scene']} {b['size']}", "budget": b["budget"], "b_seconds": b["seconds"],
                     "b_display_psnr": b["display_psnr"],
                     "e_budget": es[0]["budget"] if es else None, "e_seconds": es[0]["seconds"] if es else None,
                     "ratio": round(es[0]["seconds"] / b["seconds"], 2) if es else None})
@@ -120,7 +122,7 @@ def against_b(rows) -> list[dict]:
 
 
 def markdown(rows, ratios, scenes) -> str:
-    references = ", ".join(f"{name} {w}x{h} {spp} spp" for name, (w, h, _, spp) in scenes.items())
+    references = ", ".join(f"{name} {w}x{h} {spp} spp" for name, w, h, _, spp in scenes)
     lines = [f"Blender {bpy.app.version_string}; references (no denoising): {references}; display PSNR "
              "(clipped, gamma 2.2) and linear PSNR in dB", "", "| scene | budget (spp) | option | seconds | display PSNR | PSNR |", "|---|---|---|---|---|---|"]
     for r in rows:
@@ -142,14 +144,14 @@ def plot(rows, out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    scenes = list(dict.fromkeys(r["scene"] for r in rows))
+    scenes = list(dict.fromkeys((r["scene"], r["size"]) for r in rows))
     figure, axes = plt.subplots(1, len(scenes), figsize=(4.2 * len(scenes), 3.6), squeeze=False)
     for ax, scene in zip(axes[0], scenes):
         for option in dict.fromkeys(r["option"] for r in rows):
-            points = sorted((r["seconds"], r["display_psnr"]) for r in rows if r["scene"] == scene
+            points = sorted((r["seconds"], r["display_psnr"]) for r in rows if (r["scene"], r["size"]) == scene
                             and r["option"] == option)
             ax.plot(*zip(*points), marker="o", label=option)
-        ax.set_title(scene)
+        ax.set_title(" ".join(scene))
         ax.set_xlabel("seconds")
         ax.set_xscale("log")
         ax.set_ylabel("display PSNR (dB)")
@@ -163,13 +165,25 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="one small volume at one budget (CI)")
     parser.add_argument("--out", type=Path, help="folder for the table, the JSON and the plot")
+    parser.add_argument("--only", metavar="WxH", help="run only the scenes of this size; the other rows of an "
+                        "earlier run's JSON in the output folder are kept")
     args = parser.parse_args(argv)
     out = args.out or Path("bench_out/equal-time" if args.quick else "docs/evaluation")
     out.mkdir(parents=True, exist_ok=True)
     cache = Path("bench_out/renders")
     cache.mkdir(parents=True, exist_ok=True)
     scenes = QUICK if args.quick else FULL
-    rows = run(scenes, cache, lambda text: print(text, flush=True))
+    earlier = []
+    if args.only:
+        selected = [s for s in scenes if f"{s[1]}x{s[2]}" == args.only]
+        if (out / "equal_time.json").exists():
+            earlier = [r for r in json.loads((out / "equal_time.json").read_text())["rows"]
+                       if r["size"] != args.only]
+    else:
+        selected = scenes
+    rows = earlier + run(selected, cache, lambda text: print(text, flush=True))
+    order = {(name, f"{w}x{h}"): i for i, (name, w, h, _, _) in enumerate(scenes)}
+    rows.sort(key=lambda r: order.get((r["scene"], r["size"]), len(order)))
     ratios = against_b(rows)
     text = markdown(rows, ratios, scenes)
     (out / "equal_time.md").write_text(text)

@@ -10,8 +10,9 @@ stays responsive for the whole render.
 
 A still with the LPS distribution renders in stages (a preview of a few
 percent of the pixels, then a refinement, then the rest): each stage's file
-is recovered as a preview (``on_preview``), newer stages supersede previews
-still recovering; the last stage is the frame (``on_frame``). With
+is recovered as a preview (``on_preview``; the first by the instant pull-push
+fill, the next by the chosen method), newer stages supersede previews still
+recovering; the last stage is the frame (``on_frame``). With
 ``compare`` the background Blender also renders the full frame, and
 ``on_reference`` gets it with the two render times.
 """
@@ -25,9 +26,9 @@ from ..solvers.image_io import frame_path
 from ..solvers.sparse_file import read_sparse
 from .background import BackgroundRender, BackgroundRenderError
 from .compressive import CompressiveFrame
-from .jobs import RecoveryJob
+from .jobs import QUICK_FILL, RecoveryJob
 from .sparse import SparseRender, frame_shape
-from .tasks import CANCELLED, FINISHED, RUNNING, write_frame_files
+from .tasks import CANCELLED, FINISHED, RUNNING, FrameTask, write_frame_files
 
 #: fractions of the frame's pixels rendered as live-preview stages before the rest of a still
 PREVIEW_STAGES = (0.01, 0.04)
@@ -61,35 +62,24 @@ class _FileRead:
         return not self._thread.is_alive()
 
 
-class BackgroundTask:
+class BackgroundTask(FrameTask):
     """Render ``frames`` of ``scene`` (None: the current frame) in a background Blender, recover them here.
 
     ``save_copy(path)`` writes the open file to ``path`` (the caller's ``bpy.ops.wm.save_as_mainfile``
-    with ``copy=True``); the other arguments are those of :class:`tasks.CompressiveTask`, and
-    ``stages``: the fractions of a still's stages (:func:`preview_stages`).
+    with ``copy=True``); ``stages``: the fractions of a still's stages (:func:`preview_stages`); the other
+    settings are those of :class:`tasks.FrameTask`.
     """
 
-    def __init__(self, scene, *, executable: str, save_copy: Callable, blend_name: str, render_options: dict,
-                 method: str = "ss", options: dict | None = None, frames=None, output=None,
-                 keep_sparse: bool = False, compare: bool = False, stages=None,
-                 on_frame: Callable[[CompressiveFrame], None] | None = None,
-                 on_preview: Callable[[CompressiveFrame, int, int], None] | None = None,
-                 on_reference: Callable[[CompressiveFrame, SparseRender, float], None] | None = None):
-        self.scene = scene
-        self.render_options = dict(render_options)
-        self.method = method
-        self.options = dict(options or {})
-        self.frames = list(frames) if frames is not None else [scene.frame_current]
-        self.output = output
-        self.keep_sparse = keep_sparse
+    def __init__(self, scene, *, executable: str, save_copy: Callable, blend_name: str, compare: bool = False,
+                 stages=None, on_preview: Callable[[CompressiveFrame, int, int], None] | None = None,
+                 on_reference: Callable[[CompressiveFrame, SparseRender, float], None] | None = None, **settings):
+        super().__init__(scene, **settings)
         self.compare = compare
-        self.on_frame, self.on_preview, self.on_reference = on_frame, on_preview, on_reference
+        self.on_preview, self.on_reference = on_preview, on_reference
         self.stages = list(stages or [self.render_options["fraction"]])
-        self.written = []
         #: the background Blender's peak resident memory, when it has said
         self.background_memory_mib = None
         self.status = "starting a background Blender"
-        self._state = RUNNING
         h, w = frame_shape(scene)
         scale = self.render_options.get("scale", 1)
         self._frame_pixels = h * w * scale * scale
@@ -102,7 +92,7 @@ class BackgroundTask:
         self._frames_done = 0
         self._rendered = 0  # pixels the background Blender has rendered of the current frame
         job = {"scene": scene.name, "frames": self.frames, "render_options": self.render_options,
-               "stages": self.stages, "compare": compare, "method": method, "method_options": self.options}
+               "stages": self.stages, "compare": compare, "method": self.method, "method_options": self.options}
         self.process = BackgroundRender(executable, job, save_copy=save_copy, blend_name=blend_name).start()
 
     @property
@@ -125,15 +115,8 @@ class BackgroundTask:
         self._state = CANCELLED
         return CANCELLED
 
-    def step(self) -> str:
-        """Advance the task without waiting; RUNNING, FINISHED or CANCELLED (failures raise, one line)."""
-        if self._state != RUNNING:
-            return self._state
-        try:
-            return self._advance()
-        except BaseException:
-            self.cancel()
-            raise
+    def _abort(self) -> None:
+        self.cancel()
 
     def _take(self, event: dict) -> None:
         kind, number = event["event"], event.get("frame")
@@ -156,7 +139,8 @@ class BackgroundTask:
             elif self.on_preview is not None:
                 if self._preview is not None:  # superseded by a newer stage
                     self._preview[1].cancel()
-                self._preview = (event, RecoveryJob.from_file(event["path"], self.method, self.options).start())
+                method = QUICK_FILL if event["stage"] == 0 else self.method  # the first preview at once
+                self._preview = (event, RecoveryJob.from_file(event["path"], method, self.options).start())
         elif kind == "done":
             self.background_memory_mib = event.get("peak_memory_mib")
         elif kind == "full":

@@ -12,8 +12,15 @@ from __future__ import annotations
 import threading
 import time
 
+import numpy as np
+
+from ..solvers.fill import push_pull_fill
 from ..solvers.passes import recover_channels
 from ..solvers.sparse_file import read_sparse
+
+
+#: the "method" of a first preview: the pull-push fill, instant and blurry (milliseconds at HD)
+QUICK_FILL = "pull-push"
 
 
 class RecoveryCancelled(Exception):
@@ -56,7 +63,10 @@ class RecoveryJob:
             if self._path is not None:
                 self.sparse = read_sparse(self._path)
                 pixels, channels, mask = self.sparse.pixels, self.sparse.channels, self.sparse.mask
-            self.result = recover_channels(pixels, channels, mask, method, progress=self._report, **options)
+            if method == QUICK_FILL:
+                self.result = np.moveaxis(push_pull_fill(np.moveaxis(pixels, -1, 0), mask), 0, -1)
+            else:
+                self.result = recover_channels(pixels, channels, mask, method, progress=self._report, **options)
         except RecoveryCancelled:
             self.error = RecoveryCancelled("cancelled")
         except Exception as error:  # handed to the UI thread, which reports it

@@ -35,15 +35,8 @@ def write_frame_files(scene, frame: CompressiveFrame, path, *, keep_sparse: bool
     return written
 
 
-class CompressiveTask:
-    """Render and recover ``frames`` of ``scene`` (None: the current frame only).
-
-    ``render_options`` go to :func:`render_sparse` (fraction, distribution,
-    seed, backend, samples, scale); ``method`` and ``options`` to the recovery.
-    ``output`` (a path, ``#`` for the frame number) is written for each frame
-    if given, with the rendered pixels beside it (``name.sparse.exr``) if
-    ``keep_sparse``; ``on_frame(frame: CompressiveFrame)`` is called for each frame.
-    """
+class FrameTask:
+    """What a compressive task holds: the scene, what to render and how to recover it, where frames go."""
 
     def __init__(self, scene, *, render_options: dict, method: str = "ss", options: dict | None = None,
                  frames=None, output=None, keep_sparse: bool = False,
@@ -56,13 +49,37 @@ class CompressiveTask:
         self.output = output
         self.keep_sparse = keep_sparse
         self.on_frame = on_frame
-        self.original_frame = scene.frame_current
         self.written = []
+        self._state = RUNNING
+
+    def step(self) -> str:
+        """Advance the task; returns RUNNING, FINISHED or CANCELLED (errors are raised after :meth:`_abort`)."""
+        if self._state != RUNNING:
+            return self._state
+        try:
+            return self._advance()
+        except BaseException:
+            self._abort()
+            raise
+
+
+class CompressiveTask(FrameTask):
+    """Render and recover ``frames`` of ``scene`` (None: the current frame only).
+
+    ``render_options`` go to :func:`render_sparse` (fraction, distribution,
+    seed, backend, samples, scale); ``method`` and ``options`` to the recovery.
+    ``output`` (a path, ``#`` for the frame number) is written for each frame
+    if given, with the rendered pixels beside it (``name.sparse.exr``) if
+    ``keep_sparse``; ``on_frame(frame: CompressiveFrame)`` is called for each frame.
+    """
+
+    def __init__(self, scene, **settings):
+        super().__init__(scene, **settings)
+        self.original_frame = scene.frame_current
         self.status = "starting"
         self._index = 0
         self._sparse = None
         self._job = None
-        self._state = RUNNING
 
     @property
     def progress(self) -> float:
@@ -91,17 +108,11 @@ class CompressiveTask:
         self.status = "cancelled"
         return self._finish(CANCELLED)
 
-    def step(self) -> str:
-        """Advance the task; returns RUNNING, FINISHED or CANCELLED (errors are raised, frame restored)."""
-        if self._state != RUNNING:
-            return self._state
-        try:
-            return self._advance()
-        except BaseException:
-            if self._job is not None:
-                self._job.cancel()
-            self._finish(CANCELLED)
-            raise
+    def _abort(self) -> None:
+        """After an error: stop the recovery, put the frame back."""
+        if self._job is not None:
+            self._job.cancel()
+        self._finish(CANCELLED)
 
     def _advance(self) -> str:
         if self._job is None:

@@ -96,6 +96,7 @@ def long_render(addon):
     scene = demo_scene.build_demo_scene(width=480, height=270, samples=128)
     scene.render.threads_mode, scene.render.threads = "FIXED", 1  # a core stays free for this Blender
     scene.cvr.fraction = 0.25
+    scene.cvr.denoise = "off"  # LPS through the sparse camera, in stages (denoising renders one lattice)
     before = fingerprint(scene)
     run = drive(bpy.types.CVR_OT_render_compressive)
     run.previews = run.driver._previews
@@ -125,7 +126,9 @@ def test_live_preview_stages(long_render):
     first = run.previews[0]
     print(f"live preview: first after {first:.2f} s of {run.seconds:.1f} s ({first / run.seconds:.0%}), "
           f"{len(run.previews)} previews")
-    assert len(run.previews) == 2  # 1% and 4% of the pixels, then the frame (25%)
+    # 1% and 4% of the pixels, then the frame (25%); a preview still recovering when the next stage lands
+    # gives way to it (on a loaded machine), so at least one shows
+    assert 1 <= len(run.previews) <= 2
     assert first <= 0.15 * run.seconds
 
 
@@ -170,6 +173,7 @@ def test_unsaved_changes_are_rendered_and_the_file_is_untouched(tmp_path):
 
 def test_escape_ends_the_background_blender_at_once(tmp_path):
     scene = demo_scene.build_demo_scene(width=320, height=180, samples=256)
+    scene.cvr.denoise = "off"
     before = fingerprint(scene)
     run = drive(bpy.types.CVR_OT_render_compressive, escape_when=lambda driver: driver._previews)
     assert run.state == "CANCELLED" and run.reports[-1] == ("WARNING", "Compressive render cancelled")
