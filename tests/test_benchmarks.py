@@ -44,3 +44,12 @@ def test_render_and_temporal_benchmarks_quick(tmp_path):
     assert re.search(r" 0 of \d+ pixels misplaced", table)  # the calibration render found every pixel in place
     run("temporal.py", "--quick", "--out", tmp_path)
     assert "flicker" in (tmp_path / "temporal.md").read_text()
+
+
+def test_equal_time_quick(tmp_path):
+    run("equal_time.py", "--quick", "--out", tmp_path)
+    results = json.loads((tmp_path / "equal_time.json").read_text())
+    assert [r["option"][:3] for r in results["rows"]] == ["(a)", "(b)", "(c)", "(d)", "(e)"]
+    assert all(math.isfinite(r["display_psnr"]) and r["seconds"] > 0 for r in results["rows"])
+    assert len(results["against_b"]) == 1
+    assert (tmp_path / "equal_time.png").stat().st_size > 0 and "(e) / (b) time" in (tmp_path / "equal_time.md").read_text()
