@@ -114,7 +114,8 @@ def command_render(args, method_options: dict) -> None:
 
         try:
             if args.sparse_only:
-                sparse = operators.render_sparse(scene, report=_progress, **render_options)
+                sparse = operators.render_samples(scene, adaptive=args.adaptive, method=args.method,
+                                                  options=method_options, report=_progress, **render_options)
                 save_sparse(path, sparse)
                 h, w = sparse.shape
                 print(f"frame {number}: rendered {sparse.count} of {w}x{h} pixels ({sparse.count / (w * h):.1%}, "
@@ -123,7 +124,7 @@ def command_render(args, method_options: dict) -> None:
                     print(blender_time(sparse.seconds), flush=True)
                 continue
             frame = operators.render_compressive(scene, method=args.method, options=method_options,
-                                                 report=_progress, **render_options)
+                                                 adaptive=args.adaptive, report=_progress, **render_options)
         except (operators.RenderCancelled, operators.SparseRenderError, OSError) as error:
             raise RenderCommandError(f"frame {number}: {error}") from None
         operators.write_frame(path, frame.recovered, frame.channels, scene)
@@ -207,6 +208,9 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
     render.add_argument("--backend", choices=("auto", "camera", "grid", "mask"), default="auto",
                         help="auto (default), camera (OSL compact render), grid (low-resolution lattice), "
                         "mask (full render, no time saved)")
+    render.add_argument("--adaptive", type=float, default=0.0, metavar="SHARE",
+                        help="place this share of the pixels (0 to 0.9, e.g. 0.4) by a second render where a first "
+                        "recovery is least certain (default 0: one render)")
     render.add_argument("--samples", type=positive_int, help="samples per pixel (default: the scene's)")
     render.add_argument("--scale", type=positive_int, default=1, metavar="K",
                         help="upscale: the output is K times the scene's resolution")

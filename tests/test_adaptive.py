@@ -19,7 +19,10 @@ def passes():
     first = operators.render_sparse(scene, 0.15, distribution="lps")
     second = adaptive.adaptive_refine(scene, first, 0.10)
     full = operators.render_sparse(scene, 1.0, backend="mask")
-    return scene, first, second, full
+    scene.cycles.seed = 5
+    other = operators.render_sparse(scene, 1.0, backend="mask")  # the noise between two renders
+    scene.cycles.seed = 0
+    return scene, first, second, (full, other)
 
 
 def test_only_new_pixels_are_rendered_and_the_first_pass_is_kept_bit_for_bit(passes):
@@ -33,10 +36,12 @@ def test_only_new_pixels_are_rendered_and_the_first_pass_is_kept_bit_for_bit(pas
 
 
 def test_the_new_pixels_hold_the_scene_and_sit_where_it_changes(passes):
-    _, first, second, full = passes
+    _, first, second, (full, other) = passes
     new = second.mask & ~first.mask
     combined = operators.combined_channels(full.channels)[:3]
-    assert np.abs(second.pixels[new][:, combined] - full.pixels[new][:, combined]).mean() < 0.02
+    difference = np.abs(second.pixels[new][:, combined] - full.pixels[new][:, combined]).mean()
+    noise = np.abs(other.pixels[new][:, combined] - full.pixels[new][:, combined]).mean()
+    assert difference < 1.3 * noise  # the right pixels: they differ from a full render by its noise only
     rgb = full.pixels[..., combined]
     edges = ndimage.binary_dilation(np.hypot(*np.gradient(rgb.mean(axis=-1))) > 0.05)
     share_new, share_lps = edges[new].mean(), edges[first.mask].mean()
@@ -62,3 +67,15 @@ def test_choose_pixels_takes_the_highest_scores_among_the_free():
     free[2, 3] = False  # the highest score, already rendered
     chosen = adaptive.choose_pixels(score, free, 3)
     assert sorted(np.flatnonzero(chosen)) == [8, 9, 10]
+
+
+def test_render_compressive_spends_the_adaptive_share_in_a_second_pass(passes):
+    scene = passes[0]
+    frame = operators.render_compressive(scene, fraction=0.25, adaptive=0.4)
+    n = frame.sparse.mask.size
+    assert abs(frame.sparse.count - 0.25 * n) <= 1
+    assert frame.sparse.rendered == frame.sparse.count - round(0.15 * n)  # the second pass: 10% of the frame
+    with pytest.raises(operators.SparseRenderError, match="off the lattice"):
+        operators.render_compressive(scene, fraction=0.25, distribution="grid", adaptive=0.4)
+    with pytest.raises(operators.SparseRenderError, match="adaptive share"):
+        operators.render_compressive(scene, fraction=0.25, adaptive=0.95)
