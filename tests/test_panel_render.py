@@ -298,3 +298,32 @@ def test_animation_in_the_background_writes_every_frame_and_leaves_the_frame(tmp
         assert channels == sparse.channels
         expected = recover_channels(sparse.pixels, sparse.channels, sparse.mask, "ss", lam=scene.cvr.smoothing)
         assert np.abs(pixels - expected).max() < 1e-5
+
+
+def test_textures_on_relative_paths_render_from_the_temporary_copy(tmp_path):
+    """The copy is saved elsewhere: relative paths (//tex.png) must still find the files beside the .blend."""
+    scene = small_scene()
+    project = tmp_path / "project"
+    project.mkdir()
+    texture = bpy.data.images.new("tex", 8, 8, float_buffer=False)
+    texture.pixels.foreach_set(np.tile(np.array([0.2, 0.6, 0.9, 1.0], np.float32), 64))
+    texture.filepath_raw = str(project / "tex.png")
+    texture.file_format = "PNG"
+    texture.save()
+    tree = bpy.data.materials["Pattern"].node_tree
+    node = tree.nodes.new("ShaderNodeTexImage")
+    node.image = texture
+    tree.links.new(node.outputs["Color"], tree.nodes["Emission"].inputs["Color"])
+    bpy.ops.wm.save_as_mainfile(filepath=str(project / "shot.blend"), relative_remap=True)
+    texture.filepath = "//tex.png"
+    texture.reload()
+    run = drive(bpy.types.CVR_OT_render_compressive)
+    assert run.state == "FINISHED", run.reports
+    colour = recovered_of(scene)[..., :3].reshape(-1, 3).mean(axis=0)
+    expected = srgb_to_linear(np.array([0.2, 0.6, 0.9]))
+    assert np.abs(colour - expected).max() < 0.03, (colour, expected)  # not Blender's pink for a missing file
+
+
+def srgb_to_linear(v):
+    v = np.asarray(v, dtype=float)
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
