@@ -33,8 +33,11 @@ def render_options(settings) -> dict:
         return {"fraction": fraction, "distribution": distribution, "seed": settings.seed,
                 "backend": settings.backend, "scale": settings.upscale}
     denoise, _ = settings.denoise_choice()
-    return {"fraction": settings.fraction, "distribution": "grid" if denoise else settings.distribution,
-            "seed": settings.seed, "backend": settings.backend, "denoise": denoise}
+    options = {"fraction": settings.fraction, "distribution": "grid" if denoise else settings.distribution,
+               "seed": settings.seed, "backend": settings.backend, "denoise": denoise}
+    if settings.adaptive > 0 and not denoise and settings.distribution != "grid":
+        options["adaptive"] = settings.adaptive
+    return options
 
 
 def recovery_options(context, settings) -> dict:

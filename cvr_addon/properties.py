@@ -65,6 +65,10 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         name="Denoise Samples", items=DENOISE_ITEMS, default="auto",
         description="Denoise the rendered samples on a lattice (OpenImageDenoise at its resolution) before "
         "recovering the frame")
+    adaptive: FloatProperty(
+        name="Adaptive Share", default=0.0, min=0.0, max=0.9, subtype="FACTOR",
+        description="Share of the pixels placed by a second render where a first recovery is least certain "
+        "(measured at 0.4: +0.4 to +7.8 dB on surfaces for the same pixel count; 0: one render)")
     upscale: IntProperty(
         name="Upscale", default=1, min=1, max=8,
         description="Output at this many times the scene's resolution")

@@ -88,6 +88,9 @@ class RENDER_PT_compressive_pixels(CompressivePanel, bpy.types.Panel):
     def draw(self, context):
         layout, settings = settings_layout(self.layout, context)
         layout.prop(settings, "seed")
+        row = layout.row()
+        row.active = settings.distribution != "grid" and not settings.denoise_choice()[0]
+        row.prop(settings, "adaptive")
         layout.prop(settings, "backend")
         problem = camera_backend_problem(context.scene)
         if problem and settings.backend in ("auto", "camera"):

@@ -50,32 +50,46 @@ def load_package():
     return importlib.import_module(PACKAGE + ".operators")
 
 
-def render_frame(library, scene, job: dict, frame: int, out: Path) -> None:
-    from importlib import import_module
-
-    write_sparse = import_module(PACKAGE + ".solvers.sparse_file").write_sparse
-    options = dict(job["render_options"])
-    stages = list(job.get("stages") or [options["fraction"]])
+def frame_steps(library, scene, options: dict, stages: list, adaptive: float) -> list[tuple[str, float]]:
+    """``[(kind, fraction)]``: a render, refinements (the live preview's stages), an adaptive pass."""
+    total = stages[-1]
+    if adaptive:  # the stages render the first pass, the adaptive pass the rest
+        stages = [f for f in stages if f < total * (1.0 - adaptive)] + [total * (1.0 - adaptive)]
     if len(stages) > 1:
         chosen, _ = library.choose_backend(scene, options.get("backend", "auto"), None)
         if chosen != "camera" or options.get("distribution") != "lps":
             stages = stages[-1:]  # only the sparse camera renders a continuation at its cost
-    options["fraction"] = stages[0]
+    steps = [("render", stages[0])] + [("refine", f) for f in stages[1:]]
+    return steps + ([("adaptive", total)] if adaptive else [])
+
+
+def render_frame(library, scene, job: dict, frame: int, out: Path) -> None:
+    from importlib import import_module
+
+    write_sparse = import_module(PACKAGE + ".solvers.sparse_file").write_sparse
+    adaptive_refine = import_module(PACKAGE + ".operators.adaptive").adaptive_refine
+    options = dict(job["render_options"])
+    steps = frame_steps(library, scene, options, list(job.get("stages") or [options["fraction"]]),
+                        options.pop("adaptive", 0.0))
+    backend, samples = options.get("backend", "auto"), options.get("samples")
     sparse = None
-    for stage, fraction in enumerate(stages):
-        emit("rendering", frame=frame, stage=stage, stages=len(stages), fraction=fraction)
+    for stage, (kind, fraction) in enumerate(steps):
+        emit("rendering", frame=frame, stage=stage, stages=len(steps), fraction=fraction)
         start = time.perf_counter()
-        if sparse is None:
-            sparse = library.render_sparse(scene, **options)
+        if kind == "render":
+            sparse = library.render_sparse(scene, **{**options, "fraction": fraction})
+        elif kind == "refine":
+            sparse = library.refine(scene, sparse, fraction, backend=backend, samples=samples)
         else:
-            sparse = library.refine(scene, sparse, fraction, backend=options.get("backend", "auto"),
-                                    samples=options.get("samples"))
+            sparse = adaptive_refine(scene, sparse, fraction - sparse.count / sparse.mask.size,
+                                     method=job["method"], options=job["method_options"], backend=backend,
+                                     samples=samples, seed=options.get("seed", 0))
         seconds = time.perf_counter() - start
         path = out / f"frame_{frame}_stage_{stage}.sparse.exr"
         settings = library.sparse_settings(scene, sparse, method=job["method"], method_options=job["method_options"],
                                            **{**options, "fraction": fraction})
         library.save_sparse(path, sparse, settings)
-        emit("sparse", frame=frame, stage=stage, stages=len(stages), path=str(path), seconds=seconds,
+        emit("sparse", frame=frame, stage=stage, stages=len(steps), path=str(path), seconds=seconds,
              backend=sparse.backend, notes=sparse.notes, rendered=sparse.rendered, count=sparse.count)
     if job.get("compare"):
         emit("rendering", frame=frame, stage="full")

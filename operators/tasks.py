@@ -18,7 +18,7 @@ from ..solvers.image_io import frame_path
 from .compressive import CompressiveFrame
 from .jobs import RecoveryJob
 from .output import save_sparse, sparse_path, sparse_settings, write_frame
-from .sparse import render_sparse
+from .compressive import render_samples
 
 RUNNING, FINISHED, CANCELLED = "RUNNING", "FINISHED", "CANCELLED"
 
@@ -123,7 +123,7 @@ class CompressiveTask(FrameTask):
             if self.scene.frame_current != number:
                 self.scene.frame_set(number)
             self.status = f"frame {number}: rendering"
-            self._sparse = render_sparse(self.scene, **self.render_options)
+            self._sparse = render_samples(self.scene, method=self.method, options=self.options, **self.render_options)
             self._job = RecoveryJob(self._sparse.pixels, self._sparse.channels, self._sparse.mask, self.method,
                                     self.options).start()
             self.status = f"frame {number}: recovering with {self.method}"

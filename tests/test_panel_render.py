@@ -327,3 +327,19 @@ def test_textures_on_relative_paths_render_from_the_temporary_copy(tmp_path):
 def srgb_to_linear(v):
     v = np.asarray(v, dtype=float)
     return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+
+@pytest.mark.parametrize("where", ["background", "here"])
+def test_the_adaptive_share_is_a_last_stage(where, monkeypatch):
+    if where == "here":
+        monkeypatch.delenv("CVR_BLENDER")
+    scene = small_scene()
+    scene.cvr.fraction, scene.cvr.adaptive = 0.3, 0.4
+    run = drive(bpy.types.CVR_OT_render_compressive)
+    assert run.state == "FINISHED", run.reports
+    assert isinstance(run.task, BackgroundTask) == (where == "background")
+    mask = results.pixels_of(results.scene_image(scene, "sparse"))[..., 3] > 0.5
+    n = mask.size
+    assert abs(int(mask.sum()) - round(0.3 * n)) <= 1
+    first = masks.lps_mask(mask.shape, 0.18)
+    assert np.array_equal(mask & first, first) and not np.array_equal(mask, masks.lps_mask(mask.shape, 0.3))
