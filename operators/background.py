@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import os
 import queue
+import re
 import shutil
 import signal
 import subprocess
@@ -30,6 +31,8 @@ from .errors import SparseRenderError
 
 CHILD_SCRIPT = Path(__file__).with_name("background_child.py")
 EVENT = "CVR-EVENT "
+#: Blender's status line in background mode, e.g. "Fra:1 Mem:35.2M ... | Sample 16/64"
+SAMPLE_LINE = re.compile(r"\| Sample (\d+)/(\d+)")
 
 
 class BackgroundRenderError(SparseRenderError):
@@ -57,6 +60,8 @@ class BackgroundRender:
         self.log_path = self.folder / "render.log"
         self.kept_log = None
         self.error_message = None
+        #: how far Cycles is through the samples of the render under way (from Blender's status lines), 0..1
+        self.sample_fraction = 0.0
         self._events = queue.Queue()
         self._process = None
         self._reader = None
@@ -91,6 +96,9 @@ class BackgroundRender:
             for line in self._process.stdout:
                 log.write(line)
                 log.flush()
+                samples = SAMPLE_LINE.search(line)
+                if samples:
+                    self.sample_fraction = int(samples.group(1)) / max(1, int(samples.group(2)))
                 if line.startswith(EVENT):
                     try:
                         event = json.loads(line[len(EVENT):])

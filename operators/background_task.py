@@ -91,6 +91,7 @@ class BackgroundTask(FrameTask):
         self._references = []  # (frame, seconds, _FileRead)
         self._frames_done = 0
         self._rendered = 0  # pixels the background Blender has rendered of the current frame
+        self._target = 0  # ... once the render under way is done
         job = {"scene": scene.name, "frames": self.frames, "render_options": self.render_options,
                "stages": self.stages, "compare": compare, "method": self.method, "method_options": self.options}
         self.process = BackgroundRender(executable, job, save_copy=save_copy, blend_name=blend_name).start()
@@ -100,7 +101,9 @@ class BackgroundTask(FrameTask):
         if self._state == FINISHED:
             return 1.0
         work = self.render_options["fraction"] * self._frame_pixels + (self._frame_pixels if self.compare else 0)
-        within = 0.9 * min(1.0, self._rendered / work)
+        # within a render, Blender's own sample count (a real Blender prints it in background mode)
+        under_way = max(0, self._target - self._rendered) * self.process.sample_fraction
+        within = 0.9 * min(1.0, (self._rendered + under_way) / work)
         if self._final is not None:
             within = max(within, 0.9 + 0.1 * self._final[1].progress)
         return min(1.0, (self._frames_done + within) / len(self.frames))
@@ -121,6 +124,9 @@ class BackgroundTask(FrameTask):
     def _take(self, event: dict) -> None:
         kind, number = event["event"], event.get("frame")
         if kind == "rendering":
+            self.process.sample_fraction = 0.0
+            self._target = (self._rendered + self._frame_pixels if event["stage"] == "full"
+                            else round(event["fraction"] * self._frame_pixels))
             if event["stage"] == "full":
                 self.status = f"frame {number}: rendering the full frame to compare"
             elif event["stage"] == 0:

@@ -343,3 +343,26 @@ def test_the_adaptive_share_is_a_last_stage(where, monkeypatch):
     assert abs(int(mask.sum()) - round(0.3 * n)) <= 1
     first = masks.lps_mask(mask.shape, 0.18)
     assert np.array_equal(mask & first, first) and not np.array_equal(mask, masks.lps_mask(mask.shape, 0.3))
+
+
+def test_blenders_sample_lines_move_the_progress_within_a_render(tmp_path):
+    """A real Blender prints "... | Sample 16/64" lines in background mode (the bpy module does not): a
+    stand-in printing them, and the reader's events."""
+    from cvr.operators.background import BackgroundRender
+
+    fake = tmp_path / "printing-blender"
+    fake.write_text("#!/bin/sh\n"
+                    "echo 'CVR-EVENT {\"event\": \"rendering\", \"frame\": 1, \"stage\": 0, \"stages\": 1, "
+                    "\"fraction\": 0.25}'\n"
+                    "echo 'Fra:1 Mem:35.20M (Peak 40.10M) | Time:00:01.02 | Remaining:00:02.10 | Mem:8.00M, "
+                    "Peak:8.00M | Scene, ViewLayer | Sample 16/64'\n")
+    fake.chmod(0o755)
+    process = BackgroundRender(str(fake), {}, save_copy=lambda path: path.write_text(""), blend_name="x.blend")
+    process.start()
+    deadline = time.perf_counter() + 30
+    while not process.ended and time.perf_counter() < deadline:
+        time.sleep(0.02)
+    assert process.returncode == 0 and process.sample_fraction == 0.25
+    assert [e["event"] for e in process.events()] == ["rendering"]
+    process.remove()
+    assert not process.folder.exists()
