@@ -106,6 +106,8 @@ class BackgroundRender:
                         continue
                     if event.get("event") == "error":
                         self.error_message = event.get("message")
+                    elif event.get("event") == "rendering":  # a new render: its samples count from 0
+                        self.sample_fraction = 0.0
                     self._events.put(event)
 
     def events(self) -> list[dict]:

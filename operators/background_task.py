@@ -124,7 +124,6 @@ class BackgroundTask(FrameTask):
     def _take(self, event: dict) -> None:
         kind, number = event["event"], event.get("frame")
         if kind == "rendering":
-            self.process.sample_fraction = 0.0
             self._target = (self._rendered + self._frame_pixels if event["stage"] == "full"
                             else round(event["fraction"] * self._frame_pixels))
             if event["stage"] == "full":
