@@ -38,7 +38,7 @@ import paper_scenes  # noqa: E402
 
 #: (scene, width, height, budgets, reference samples)
 FULL = [
-    ("smooth volume", 960, 540, (2, 4, 8, 16), 256),
+    ("smooth volume", 960, 540, (0.25, 0.5, 2, 4, 8, 16), 256),
     ("smooth volume", 1920, 1080, (2, 4, 8), 128),
     ("hard-edged", 480, 270, (4, 16), 512),
     ("path traced", 480, 270, (16, 64), 1024),
@@ -69,24 +69,27 @@ def reference(build, name, width, height, samples, cache: Path, log):
     return scene, image
 
 
-def options(scene, budget: int):
-    """``{option: (image, seconds)}`` for one budget (samples per pixel of the full frame)."""
+def options(scene, budget: float):
+    """``{option: (image, seconds)}`` for one budget (samples per pixel of the full frame). Below 1 the full
+    frame cannot follow: (a) and (b) render 1 sample, and cost more than the budget."""
     out = {}
-    full = operators.render_sparse(scene, 1.0, backend="mask", samples=budget)
+    whole = max(1, int(round(budget)))
+    quarter = max(1, int(round(4 * budget)))
+    full = operators.render_sparse(scene, 1.0, backend="mask", samples=whole)
     out["(a) full frame"] = (rgb(full), full.seconds)
     scene.cycles.use_denoising = True
-    denoised = operators.render_sparse(scene, 1.0, backend="mask", samples=budget)
+    denoised = operators.render_sparse(scene, 1.0, backend="mask", samples=whole)
     scene.cycles.use_denoising = False
     out["(b) full frame + OIDN"] = (rgb(denoised), denoised.seconds)
     h, w = operators.frame_shape(scene)
-    half = operators.render_sparse(scene, 0.25, distribution="grid", backend="grid", samples=4 * budget)
+    half = operators.render_sparse(scene, 0.25, distribution="grid", backend="grid", samples=quarter)
     lowres = rgb(half)[0::2, 0::2]
     upscaled, seconds = timed(oiio_upscale, lowres, 2, (h, w))
     out["(c) half res + lanczos3"] = (upscaled, half.seconds + seconds)
-    sparse = operators.render_sparse(scene, 0.25, distribution="lps", samples=4 * budget)
+    sparse = operators.render_sparse(scene, 0.25, distribution="lps", samples=quarter)
     recovered, seconds = timed(solvers.recover_channels, sparse.pixels, sparse.channels, sparse.mask, "ss")
     out["(d) 25% LPS + SS"] = (solvers.combined_rgb(recovered, sparse.channels), sparse.seconds + seconds)
-    lattice = operators.render_sparse(scene, 0.25, distribution="grid", samples=4 * budget, denoise=True)
+    lattice = operators.render_sparse(scene, 0.25, distribution="grid", samples=quarter, denoise=True)
     recovered, seconds = timed(solvers.recover_channels, lattice.pixels, lattice.channels, lattice.mask, "ss")
     out["(e) 25% lattice, OIDN, SS"] = (solvers.combined_rgb(recovered, lattice.channels), lattice.seconds + seconds)
     return out
@@ -102,7 +105,7 @@ def run(scenes: list, cache: Path, log) -> list[dict]:
                 rows.append({"scene": name, "size": f"{width}x{height}", "budget": budget, "option": option,
                              "seconds": round(seconds, 2), "display_psnr": round(solvers.display_psnr(ref, image), 2),
                              "psnr": round(solvers.psnr(ref, image, data_range=peak), 2)})
-                log(f"  {name} {width}x{height} s={budget:>3} {option:<28} {seconds:6.1f} s  "
+                log(f"  {name} {width}x{height} s={budget:>4} {option:<28} {seconds:6.1f} s  "
                     f"{rows[-1]['display_psnr']:6.2f} dB display  {rows[-1]['psnr']:6.2f} dB linear")
     return rows
 
