@@ -20,7 +20,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 from cvr import operators, solvers  # noqa: E402
 from cvr.operators.adaptive import adaptive_refine  # noqa: E402
 import paper_scenes  # noqa: E402
-from equal_time import reference, timed  # noqa: E402
+from equal_time import reference  # noqa: E402
+from paper import timed  # noqa: E402
 
 FULL = [("hard-edged", 480, 270, 16, 512), ("path traced", 480, 270, 64, 1024),
         ("high-frequency texture", 480, 270, 16, 512), ("smooth volume", 480, 270, 32, 256)]

@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +32,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 import bpy  # noqa: E402
 
 from cvr import operators, solvers  # noqa: E402
-from paper import oiio_upscale  # noqa: E402
+from paper import oiio_upscale, timed  # noqa: E402
 import paper_scenes  # noqa: E402
 
 #: (scene, width, height, budgets, reference samples)
@@ -45,12 +44,6 @@ FULL = [
     ("high-frequency texture", 480, 270, (4, 16), 512),
 ]
 QUICK = [("smooth volume", 240, 136, (4,), 64)]
-
-
-def timed(function, *args, **kwargs):
-    start = time.perf_counter()
-    value = function(*args, **kwargs)
-    return value, time.perf_counter() - start
 
 
 def rgb(render):

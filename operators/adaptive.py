@@ -19,7 +19,8 @@ import time
 import numpy as np
 from scipy import ndimage
 
-from ..solvers.passes import combined_channels, recover_channels
+from ..solvers.passes import combined_channels
+from ..solvers.recover import recover
 from ..solvers.perceptual import encode
 from .errors import SparseRenderError
 from .sparse import SparseRender, frame_shape, render_sparse
@@ -57,9 +58,9 @@ def adaptive_refine(scene, first: SparseRender, extra: float, *, method: str = "
     if count <= 0:
         raise SparseRenderError("no pixels left to render adaptively: ask for a positive extra fraction "
                                 "below what is not rendered yet")
-    recovered = recover_channels(first.pixels, first.channels, first.mask, method, **(options or {}))
-    rgb = recovered[..., combined_channels(first.channels)][..., :3]
-    new = choose_pixels(uncertainty(rgb, first.mask), ~first.mask, count, seed=seed)
+    rgb = first.pixels[..., combined_channels(first.channels)[:3]]  # only the colour is looked at
+    recovered = recover(rgb, first.mask, method, **(options or {}))
+    new = choose_pixels(uncertainty(recovered, first.mask), ~first.mask, count, seed=seed)
     if report:
         report(f"adaptive pass: {count} more pixels where the first recovery is least certain")
     second = render_sparse(scene, mask=new, backend=backend, samples=samples,

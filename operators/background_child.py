@@ -64,10 +64,7 @@ def frame_steps(library, scene, options: dict, stages: list, adaptive: float) ->
 
 
 def render_frame(library, scene, job: dict, frame: int, out: Path) -> None:
-    from importlib import import_module
-
-    write_sparse = import_module(PACKAGE + ".solvers.sparse_file").write_sparse
-    adaptive_refine = import_module(PACKAGE + ".operators.adaptive").adaptive_refine
+    adaptive_refine = importlib.import_module(PACKAGE + ".operators.adaptive").adaptive_refine
     options = dict(job["render_options"])
     steps = frame_steps(library, scene, options, list(job.get("stages") or [options["fraction"]]),
                         options.pop("adaptive", 0.0))
@@ -98,7 +95,7 @@ def render_frame(library, scene, job: dict, frame: int, out: Path) -> None:
                                      samples=options.get("samples"))
         seconds = time.perf_counter() - start
         path = out / f"frame_{frame}_full.sparse.exr"
-        write_sparse(path, full.pixels, full.channels, full.mask, {"frame": frame})
+        library.save_sparse(path, full, {"frame": frame})
         emit("full", frame=frame, path=str(path), seconds=seconds)
 
 
