@@ -8,7 +8,7 @@ VENV_4_5 := .venv-4.5
 VENV_5_2 := .venv-5.2
 #: what runs on 5.2 LTS besides the whole suite on 5.3 and 4.5
 BLENDER_TESTS := tests/test_render.py tests/test_calibration.py tests/test_denoise.py tests/test_extension.py \
-	tests/test_install.py tests/test_cli_render.py tests/test_panel_render.py tests/test_denoise_mode.py
+	tests/test_install.py tests/test_cli_render.py tests/test_panel_render.py tests/test_denoise_mode.py tests/test_adaptive.py
 
 .PHONY: setup demo test bench bench-render clean
 
@@ -41,7 +41,7 @@ test: $(VENV)/.installed $(VENV_4_5)/.installed $(VENV_5_2)/.installed
 	$(VENV)/bin/python -m pytest -n 2 -q
 	@echo "== Blender 4.5 LTS, Python 3.11: the whole suite"
 	$(VENV_4_5)/bin/python -m pytest -n 2 -q
-	@echo "== Blender 5.2 LTS, Python 3.13: the rendering, calibration, denoise, extension, install, cvr render and panel tests"
+	@echo "== Blender 5.2 LTS, Python 3.13: the rendering, calibration, denoise, adaptive, extension, install, cvr render and panel tests"
 	$(VENV_5_2)/bin/python -m pytest -n 2 -q $(BLENDER_TESTS)
 
 bench: $(VENV)/.installed
