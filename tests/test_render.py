@@ -53,7 +53,11 @@ def scene():
 
 @pytest.fixture
 def render_sizes(monkeypatch):
-    """The render resolution of each Blender render the test makes, in order."""
+    """The render resolution of each Blender render the test makes, in order (the sparse camera's calibration,
+    made once per Blender build by whichever test uses the camera first, is made before counting)."""
+    from cvr.operators import calibration
+
+    calibration.camera_check()
     sizes = []
     original = render_output.run_render
 
