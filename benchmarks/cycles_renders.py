@@ -27,22 +27,27 @@ def render_rgb(builder, width, height, samples, seed=0):
     return solvers.combined_rgb(full.pixels, full.channels).astype(np.float32), full.seconds
 
 
-def cycles_images(width, height, *, noisy_samples=32, cache=Path("bench_out/renders"), scale=1.0, log=print):
-    """``{scene: (reference, noisy)}`` (H, W, 3) linear float32; reference samples times ``scale``."""
+def cached_render(name, builder, width, height, samples, *, seed=0, cache=Path("bench_out/renders"), log=print):
+    """The Combined RGB of ``builder``'s scene rendered in full, cached as ``.npy`` (per Blender version)."""
     import bpy
 
+    cache.mkdir(parents=True, exist_ok=True)
+    path = cache / f"{name.replace(' ', '_')}-{width}x{height}-{samples}spp-{bpy.app.version_string}.npy"
+    if not path.exists():
+        rgb, seconds = render_rgb(builder, width, height, samples, seed=seed)
+        np.save(path, rgb)
+        log(f"# rendered {name} {width}x{height} ({samples} spp) in {seconds:.1f} s")
+    return np.load(path)
+
+
+def cycles_images(width, height, *, noisy_samples=32, cache=Path("bench_out/renders"), scale=1.0, log=print):
+    """``{scene: (reference, noisy)}`` (H, W, 3) linear float32; reference samples times ``scale``."""
     from paper_scenes import RECOVERY_SCENES
 
-    cache.mkdir(parents=True, exist_ok=True)
     out = {}
     for name, builder in RECOVERY_SCENES.items():
-        images = []
-        for kind, samples in (("reference", max(1, int(REFERENCE_SAMPLES[name] * scale))), ("noisy", noisy_samples)):
-            path = cache / f"{name.replace(' ', '_')}-{width}x{height}-{samples}spp-{bpy.app.version_string}.npy"
-            if not path.exists():
-                rgb, seconds = render_rgb(builder, width, height, samples, seed=0 if kind == "reference" else 7)
-                np.save(path, rgb)
-                log(f"# rendered {name} {kind} ({samples} spp) in {seconds:.1f} s")
-            images.append(np.load(path))
-        out[name] = tuple(images)
+        reference = cached_render(name, builder, width, height, max(1, int(REFERENCE_SAMPLES[name] * scale)),
+                                  cache=cache, log=log)
+        noisy = cached_render(name, builder, width, height, noisy_samples, seed=7, cache=cache, log=log)
+        out[name] = (reference, noisy)
     return out

@@ -1,13 +1,17 @@
 """Recovery benchmark: PSNR and seconds per method x distribution x fraction kept.
 
-    .venv/bin/python benchmarks/recovery.py [--size 160] [--skip-1080p] [--skip-cycles]
+    .venv/bin/python benchmarks/recovery.py [--size 160] [--skip-1080p] [--skip-cycles] [--only-noise]
 
-Two tables. (1) Cycles renders (``benchmarks/cycles_renders.py``, rendered and
+Three tables. (1) Cycles renders (``benchmarks/cycles_renders.py``, rendered and
 cached by this script, needs ``bpy``): a cloud and a CT-like volume, hard-edged
 surfaces, a path-traced room and a fine texture at 400x300, LPS masks, the
 samples taken from the converged reference (and, in the last rows, from a
 32-sample render: Monte-Carlo noise). PSNR in display values (clipped, gamma
 2.2: what people see) and in linear values (peak = the reference's maximum).
+(1b) Noisy samples at the demo's count (32 spp) of the smooth volume at
+960x540 and the surface scenes at 480x270 against their converged references:
+SS interpolating (``lam=1e-2``), with the weight chosen by cross-validation,
+and the default (that and firefly weights), beside biharmonic.
 (2) Synthetic images, linear PSNR, every method in the scene-linear domain (the
 paper's setting): two smooth volume renderings and a hard-edged isosurface
 (noise-free), and two photos from scikit-image.
@@ -144,6 +148,7 @@ def full_hd(tgv_maxiter):
 #: the Cycles table's columns: (name, recovery of (sparse, mask))
 CYCLES_COLUMNS = [
     ("ss linear", lambda sparse, mask: solvers.recover(sparse, mask, "ss", perceptual=False)),
+    ("ss lam 1e-2", lambda sparse, mask: solvers.recover(sparse, mask, "ss", lam=1e-2)),
     ("ss", lambda sparse, mask: solvers.recover(sparse, mask, "ss")),
     ("hybrid", lambda sparse, mask: solvers.recover(sparse, mask, "hybrid")),
     ("tv", lambda sparse, mask: solvers.recover(sparse, mask, "tv")),
@@ -185,6 +190,48 @@ def cycles_table(width, height):
     return "\n".join(lines)
 
 
+#: noisy samples at the demo's count: (scene, width, height, reference samples)
+NOISE_SCENES = [("smooth volume", 960, 540, 256), ("path traced", 480, 270, 1024), ("hard-edged", 480, 270, 512),
+                ("high-frequency texture", 480, 270, 512)]
+
+
+def noise_table(samples=32):
+    """Noise-aware SS on 25% LPS of renders at the demo's sample count, against converged references."""
+    from cycles_renders import cached_render
+    from paper_scenes import SCENES
+
+    from cvr.solvers import noise
+    from cvr.solvers.perceptual import encode
+
+    columns = [
+        ("ss lam 1e-2 (interpolating)", dict(lam=1e-2)),
+        ("ss lam by GCV, no firefly weights", dict(fireflies=False)),
+        ("ss (default: GCV + firefly weights)", {}),
+    ]
+    lines = [f"| {samples}-spp render, 25% LPS | full frame at {samples} spp | "
+             + " | ".join(c for c, _ in columns) + " | biharmonic | weight chosen | seconds (default) |",
+             "|" + "---|" * (len(columns) + 5)]
+    log = lambda t: print(t, file=sys.stderr)  # noqa: E731
+    for name, width, height, reference_samples in NOISE_SCENES:
+        reference = cached_render(name, SCENES[name], width, height, reference_samples, log=log)
+        noisy = cached_render(name, SCENES[name], width, height, samples, seed=7, log=log)
+        mask = masks.lps_mask(reference.shape[:2], 0.25)
+        sparse = np.where(mask[..., None], noisy, 0).astype(np.float32)
+        cells = [f"{solvers.display_psnr(reference, noisy):.2f}"]
+        for _, options in columns:
+            out, seconds = timed(lambda: solvers.recover(sparse, mask, "ss", **options))
+            cells.append(f"{solvers.display_psnr(reference, out):.2f}")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            biharmonic = inpaint_biharmonic(sparse, ~mask, channel_axis=-1)
+        cells.append(f"{solvers.display_psnr(reference, biharmonic):.2f}")
+        cells.append(f"{noise.gcv_lambda(encode(sparse).transpose(2, 0, 1), mask):g}")
+        cells.append(f"{seconds:.2f}")
+        lines.append(f"| {name} {width}x{height} | " + " | ".join(cells) + " |")
+        print(lines[-1], file=sys.stderr, flush=True)
+    return "\n".join(lines)
+
+
 def peak_memory_4k():
     """Peak bytes numpy allocates for the default recovery of a 3840x2160 RGB frame at 25% LPS."""
     import tracemalloc
@@ -209,12 +256,17 @@ def main():
     parser.add_argument("--skip-1080p", action="store_true")
     parser.add_argument("--skip-cycles", action="store_true", help="no Cycles renders (needs bpy)")
     parser.add_argument("--cycles-size", default="400x300")
+    parser.add_argument("--only-noise", action="store_true", help="only the noisy-samples table")
     args = parser.parse_args()
     text = []
+    if args.only_noise:
+        print(noise_table())
+        return
     if not args.skip_cycles:
         width, height = (int(v) for v in args.cycles_size.split("x"))
         text += ["Display PSNR / linear PSNR (dB) / seconds; best display PSNR of a row in bold.", "",
-                 cycles_table(width, height), ""]
+                 cycles_table(width, height), "",
+                 "Noisy samples: display PSNR (dB) against the converged reference.", "", noise_table(), ""]
     columns, rows = run_table(args.size, args.cs_maxiter)
     text += ["Synthetic images, linear PSNR (dB) / seconds, every method in the linear domain; best PSNR of a "
              f"row in bold. CS methods capped at {args.cs_maxiter} iterations.", "", markdown(columns, rows, args.size)]

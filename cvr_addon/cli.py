@@ -33,9 +33,21 @@ from ..solvers import image_io
 from ..solvers.masks import DISTRIBUTIONS
 from .render_commands import RenderCommandError, add_progress_lines_flag, add_render_parsers, blender_time
 
+
+def _spline_weight(text: str):
+    if text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or 'auto', got {text!r}") from None
+
+
 #: command-line flags of the method options, and the option each one sets
 METHOD_FLAGS = {
-    "lam": ("--lam", float, "SS, hybrid: weight of the BL2 spline energy (default 1e-2)"),
+    "lam": ("--lam", _spline_weight,
+            "SS, hybrid: weight of the BL2 spline energy, or 'auto' (SS's default: chosen from the samples' "
+            "noise by cross-validation; hybrid's default 1e-2)"),
     "eps": ("--eps", float, "TV/TGV/CS: allowed RMS deviation from each rendered value (default 0)"),
     "tol": ("--tol", float, "stopping tolerance of the method's solver (see its docstring)"),
     "maxiter": ("--maxiter", int, "safety limit on the solver's iterations"),

@@ -50,6 +50,10 @@ class CompressiveSettings(bpy.types.PropertyGroup):
     distribution: EnumProperty(name="Distribution", items=DISTRIBUTION_ITEMS, default="lps")
     seed: IntProperty(name="Seed", default=0, min=0, description="Random/Poisson seed, LPS ordering offset")
     method: EnumProperty(name="Method", items=METHOD_ITEMS, default="ss")
+    auto_smoothing: BoolProperty(
+        name="Automatic Smoothing", default=True,
+        description="SS: choose the spline weight from the rendered pixels' Monte-Carlo noise (cross-validation) "
+        "and keep isolated bright samples (fireflies) from spreading; off: the weight below")
     smoothing: FloatProperty(
         name="Smoothing", default=1e-2, min=1e-6, max=10.0, soft_max=1.0, precision=4,
         description="SS: weight of the spline energy (more: smoother, less faithful to the rendered pixels)")
@@ -85,6 +89,11 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         "preferences' output folder")
 
     @property
+    def smooths_automatically(self) -> bool:
+        """The method chooses its spline weight from the samples unless given one (SS)."""
+        return self.takes_smoothing and solvers.method_options(self.method)["lam"] == "auto"
+
+    @property
     def takes_smoothing(self) -> bool:
         """The method's main parameter is the spline weight (the others take a noise tolerance)."""
         return "lam" in solvers.method_options(self.method)
@@ -98,7 +107,12 @@ class CompressiveSettings(bpy.types.PropertyGroup):
                               scale=self.upscale, distribution=distribution)
 
     def method_options(self) -> dict:
-        options = {"lam": self.smoothing} if self.takes_smoothing else {"eps": self.tolerance}
+        if self.smooths_automatically and self.auto_smoothing:
+            options = {}
+        elif self.takes_smoothing:
+            options = {"lam": self.smoothing}
+        else:
+            options = {"eps": self.tolerance}
         if not self.perceptual:
             options["perceptual"] = False
         return options

@@ -109,8 +109,12 @@ class RENDER_PT_compressive_recovery(CompressivePanel, bpy.types.Panel):
 
     def draw(self, context):
         layout, settings = settings_layout(self.layout, context)
+        if settings.smooths_automatically:
+            layout.prop(settings, "auto_smoothing")
         if settings.takes_smoothing:
-            layout.prop(settings, "smoothing")
+            row = layout.row()
+            row.active = not (settings.smooths_automatically and settings.auto_smoothing)
+            row.prop(settings, "smoothing")
         else:
             layout.prop(settings, "tolerance")
         layout.prop(settings, "perceptual")

@@ -66,7 +66,7 @@ def hybrid_recover(
     values = np.asarray(values, dtype=np.float32)
     mask = np.asarray(mask, dtype=bool)
     data = np.where(mask, values, np.float32(0))
-    smooth = ss_recover(data, mask, lam=lam, tol=tol, maxiter=maxiter, workers=workers)
+    smooth = ss_recover(data, mask, lam=lam, fireflies=False, tol=tol, maxiter=maxiter, workers=workers)
     if callback is not None and callback(0):
         return smooth
     residual = np.where(mask, np.sqrt(np.einsum("chw,chw->hw", smooth - data, smooth - data)), np.float32(0))

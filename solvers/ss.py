@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import linops
+from . import linops, noise
 from .fill import push_pull_fill
 from .parallel import map_row_slabs
 
@@ -57,9 +57,11 @@ def ss_recover(
     values: np.ndarray,
     mask: np.ndarray,
     *,
-    lam: float = 1e-2,
+    lam: float | str = "auto",
+    fireflies: bool | str = "auto",
     tol: float = 1e-4,
     maxiter: int = 1000,
+    weights: np.ndarray | None = None,
     x0: np.ndarray | None = None,
     workers: int | None = None,
     callback=None,
@@ -72,14 +74,27 @@ def ss_recover(
         Rendered values; entries outside ``mask`` are ignored.
     mask : (H, W) bool array
         True where a pixel was rendered.
-    lam : float, optional
+    lam : float or "auto", optional
         Weight of the BL2 energy (``lambda`` of eq. 14). Small values interpolate
         the rendered pixels (1e-3 to 1e-2 were best on noise-free renders); larger
-        values smooth Monte-Carlo noise.
+        values smooth Monte-Carlo noise. "auto" (default): chosen from the
+        samples by generalised cross-validation (:func:`solvers.noise.gcv_lambda`),
+        1e-2 for noise-free samples.
+    fireflies : bool or "auto", optional
+        Down-weight samples far brighter than the rendered pixels around them
+        (:func:`solvers.noise.firefly_weights`), so that one bright Monte-Carlo
+        sample does not become a blob. "auto" (default): where the spline
+        smooths (``lam`` above 1e-2, chosen or given); with noise-free samples
+        a bright one is detail.
     tol : float, optional
         Relative residual of the normal equations at which CG stops.
     maxiter : int, optional
         Largest number of CG steps.
+    weights : (H, W) float array, optional
+        Confidence of each rendered pixel, the ``w_m`` of
+        ``sum_m w_m (f(k_m) - y_m)^2`` (default 1 everywhere). Noise-aware
+        recovery (:mod:`solvers.noise`) lowers it for samples that disagree
+        with their neighbourhood.
     x0 : (C, H, W) array, optional
         Starting image; default a pull-push fill.
     workers : int, optional
@@ -94,7 +109,19 @@ def ss_recover(
     """
     values = np.asarray(values, dtype=np.float32)
     mask = np.asarray(mask, dtype=bool)
+    if isinstance(lam, str):
+        if lam != "auto":
+            raise ValueError(f"lam must be a number or 'auto', got {lam!r}")
+        lam = noise.gcv_lambda(values, mask, weights=weights, workers=workers)
+    if fireflies == "auto":
+        # a spline set to smooth noise; with noise-free samples a bright one is detail
+        fireflies = lam > noise.LAMBDA_CANDIDATES[0]
+    if fireflies:
+        found = noise.firefly_weights(values, mask)
+        weights = found if weights is None else np.asarray(weights, dtype=np.float32) * found
     mask_f = mask.astype(np.float32)
+    if weights is not None:
+        mask_f *= np.asarray(weights, dtype=np.float32)
     data = np.where(mask, values, np.float32(0))
     apply = _normal_operator(mask_f, lam, workers)
 

@@ -87,7 +87,7 @@ def tgv_recover(
     values = np.asarray(values, dtype=np.float32)
     mask = np.asarray(mask, dtype=bool)
     data = np.where(mask, values, np.float32(0))
-    x = ss_recover(data, mask) if x0 is None else np.asarray(x0, dtype=np.float32).copy()
+    x = ss_recover(data, mask, lam=1e-2, fireflies=False) if x0 is None else np.asarray(x0, dtype=np.float32).copy()
     x = data_constraint.project(x, data, mask, eps)
     w = linops.grad(x)
     p = np.zeros_like(w)

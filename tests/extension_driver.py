@@ -143,8 +143,8 @@ def main(zip_path, out_dir):
     mask = sparse[..., 3] > 0.5
     facts["mask_is_lps"] = bool(np.array_equal(mask, solvers.lps_mask(mask.shape, 0.3)))
     rgba = np.concatenate([sparse[..., :3], np.ones(mask.shape + (1,), np.float32)], axis=-1)
-    direct = solvers.recover(rgba, mask, "ss", lam=settings.smoothing)
-    facts["execute_vs_library"] = float(np.abs(direct - recovered).max())
+    direct = solvers.recover(sparse[..., :3], mask, "ss", **settings.method_options())
+    facts["execute_vs_library"] = float(np.abs(direct - recovered[..., :3]).max())
     facts["fingerprint_after_execute"] = diff(before, fingerprint(scene))
 
     # the modal path, timer driven: in this Blender (the bpy module has no executable to start)
@@ -161,11 +161,10 @@ def main(zip_path, out_dir):
     del os.environ["CVR_BLENDER"]
     sparse_bg = image_pixels(f"CVR Sparse [{scene.name}]")
     mask_bg = sparse_bg[..., 3] > 0.5
-    rgba_bg = np.concatenate([sparse_bg[..., :3], np.ones(mask_bg.shape + (1,), np.float32)], axis=-1)
     facts["background"] = {
         "state": state, "reports": reports, "mask_is_lps": bool(np.array_equal(mask_bg, mask)),
-        "vs_library": float(np.abs(solvers.recover(rgba_bg, mask_bg, "ss", lam=settings.smoothing)
-                                   - image_pixels(f"CVR Recovered [{scene.name}]")).max())}
+        "vs_library": float(np.abs(solvers.recover(sparse_bg[..., :3], mask_bg, "ss", **settings.method_options())
+                                   - image_pixels(f"CVR Recovered [{scene.name}]")[..., :3]).max())}
 
     # cancel during the animation: nothing written, frame put back
     settings.output = str(out_dir / "cancelled" / "frame_####.exr")

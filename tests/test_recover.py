@@ -51,8 +51,9 @@ def test_constrained_methods_keep_rendered_pixels(volume, method):
 
 def test_ss_stays_close_to_rendered_pixels(volume):
     mask = masks.lps_mask(volume.shape[:2], 0.25)
-    out = solvers.recover(np.where(mask[..., None], volume, 0), mask, "ss")
+    out = solvers.recover(np.where(mask[..., None], volume, 0), mask, "ss", lam=1e-2)
     assert np.abs(out[mask] - volume[mask]).max() < 5e-3
+    # the automatic weight smooths a little even on noise-free samples (test_noise states by how much)
     # a larger lambda smooths more: the fit to the samples gets looser
     loose = solvers.recover(np.where(mask[..., None], volume, 0), mask, "ss", lam=10.0)
     assert np.abs(loose[mask] - volume[mask]).max() > np.abs(out[mask] - volume[mask]).max()
@@ -95,7 +96,9 @@ def test_channel_layouts(volume):
     assert last.shape == passes.shape and last.dtype == np.float32
     first = solvers.recover(np.moveaxis(sparse, -1, 0), mask, "ss", channel_axis=0)
     np.testing.assert_allclose(np.moveaxis(first, 0, -1), last, atol=1e-6)
-    single = solvers.recover(sparse[..., 3], mask, "ss")
+    # with a given spline weight the channels are independent (the automatic one is chosen for them all)
+    last = solvers.recover(sparse, mask, "ss", lam=1e-2)
+    single = solvers.recover(sparse[..., 3], mask, "ss", lam=1e-2)
     assert single.shape == volume.shape[:2]
     np.testing.assert_allclose(single, last[..., 3], atol=1e-5)
     np.testing.assert_allclose(last[..., 4], 1.0, atol=1e-5)
@@ -123,9 +126,10 @@ def test_tv_minimises_its_norm(isosurface):
 
 def test_upscale_places_the_low_resolution_frame_on_the_lattice(volume):
     low = volume[::2, ::2]
-    up = solvers.upscale(low, 2, "ss")
+    up = solvers.upscale(low, 2, "ss", lam=1e-2)
     assert up.shape == (2 * low.shape[0], 2 * low.shape[1], 3)
     np.testing.assert_allclose(up[0::2, 0::2], low, atol=5e-3)
+    np.testing.assert_allclose(solvers.upscale(low, 2, "ss")[0::2, 0::2], low, atol=1.5e-2)  # the automatic weight
     nearest = np.repeat(np.repeat(low, 2, axis=0), 2, axis=1)
     reference = np.repeat(np.repeat(low, 2, axis=0), 2, axis=1)  # shape of the truth at 2x
     assert up.shape == reference.shape
@@ -188,7 +192,8 @@ def test_hybrid_is_the_spline_on_smooth_images_and_sharp_at_edges():
     mask = masks.lps_mask(blob.shape[:2], 0.3)
     sparse = np.where(mask[..., None], blob, 0)
     # the spline fits a smooth image to 1e-4: the TV fill gets a share of 1% at most
-    np.testing.assert_allclose(solvers.recover(sparse, mask, "hybrid"), solvers.recover(sparse, mask, "ss"), atol=5e-4)
+    np.testing.assert_allclose(solvers.recover(sparse, mask, "hybrid"), solvers.recover(sparse, mask, "ss", lam=1e-2),
+                               atol=5e-4)
     image = np.full((48, 64, 3), 0.05, np.float32)
     image[10:30, 20:50] = [0.9, 0.6, 0.2]
     mask = masks.lps_mask(image.shape[:2], 0.5)

@@ -295,7 +295,8 @@ def test_bad_requests_are_clear_errors(scene):
 def test_recovered_passes_keep_shapes_and_rendered_values(scene):
     scene.view_layers[0].use_pass_z = True
     sparse = operators.render_sparse(scene, 0.3)
-    full = operators.recover_channels(sparse.pixels, sparse.channels, sparse.mask, "ss")
+    # an interpolating spline (the default smooths noisy samples: tests/test_noise.py)
+    full = operators.recover_channels(sparse.pixels, sparse.channels, sparse.mask, "ss", lam=1e-2)
     assert full.shape == sparse.pixels.shape and np.isfinite(full).all()
     z = sparse.channels.index("ViewLayer.Depth.Z")
     rendered_depths = set(np.round(sparse.pixels[sparse.mask][:, z], 4))
@@ -304,7 +305,7 @@ def test_recovered_passes_keep_shapes_and_rendered_values(scene):
     # SS fits the rendered pixels closely: their mean is kept in the domain it works in (display-like values)
     seen = encode(full[..., rgb][sparse.mask])
     assert math.isclose(float(seen.mean()), float(encode(sparse.pixels[..., rgb][sparse.mask]).mean()), rel_tol=1e-3)
-    linear = operators.recover_channels(sparse.pixels, sparse.channels, sparse.mask, "ss", perceptual=False)
+    linear = operators.recover_channels(sparse.pixels, sparse.channels, sparse.mask, "ss", lam=1e-2, perceptual=False)
     assert math.isclose(float(linear[..., rgb][sparse.mask].mean()),
                         float(sparse.pixels[..., rgb][sparse.mask].mean()), rel_tol=1e-3)
     assert not np.array_equal(linear[..., rgb], full[..., rgb])

@@ -1,0 +1,153 @@
+"""Noise-aware recovery: how far to trust each rendered sample.
+
+Rendered samples carry Monte-Carlo noise; the paper's samples (volume ray
+casting) did not. Two estimates, both from the samples alone:
+
+- :func:`gcv_lambda` -- the spline weight ``lambda`` of SS (eq. 14) chosen by
+  generalised cross-validation (Craven and Wahba 1979): with ``A(lambda)`` the
+  hat matrix mapping the samples ``y`` to the spline's values at the samples,
+
+      GCV(lambda) = n ||(I - A) y||^2 / (n - tr A)^2,
+
+  minimised over a few candidate weights; ``tr A`` by Hutchinson's estimate
+  ``z^T A z`` with one Rademacher probe ``z``, solved as one more channel of the
+  same spline system. Noise-free samples give the smallest candidate (the
+  spline interpolates), noisy ones a larger weight (it smooths). Of the weights
+  whose GCV is within ``tolerance`` of the minimum, the smallest is taken:
+  GCV is flat near its minimum and a spline that smooths too much blurs detail.
+- :func:`firefly_weights` -- a sample brighter than every rendered pixel around
+  it (a *firefly*: one path that found a light) gets the Cauchy weight
+  ``1 / (1 + (z / k)^2)``, with ``z = (y - max) / (max - min + floor)`` over the
+  rendered pixels of its 5x5 neighbourhood. Detail keeps its weight where the
+  neighbourhood itself varies (a large range: texture, or noise as strong as
+  the sample's); one bright sample on a smooth background loses it, instead of
+  becoming a 5x5 blob of the spline.
+
+Measured (README, Benchmark; display PSNR, 25% LPS of 32-spp Cycles renders
+against converged references): the 960x540 smooth volume 53.83 -> 56.28 dB
+(the weight chosen: 0.3), the path-traced room +1.2 to +2.4 dB; on hard edges
+and fine texture, where no smoothing helps, -0.1 to -0.4 dB.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+#: candidate spline weights, the smallest the default of noise-free recovery
+LAMBDA_CANDIDATES = (1e-2, 3e-2, 1e-1, 3e-1, 1.0)
+
+#: largest image (pixels) on which GCV runs whole; larger ones use a mosaic of tiles
+_GCV_PIXELS = 160_000
+_TILE = 128
+
+
+def _tiles(values: np.ndarray, mask: np.ndarray, pixels: int = _GCV_PIXELS, tile: int = _TILE):
+    """A mosaic of tiles spread over the frame: the frame itself if it is small."""
+    h, w = mask.shape
+    if h * w <= pixels or h < tile or w < tile:
+        return values, mask
+    per_side = max(1, int(np.sqrt(pixels) // tile))
+    rows = np.linspace(0, h - tile, per_side).astype(int)
+    cols = np.linspace(0, w - tile, per_side).astype(int)
+    pick = lambda a: np.concatenate([np.concatenate([a[..., r:r + tile, c:c + tile] for c in cols], axis=-1)  # noqa: E731
+                                     for r in rows], axis=-2)
+    return pick(values), pick(mask)
+
+
+def gcv_lambda(values: np.ndarray, mask: np.ndarray, *, candidates=LAMBDA_CANDIDATES, tolerance: float = 0.01,
+               weights: np.ndarray | None = None, seed: int = 0, tol: float = 1e-3,
+               workers: int | None = None) -> float:
+    """The SS spline weight for these samples, by generalised cross-validation.
+
+    Parameters
+    ----------
+    values : (C, H, W) float array
+        Rendered values (in the domain the spline works in); entries outside
+        ``mask`` are ignored.
+    mask : (H, W) bool array
+        True where a pixel was rendered.
+    candidates : sequence of float, optional
+        Weights tried, in increasing order.
+    tolerance : float, optional
+        Relative GCV excess over the minimum still accepted for a smaller weight.
+    weights : (H, W) float array, optional
+        Per-sample confidence, as in :func:`solvers.ss.ss_recover`.
+    seed : int, optional
+        Of the trace probe.
+    tol : float, optional
+        Stopping tolerance of each trial spline (:func:`solvers.ss.ss_recover`).
+    workers : int, optional
+        Threads for the spline's filters.
+
+    Returns
+    -------
+    float
+        One of ``candidates``.
+    """
+    from .ss import ss_recover
+
+    values = np.asarray(values, dtype=np.float32)
+    mask = np.asarray(mask, dtype=bool)
+    if weights is not None:
+        values_t, mask_t = _tiles(np.concatenate([values, np.asarray(weights, np.float32)[None]]), mask)
+        values_t, weights_t = values_t[:-1], values_t[-1]
+    else:
+        values_t, mask_t = _tiles(values, mask)
+        weights_t = None
+    n = int(mask_t.sum())
+    if n < 16:
+        return float(candidates[0])
+    probe = np.where(mask_t, np.random.default_rng(seed).choice(np.float32([-1, 1]), size=mask_t.shape), 0)
+    # the weight is chosen on the brightness: one channel, like the image's noise
+    stack = np.stack([np.where(mask_t, values_t.mean(axis=0), 0), probe.astype(np.float32)])
+    scores = []
+    for lam in candidates:
+        fit = ss_recover(stack, mask_t, lam=lam, weights=weights_t, tol=tol, workers=workers, fireflies=False)
+        residual = (fit[:-1] - stack[:-1])[:, mask_t]
+        if weights_t is not None:
+            residual = residual * np.sqrt(weights_t[mask_t])
+        trace = float(np.dot(probe[mask_t], fit[-1][mask_t]))
+        scores.append(n * float(np.sum(residual.astype(np.float64) ** 2)) / max(n - trace, 1.0) ** 2)
+    best = min(scores)
+    return float(next(lam for lam, score in zip(candidates, scores) if score <= best * (1 + tolerance)))
+
+
+def firefly_weights(values: np.ndarray, mask: np.ndarray, *, threshold: float = 1.0, floor: float = 1e-2,
+                    radius: int = 2) -> np.ndarray:
+    """Per-sample confidence: low for samples far brighter than their neighbourhood.
+
+    Parameters
+    ----------
+    values : (C, H, W) float array
+        Rendered values (display-like ones: the ``floor`` is in their units).
+    mask : (H, W) bool array
+        True where a pixel was rendered.
+    threshold : float, optional
+        The Cauchy scale ``k``: a sample brighter than the brightest of its
+        neighbours by ``k`` times their range keeps half its weight.
+    floor : float, optional
+        Added to the neighbours' range, so that a flat neighbourhood does not
+        make every slightly brighter sample an outlier.
+    radius : int, optional
+        Half-size of the square neighbourhood, in pixels.
+
+    Returns
+    -------
+    (H, W) float32 array
+        In (0, 1] at rendered pixels, 1 elsewhere.
+    """
+    values = np.asarray(values, dtype=np.float32)
+    mask = np.asarray(mask, dtype=bool)
+    brightness = values.mean(axis=0)
+    around = np.ones((2 * radius + 1,) * 2, dtype=bool)
+    around[radius, radius] = False
+    brightest = ndimage.maximum_filter(np.where(mask, brightness, -np.inf), footprint=around, mode="constant",
+                                       cval=-np.inf)
+    darkest = ndimage.minimum_filter(np.where(mask, brightness, np.inf), footprint=around, mode="constant",
+                                     cval=np.inf)
+    judged = mask & np.isfinite(brightest)
+    excess = np.where(judged, brightness - brightest, 0)
+    spread = np.where(judged, brightest - darkest, 0) + np.float32(floor)
+    ratio = np.maximum(excess, 0) / spread / np.float32(threshold)
+    return (1 / (1 + ratio * ratio)).astype(np.float32)

@@ -1,0 +1,92 @@
+"""Noise-aware SS: the spline weight chosen from the samples, fireflies kept from spreading."""
+
+import numpy as np
+import pytest
+
+from cvr import solvers
+from cvr.solvers import masks, noise
+from cvr.solvers import perceptual as perceptual_domain
+
+
+def _display_noise(image, sigma, seed=0):
+    shown = perceptual_domain.encode(image.astype(np.float32))
+    return perceptual_domain.decode(shown + np.random.default_rng(seed).normal(0, sigma, shown.shape).astype(np.float32))
+
+
+def _stack(image, mask):
+    return perceptual_domain.encode(np.where(mask[..., None], image, 0).astype(np.float32)).transpose(2, 0, 1)
+
+
+def test_noise_free_samples_are_kept_closely(volume):
+    mask = masks.lps_mask(volume.shape[:2], 0.25)
+    out = solvers.recover(np.where(mask[..., None], volume, 0), mask, "ss")
+    seen = perceptual_domain.encode(out[mask]) - perceptual_domain.encode(volume[mask])
+    # measured 0.0079 display units (the weight chosen: 0.03; 0.003 with 1e-2)
+    assert np.abs(seen).max() < 1.5e-2
+    assert noise.gcv_lambda(_stack(volume, mask), mask) <= 3e-2
+
+
+def test_noisy_samples_get_a_smoother_spline_and_a_better_frame(volume):
+    mask = masks.lps_mask(volume.shape[:2], 0.25)
+    noisy = _display_noise(volume, 0.03)
+    clean_weight = noise.gcv_lambda(_stack(volume, mask), mask)
+    noisy_weight = noise.gcv_lambda(_stack(noisy, mask), mask)
+    assert noisy_weight > clean_weight
+    sparse = np.where(mask[..., None], noisy, 0)
+    interpolated = solvers.display_psnr(volume, solvers.recover(sparse, mask, "ss", lam=1e-2))
+    automatic = solvers.display_psnr(volume, solvers.recover(sparse, mask, "ss"))
+    assert automatic > interpolated + 2.0  # measured 37.1 vs 32.6 dB
+
+
+@pytest.fixture
+def firefly():
+    """A smooth ramp, 25% LPS, and one sample near the middle 100 times too bright."""
+    image = np.full((48, 64, 3), 0.2, np.float32) + np.linspace(0, 0.1, 64, dtype=np.float32)[None, :, None]
+    mask = masks.lps_mask(image.shape[:2], 0.25)
+    rows, cols = np.nonzero(mask)
+    k = np.argmin((rows - 24) ** 2 + (cols - 32) ** 2)
+    bright = image.copy()
+    bright[rows[k], cols[k]] = 20.0
+    return image, bright, mask, (rows[k], cols[k])
+
+
+def test_a_firefly_does_not_become_a_blob(firefly):
+    image, bright, mask, (row, col) = firefly
+    sparse = np.where(mask[..., None], bright, 0)
+    off = lambda out: int((np.abs(out - image).max(axis=-1) > 0.05).sum())  # noqa: E731
+    assert off(solvers.recover(sparse, mask, "ss", lam=0.3, fireflies=False)) > 9  # a blob: 39 pixels
+    assert off(solvers.recover(sparse, mask, "ss", lam=0.3)) == 0
+    assert off(solvers.recover(sparse, mask, "ss")) == 0
+    weights = noise.firefly_weights(_stack(bright, mask), mask)
+    assert weights[row, col] < 0.05 and np.all(weights[mask & (np.arange(64)[None, :] != col)] > 0.9)
+
+
+def test_bright_detail_in_a_varied_neighbourhood_keeps_its_weight():
+    rng = np.random.default_rng(3)
+    texture = rng.uniform(0.05, 0.9, (40, 40, 3)).astype(np.float32)
+    mask = masks.lps_mask(texture.shape[:2], 0.3)
+    rows, cols = np.nonzero(mask)
+    texture[rows[100], cols[100]] = 1.0
+    weights = noise.firefly_weights(_stack(texture, mask), mask)
+    assert weights[rows[100], cols[100]] > 0.5
+    assert np.all(weights[~mask] == 1)
+
+
+def test_a_zero_weight_is_a_pixel_not_rendered(volume):
+    from cvr.solvers.ss import ss_recover
+
+    mask = masks.lps_mask(volume.shape[:2], 0.3)
+    values = _stack(volume, mask)
+    dropped = mask.copy()
+    rows, cols = np.nonzero(mask)
+    dropped[rows[::7], cols[::7]] = False
+    weights = dropped.astype(np.float32)
+    with_weights = ss_recover(values, mask, lam=1e-2, weights=weights, fireflies=False, tol=1e-7)
+    without = ss_recover(values, dropped, lam=1e-2, fireflies=False, tol=1e-7)
+    assert np.abs(with_weights - without).max() < 1e-4
+
+
+def test_bad_spline_weight_is_refused(volume):
+    mask = masks.lps_mask(volume.shape[:2], 0.3)
+    with pytest.raises(ValueError, match="'auto'"):
+        solvers.recover(np.where(mask[..., None], volume, 0), mask, "ss", lam="smooth")
