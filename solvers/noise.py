@@ -11,10 +11,14 @@ casting) did not. Two estimates, both from the samples alone:
 
   minimised over a few candidate weights; ``tr A`` by Hutchinson's estimate
   ``z^T A z`` with one Rademacher probe ``z``, solved as one more channel of the
-  same spline system. Noise-free samples give the smallest candidate (the
-  spline interpolates), noisy ones a larger weight (it smooths). Of the weights
-  whose GCV is within ``tolerance`` of the minimum, the smallest is taken:
-  GCV is flat near its minimum and a spline that smooths too much blurs detail.
+  same spline system. Noisy samples get a larger weight (the spline smooths).
+  Of the weights whose GCV is within ``tolerance`` of the minimum, the smallest
+  is taken: GCV is flat near its minimum and a spline that smooths too much
+  blurs detail. GCV is known to over-smooth noise-free data (there the spline's
+  own misfit is all it sees): where its noise estimate
+  ``sigma^2 = ||(I - A) y||^2 / (n - tr A)`` is below ``noise_floor`` (a quarter
+  of an 8-bit display step) the smallest candidate is taken and the spline
+  interpolates.
 - :func:`firefly_weights` -- a sample brighter than every rendered pixel around
   it (a *firefly*: one path that found a light) gets the Cauchy weight
   ``1 / (1 + (z / k)^2)``, with ``z = (y - max) / (max - min + floor)`` over the
@@ -37,6 +41,9 @@ from scipy import ndimage
 #: candidate spline weights, the smallest the default of noise-free recovery
 LAMBDA_CANDIDATES = (1e-2, 3e-2, 1e-1, 3e-1, 1.0)
 
+#: fewest samples from which GCV tells noise from detail; fewer: the smallest weight
+MIN_SAMPLES = 2048
+
 #: largest image (pixels) on which GCV runs whole; larger ones use a mosaic of tiles
 _GCV_PIXELS = 160_000
 _TILE = 128
@@ -56,7 +63,7 @@ def _tiles(values: np.ndarray, mask: np.ndarray, pixels: int = _GCV_PIXELS, tile
 
 
 def gcv_lambda(values: np.ndarray, mask: np.ndarray, *, candidates=LAMBDA_CANDIDATES, tolerance: float = 0.01,
-               weights: np.ndarray | None = None, seed: int = 0, tol: float = 1e-3,
+               noise_floor: float = 1e-3, weights: np.ndarray | None = None, seed: int = 0, tol: float = 1e-3,
                workers: int | None = None) -> float:
     """The SS spline weight for these samples, by generalised cross-validation.
 
@@ -71,6 +78,14 @@ def gcv_lambda(values: np.ndarray, mask: np.ndarray, *, candidates=LAMBDA_CANDID
         Weights tried, in increasing order.
     tolerance : float, optional
         Relative GCV excess over the minimum still accepted for a smaller weight.
+    (Fewer than ``MIN_SAMPLES`` samples: the smallest candidate, too few to
+    tell noise from detail.)
+
+    noise_floor : float, optional
+        Noise level (RMS, in the values' units; the default is a quarter of an
+        8-bit display step) below which the samples count as noise-free and
+        the smallest weight is taken. The level is GCV's own estimate
+        ``||(I - A) y||^2 / (n - tr A)`` at the chosen weight.
     weights : (H, W) float array, optional
         Per-sample confidence, as in :func:`solvers.ss.ss_recover`.
     seed : int, optional
@@ -96,21 +111,28 @@ def gcv_lambda(values: np.ndarray, mask: np.ndarray, *, candidates=LAMBDA_CANDID
         values_t, mask_t = _tiles(values, mask)
         weights_t = None
     n = int(mask_t.sum())
-    if n < 16:
+    if n < MIN_SAMPLES:
         return float(candidates[0])
     probe = np.where(mask_t, np.random.default_rng(seed).choice(np.float32([-1, 1]), size=mask_t.shape), 0)
     # the weight is chosen on the brightness: one channel, like the image's noise
     stack = np.stack([np.where(mask_t, values_t.mean(axis=0), 0), probe.astype(np.float32)])
-    scores = []
+    scores, noise_levels = [], []
     for lam in candidates:
         fit = ss_recover(stack, mask_t, lam=lam, weights=weights_t, tol=tol, workers=workers, fireflies=False)
         residual = (fit[:-1] - stack[:-1])[:, mask_t]
         if weights_t is not None:
             residual = residual * np.sqrt(weights_t[mask_t])
         trace = float(np.dot(probe[mask_t], fit[-1][mask_t]))
-        scores.append(n * float(np.sum(residual.astype(np.float64) ** 2)) / max(n - trace, 1.0) ** 2)
+        squares = float(np.sum(residual.astype(np.float64) ** 2))
+        scores.append(n * squares / max(n - trace, 1.0) ** 2)
+        noise_levels.append(np.sqrt(squares / max(n - trace, 1.0)))
     best = min(scores)
-    return float(next(lam for lam, score in zip(candidates, scores) if score <= best * (1 + tolerance)))
+    chosen = next(k for k, score in enumerate(scores) if score <= best * (1 + tolerance))
+    if noise_levels[chosen] < noise_floor:
+        # GCV smooths even noise-free samples a little (the spline's own misfit looks like noise): below
+        # what a display shows, interpolate
+        chosen = 0
+    return float(candidates[chosen])
 
 
 def firefly_weights(values: np.ndarray, mask: np.ndarray, *, threshold: float = 1.0, floor: float = 1e-2,

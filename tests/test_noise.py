@@ -4,8 +4,14 @@ import numpy as np
 import pytest
 
 from cvr import solvers
-from cvr.solvers import masks, noise
+from cvr.solvers import masks, noise, synthetic
 from cvr.solvers import perceptual as perceptual_domain
+
+
+@pytest.fixture(scope="module")
+def volume():
+    """A smooth, noise-free volume rendering large enough for cross-validation (6400 samples at 25%)."""
+    return synthetic.volume_image((160, 160), seed=1)
 
 
 def _display_noise(image, sigma, seed=0):
@@ -21,9 +27,9 @@ def test_noise_free_samples_are_kept_closely(volume):
     mask = masks.lps_mask(volume.shape[:2], 0.25)
     out = solvers.recover(np.where(mask[..., None], volume, 0), mask, "ss")
     seen = perceptual_domain.encode(out[mask]) - perceptual_domain.encode(volume[mask])
-    # measured 0.0079 display units (the weight chosen: 0.03; 0.003 with 1e-2)
-    assert np.abs(seen).max() < 1.5e-2
-    assert noise.gcv_lambda(_stack(volume, mask), mask) <= 3e-2
+    # the smallest weight is chosen: the spline interpolates (on smaller or busier images GCV may take 0.03)
+    assert np.abs(seen).max() < 5e-3
+    assert noise.gcv_lambda(_stack(volume, mask), mask) == noise.LAMBDA_CANDIDATES[0]
 
 
 def test_noisy_samples_get_a_smoother_spline_and_a_better_frame(volume):
@@ -35,16 +41,17 @@ def test_noisy_samples_get_a_smoother_spline_and_a_better_frame(volume):
     sparse = np.where(mask[..., None], noisy, 0)
     interpolated = solvers.display_psnr(volume, solvers.recover(sparse, mask, "ss", lam=1e-2))
     automatic = solvers.display_psnr(volume, solvers.recover(sparse, mask, "ss"))
-    assert automatic > interpolated + 2.0  # measured 37.1 vs 32.6 dB
+    print(f"noisy samples: {interpolated:.2f} dB interpolated, {automatic:.2f} dB automatic")
+    assert automatic > interpolated + 2.0  # measured 39.2 vs 32.8 dB
 
 
 @pytest.fixture
 def firefly():
     """A smooth ramp, 25% LPS, and one sample near the middle 100 times too bright."""
-    image = np.full((48, 64, 3), 0.2, np.float32) + np.linspace(0, 0.1, 64, dtype=np.float32)[None, :, None]
+    image = np.full((96, 128, 3), 0.2, np.float32) + np.linspace(0, 0.1, 128, dtype=np.float32)[None, :, None]
     mask = masks.lps_mask(image.shape[:2], 0.25)
     rows, cols = np.nonzero(mask)
-    k = np.argmin((rows - 24) ** 2 + (cols - 32) ** 2)
+    k = np.argmin((rows - 48) ** 2 + (cols - 64) ** 2)
     bright = image.copy()
     bright[rows[k], cols[k]] = 20.0
     return image, bright, mask, (rows[k], cols[k])
@@ -58,7 +65,7 @@ def test_a_firefly_does_not_become_a_blob(firefly):
     assert off(solvers.recover(sparse, mask, "ss", lam=0.3)) == 0
     assert off(solvers.recover(sparse, mask, "ss")) == 0
     weights = noise.firefly_weights(_stack(bright, mask), mask)
-    assert weights[row, col] < 0.05 and np.all(weights[mask & (np.arange(64)[None, :] != col)] > 0.9)
+    assert weights[row, col] < 0.05 and np.all(weights[mask & (np.arange(128)[None, :] != col)] > 0.9)
 
 
 def test_bright_detail_in_a_varied_neighbourhood_keeps_its_weight():
