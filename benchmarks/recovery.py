@@ -257,6 +257,7 @@ def main():
     parser.add_argument("--skip-cycles", action="store_true", help="no Cycles renders (needs bpy)")
     parser.add_argument("--cycles-size", default="400x300")
     parser.add_argument("--only-noise", action="store_true", help="only the noisy-samples table")
+    parser.add_argument("--skip-synthetic", action="store_true", help="no synthetic-image table")
     args = parser.parse_args()
     text = []
     if args.only_noise:
@@ -267,9 +268,8 @@ def main():
         text += ["Display PSNR / linear PSNR (dB) / seconds; best display PSNR of a row in bold.", "",
                  cycles_table(width, height), "",
                  "Noisy samples: display PSNR (dB) against the converged reference.", "", noise_table(), ""]
-    columns, rows = run_table(args.size, args.cs_maxiter)
-    text += ["Synthetic images, linear PSNR (dB) / seconds, every method in the linear domain; best PSNR of a "
-             f"row in bold. CS methods capped at {args.cs_maxiter} iterations.", "", markdown(columns, rows, args.size)]
+    if not args.skip_synthetic:
+        text += synthetic_text(args)
     if not args.skip_1080p:
         text += ["", full_hd(args.tgv_maxiter_1080p)]
     text += ["", peak_memory_4k()]
@@ -278,6 +278,12 @@ def main():
     out = Path("bench_out")
     out.mkdir(exist_ok=True)
     (out / "recovery.md").write_text(report + "\n")
+
+
+def synthetic_text(args):
+    columns, rows = run_table(args.size, args.cs_maxiter)
+    return ["Synthetic images, linear PSNR (dB) / seconds, every method in the linear domain; best PSNR of a "
+             f"row in bold. CS methods capped at {args.cs_maxiter} iterations.", "", markdown(columns, rows, args.size)]
 
 
 if __name__ == "__main__":
