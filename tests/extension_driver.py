@@ -133,6 +133,11 @@ def main(zip_path, out_dir):
     settings = scene.cvr
     settings.fraction = 0.3
     settings.method = "ss"
+    # SS smooths automatically unless told a weight; the panel's choice reaches the library
+    facts["smoothing_options"] = [settings.method_options()]
+    settings.auto_smoothing = False
+    facts["smoothing_options"].append(settings.method_options())
+    settings.auto_smoothing = True
     settings.keep_sparse = True
     before = fingerprint(scene)
 

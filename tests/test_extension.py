@@ -104,6 +104,7 @@ def test_installed_extension_in_blender(extension_zip, tmp_path):
     # the execute path: the recovered image is the library's recovery of the rendered pixels
     assert facts["execute"] == ["FINISHED"] and facts["mask_is_lps"]
     assert facts["execute_vs_library"] < 1e-5
+    assert facts["smoothing_options"] == [{}, {"lam": pytest.approx(1e-2)}]
     assert facts["fingerprint_after_execute"] == [".images: [] -> ['CVR Recovered [Scene]', 'CVR Sparse [Scene]']"]
 
     # the modal path, timer driven, gives the same image; without a Blender executable it renders in-process
