@@ -16,8 +16,8 @@ import inspect
 
 import numpy as np
 
-from . import fill
-from .recover import METHODS, recover
+from . import fill, noise
+from .recover import METHODS, method_options, recover
 
 NEAREST_PASSES = ("Depth", "Z", "IndexOB", "IndexMA", "CryptoObject", "CryptoMaterial", "CryptoAsset")
 #: passes holding data, not colour: recovered as they are, never in the perceptual domain
@@ -55,6 +55,9 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
     """
     out = np.empty(pixels.shape, dtype=np.float32)
     groups = list(pass_groups(channels).items())
+    # the noise-aware spline weight is for colour: alpha and data passes (first hits) interpolate
+    interpolating = ({"lam": noise.LAMBDA_CANDIDATES[0]}
+                     if method in METHODS and method_options(method).get("lam") == "auto" else {})
     takes_callback = method in METHODS and "callback" in inspect.signature(METHODS[method]).parameters
     for done, (group, index) in enumerate(groups):
         if progress:
@@ -72,7 +75,8 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
         colour = [i for i in index if perceptual and is_colour(channels[i])]
         for part, encoded in ((colour, True), ([i for i in index if i not in colour], False)):
             if part:
-                out[..., part] = recover(pixels[..., part], mask, method, perceptual=encoded, **extra)
+                out[..., part] = recover(pixels[..., part], mask, method, perceptual=encoded,
+                                         **(extra if encoded else {**interpolating, **extra}))
     if progress:
         progress(1.0)
     return out

@@ -10,12 +10,19 @@ Discretisation: the cubic B-spline basis itself (``x = B c``, ``B`` the
 separable filter [1, 4, 1] / 6) with the *exact* BL2 Gram ``H3`` of ``beta3``
 (see :func:`solvers.linops.bl2_gram`), which leads to the normal equations
 
-    (B^T S^T S B + lambda H3) c = B^T S^T y,      x = B c.
+    (B^T S^T W S B + lambda H3) c = B^T S^T W y,      x = B c.
 
 (The paper's interpolating basis ``beta_I = beta3 - beta3'' / 6`` has no finite
 BL2 Gram, since ``beta3'''`` jumps; measured here the B-spline basis was also
 about 1 dB better.) Constants and linear functions have zero BL2 energy, so a
 linear ramp is reproduced exactly, up to the image border.
+
+Noise-aware (the default): rendered samples carry Monte-Carlo noise, so the
+data term is weighted, ``sum_m w_m (f(k_m) - y_m)^2`` (``W = diag(w)`` in the
+normal equations above), and ``lambda`` is chosen from the samples by
+generalised cross-validation; ``w_m`` are firefly weights where the spline
+smooths (:mod:`solvers.noise`). A given ``lam`` (1e-2 interpolates) restores
+the paper's spline.
 
 Solver: conjugate gradients with ``H3`` and ``B`` applied as short separable
 filters (never as matrices), a Jacobi preconditioner (the diagonal is exact and
