@@ -90,7 +90,8 @@ def recover_file(source, target, method=None, options=None, preview=False) -> fl
     method = method or sparse.method
     options = sparse.method_options if options is None else options
     start = time.perf_counter()
-    recovered = recover_channels(sparse.pixels, sparse.channels, sparse.mask, method, **options)
+    recovered = recover_channels(sparse.pixels, sparse.channels, sparse.mask, method,
+                                 denoised=sparse.undenoised is not None, **options)
     seconds = time.perf_counter() - start
     target = Path(target)
     if target.suffix.lower() == ".exr":

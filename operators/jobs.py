@@ -30,9 +30,11 @@ class RecoveryCancelled(Exception):
 class RecoveryJob:
     """``recover_channels`` of one sparse render in a worker thread."""
 
-    def __init__(self, pixels, channels, mask, method: str = "ss", options: dict | None = None):
+    def __init__(self, pixels, channels, mask, method: str = "ss", options: dict | None = None, *,
+                 denoised: bool = False):
         self._arguments = (pixels, list(channels) if channels is not None else None, mask, method,
                            dict(options or {}))
+        self._denoised = denoised
         self._path = None
         #: the sparse-render file read by a job made with :meth:`from_file`
         self.sparse = None
@@ -60,13 +62,16 @@ class RecoveryJob:
         pixels, channels, mask, method, options = self._arguments
         start = time.perf_counter()
         try:
+            denoised = self._denoised
             if self._path is not None:
                 self.sparse = read_sparse(self._path)
                 pixels, channels, mask = self.sparse.pixels, self.sparse.channels, self.sparse.mask
+                denoised = self.sparse.undenoised is not None
             if method == QUICK_FILL:
                 self.result = np.moveaxis(push_pull_fill(np.moveaxis(pixels, -1, 0), mask), 0, -1)
             else:
-                self.result = recover_channels(pixels, channels, mask, method, progress=self._report, **options)
+                self.result = recover_channels(pixels, channels, mask, method, denoised=denoised,
+                                               progress=self._report, **options)
         except RecoveryCancelled:
             self.error = RecoveryCancelled("cancelled")
         except Exception as error:  # handed to the UI thread, which reports it

@@ -14,8 +14,8 @@ casting) did not. Two estimates, both from the samples alone:
   same spline system. Noisy samples get a larger weight (the spline smooths).
   Of the weights whose GCV is within ``tolerance`` of the minimum, the smallest
   is taken: GCV is flat near its minimum and a spline that smooths too much
-  blurs detail. The candidates are tried in increasing order until GCV rises
-  past its minimum. GCV is known to over-smooth noise-free data (there the spline's
+  blurs detail. Every candidate is tried: GCV's curve is not unimodal here
+  (stopping where it first rises kept 1e-2 for strongly noisy samples). GCV is known to over-smooth noise-free data (there the spline's
   own misfit is all it sees): where its noise estimate
   ``sigma^2 = ||(I - A) y||^2 / (n - tr A)`` is below ``noise_floor`` (a quarter
   of an 8-bit display step) the smallest candidate is taken and the spline
@@ -127,8 +127,6 @@ def gcv_lambda(values: np.ndarray, mask: np.ndarray, *, candidates=LAMBDA_CANDID
         squares = float(np.sum(residual.astype(np.float64) ** 2))
         scores.append(n * squares / max(n - trace, 1.0) ** 2)
         noise_levels.append(np.sqrt(squares / max(n - trace, 1.0)))
-        if len(scores) > 1 and scores[-1] > scores[-2] and scores[-1] > min(scores) * (1 + tolerance):
-            break  # past the minimum (GCV is taken as unimodal in log lambda): larger weights cannot win
     best = min(scores)
     chosen = next(k for k, score in enumerate(scores) if score <= best * (1 + tolerance))
     if noise_levels[chosen] < noise_floor:

@@ -45,17 +45,21 @@ def is_colour(channel: str) -> bool:
 
 
 def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str = "ss", *,
-                     perceptual: bool = True, progress=None, **options) -> np.ndarray:
+                     perceptual: bool = True, denoised: bool = False, progress=None, **options) -> np.ndarray:
     """``(H, W, C)`` recovered frame of every channel of ``pixels`` (rendered where ``mask``).
 
     Colour channels (:func:`is_colour`) are recovered in the perceptual domain
-    unless ``perceptual`` is False; alpha and data passes never are.
+    unless ``perceptual`` is False; alpha and data passes never are. The
+    noise-aware spline weight (SS's ``lam="auto"``) is used for colour only,
+    and not at all for ``denoised`` samples (the denoise mode's): the others
+    interpolate unless ``lam`` is given.
     ``progress(fraction)``, if given, is called as passes finish and between
     solver iterations; an exception it raises (a cancel) stops the recovery.
     """
     out = np.empty(pixels.shape, dtype=np.float32)
     groups = list(pass_groups(channels).items())
-    # the noise-aware spline weight is for colour: alpha and data passes (first hits) interpolate
+    # the noise-aware spline weight is for noisy colour: alpha and data passes (first hits) and denoised
+    # samples interpolate (GCV chose the interpolating weight for denoised lattices anyway, at its cost)
     interpolating = ({"lam": noise.LAMBDA_CANDIDATES[0]}
                      if method in METHODS and method_options(method).get("lam") == "auto" else {})
     takes_callback = method in METHODS and "callback" in inspect.signature(METHODS[method]).parameters
@@ -76,7 +80,7 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
         for part, encoded in ((colour, True), ([i for i in index if i not in colour], False)):
             if part:
                 out[..., part] = recover(pixels[..., part], mask, method, perceptual=encoded,
-                                         **(extra if encoded else {**interpolating, **extra}))
+                                         **(extra if encoded and not denoised else {**interpolating, **extra}))
     if progress:
         progress(1.0)
     return out

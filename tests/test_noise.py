@@ -97,3 +97,19 @@ def test_bad_spline_weight_is_refused(volume):
     mask = masks.lps_mask(volume.shape[:2], 0.3)
     with pytest.raises(ValueError, match="'auto'"):
         solvers.recover(np.where(mask[..., None], volume, 0), mask, "ss", lam="smooth")
+
+
+def test_passes_choose_the_weight_for_noisy_colour_only(volume):
+    channels = ["ViewLayer.Combined.R", "ViewLayer.Combined.G", "ViewLayer.Combined.B", "ViewLayer.Combined.A",
+                "ViewLayer.Normal.X", "ViewLayer.Normal.Y", "ViewLayer.Normal.Z"]
+    noisy = _display_noise(volume, 0.03)
+    normal = np.repeat(volume[..., :1], 3, axis=-1)
+    pixels = np.concatenate([noisy, np.ones_like(volume[..., :1]), normal], axis=-1)
+    mask = masks.lps_mask(volume.shape[:2], 0.25)
+    automatic = solvers.recover_channels(pixels, channels, mask, "ss")
+    interpolating = solvers.recover_channels(pixels, channels, mask, "ss", lam=1e-2)
+    assert np.abs(automatic[..., :3] - interpolating[..., :3]).max() > 1e-2  # colour: smoothed
+    np.testing.assert_array_equal(automatic[..., 3:], interpolating[..., 3:])  # alpha, data: interpolated
+    # samples the denoise mode denoised already: interpolated too
+    np.testing.assert_array_equal(solvers.recover_channels(pixels, channels, mask, "ss", denoised=True),
+                                  interpolating)
