@@ -43,6 +43,13 @@ def test_mask_recover_eval(scene, volume):
     recovered, _, _ = image_io.read_image(out)
     expected = solvers.recover(np.where(mask[..., None], volume, 0), mask, "ss")
     np.testing.assert_allclose(recovered, expected, atol=1e-6)
+    for weight in ("auto", "0.01"):  # the automatic weight is the default; a number is passed through
+        result = cvr("recover", sparse, "--mask", mask_path, "-o", folder / "weighted.exr", "--lam", weight)
+        assert result.returncode == 0, result.stderr
+        options = {} if weight == "auto" else {"lam": 0.01}
+        np.testing.assert_allclose(image_io.read_image(folder / "weighted.exr")[0],
+                                   solvers.recover(np.where(mask[..., None], volume, 0), mask, "ss", **options),
+                                   atol=1e-6)
     result = cvr("eval", reference, out, "--error-image", folder / "err.png")
     assert result.returncode == 0, result.stderr
     scores = json.loads(result.stdout)
@@ -68,6 +75,7 @@ def test_upscale_command(scene, volume):
     (["recover", "{sparse}", "--mask", "{empty}", "-o", "{o}"], "empty"),
     (["recover", "{sparse}", "--mask", "{mask}", "-o", "{o}", "--method", "magic"], "invalid choice"),
     (["recover", "{sparse}", "--mask", "{mask}", "-o", "{o}", "--method", "tv", "--lam", "1"], "does not apply"),
+    (["recover", "{sparse}", "--mask", "{mask}", "-o", "{o}", "--lam", "smooth"], "a number or 'auto'"),
     (["eval", "{reference}", "{small}"], "but"),
 ])
 def test_bad_input_fails_cleanly(scene, args, words):
