@@ -15,11 +15,12 @@ casting) did not. Two estimates, both from the samples alone:
   Of the weights whose GCV is within ``tolerance`` of the minimum, the smallest
   is taken: GCV is flat near its minimum and a spline that smooths too much
   blurs detail. Every candidate is tried: GCV's curve is not unimodal here
-  (stopping where it first rises kept 1e-2 for strongly noisy samples). GCV is known to over-smooth noise-free data (there the spline's
-  own misfit is all it sees): where its noise estimate
-  ``sigma^2 = ||(I - A) y||^2 / (n - tr A)`` is below ``noise_floor`` (a quarter
-  of an 8-bit display step) the smallest candidate is taken and the spline
-  interpolates.
+  (stopping where it first rises kept 1e-2 for strongly noisy samples). GCV
+  is known to over-smooth noise-free data (there the spline's own misfit is
+  all it sees): where its noise estimate ``sigma^2 = ||(I - A) y||^2 / (n - tr A)``
+  is below ``noise_floor`` (a quarter of an 8-bit display step), or there are
+  fewer than ``MIN_SAMPLES`` samples, the smallest candidate is taken and the
+  spline interpolates.
 - :func:`firefly_weights` -- a sample brighter than every rendered pixel around
   it (a *firefly*: one path that found a light) gets the Cauchy weight
   ``1 / (1 + (z / k)^2)``, with ``z = (y - max) / (max - min + floor)`` over the
@@ -30,8 +31,9 @@ casting) did not. Two estimates, both from the samples alone:
 
 Measured (README, Benchmark; display PSNR, 25% LPS of 32-spp Cycles renders
 against converged references): the 960x540 smooth volume 53.83 -> 56.28 dB
-(the weight chosen: 0.3), the path-traced room +1.2 to +2.4 dB; on hard edges
-and fine texture, where no smoothing helps, -0.1 to -0.4 dB.
+(the weight chosen: 0.3), the path-traced room +2.1 to +2.5 dB (+1.2 of it the
+firefly weights; -1.85 dB in linear PSNR: a firefly's energy is real), hard
+edges -0.26 dB, the fine texture unchanged; on converged samples 0 to -0.42 dB.
 """
 
 from __future__ import annotations
@@ -79,13 +81,10 @@ def gcv_lambda(values: np.ndarray, mask: np.ndarray, *, candidates=LAMBDA_CANDID
         Weights tried, in increasing order.
     tolerance : float, optional
         Relative GCV excess over the minimum still accepted for a smaller weight.
-    (Fewer than ``MIN_SAMPLES`` samples: the smallest candidate, too few to
-    tell noise from detail.)
-
     noise_floor : float, optional
         Noise level (RMS, in the values' units; the default is a quarter of an
         8-bit display step) below which the samples count as noise-free and
-        the smallest weight is taken. The level is GCV's own estimate
+        the smallest weight is taken. The level is the square root of GCV's estimate
         ``||(I - A) y||^2 / (n - tr A)`` at the chosen weight.
     weights : (H, W) float array, optional
         Per-sample confidence, as in :func:`solvers.ss.ss_recover`.
@@ -99,7 +98,8 @@ def gcv_lambda(values: np.ndarray, mask: np.ndarray, *, candidates=LAMBDA_CANDID
     Returns
     -------
     float
-        One of ``candidates``.
+        One of ``candidates``; the first where there are fewer than
+        ``MIN_SAMPLES`` samples (too few to tell noise from detail).
     """
     from .ss import ss_recover
 
