@@ -83,8 +83,7 @@ def options(scene, budget: float):
     recovered, seconds = timed(solvers.recover_channels, sparse.pixels, sparse.channels, sparse.mask, "ss")
     out["(d) 25% LPS + SS"] = (solvers.combined_rgb(recovered, sparse.channels), sparse.seconds + seconds)
     lattice = operators.render_sparse(scene, 0.25, distribution="grid", samples=quarter, denoise=True)
-    recovered, seconds = timed(solvers.recover_channels, lattice.pixels, lattice.channels, lattice.mask, "ss",
-                               denoised=True)
+    recovered, seconds = timed(solvers.recover_sparse, lattice, "ss")
     out["(e) 25% lattice, OIDN, SS"] = (solvers.combined_rgb(recovered, lattice.channels), lattice.seconds + seconds)
     return out
 

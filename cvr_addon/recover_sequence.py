@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..solvers import image_io
-from ..solvers.passes import combined_channels, recover_channels
+from ..solvers.passes import combined_channels, recover_sparse
 from ..solvers.sparse_file import read_sparse
 
 
@@ -90,8 +90,7 @@ def recover_file(source, target, method=None, options=None, preview=False) -> fl
     method = method or sparse.method
     options = sparse.method_options if options is None else options
     start = time.perf_counter()
-    recovered = recover_channels(sparse.pixels, sparse.channels, sparse.mask, method,
-                                 denoised=sparse.undenoised is not None, **options)
+    recovered = recover_sparse(sparse, method, **options)
     seconds = time.perf_counter() - start
     target = Path(target)
     if target.suffix.lower() == ".exr":

@@ -8,7 +8,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..solvers.passes import recover_channels
+from ..solvers.passes import recover_sparse
 from .adaptive import adaptive_refine
 from .errors import SparseRenderError
 from .sparse import SparseRender, render_sparse, upscale_lattice
@@ -67,7 +67,6 @@ def render_compressive(scene, *, fraction: float | None = 0.25, distribution: st
     if report:
         report(f"recovering {len(sparse.channels)} channels with {method}")
     start = time.perf_counter()
-    recovered = recover_channels(sparse.pixels, sparse.channels, sparse.mask, method,
-                                 denoised=sparse.undenoised is not None, **(options or {}))
+    recovered = recover_sparse(sparse, method, **(options or {}))
     return CompressiveFrame(sparse=sparse, recovered=recovered, render_seconds=sparse.seconds,
                             recovery_seconds=time.perf_counter() - start)

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from ..solvers.fill import push_pull_fill
-from ..solvers.passes import recover_channels
+from ..solvers.passes import recover_sparse
 from ..solvers.sparse_file import read_sparse
 
 
@@ -28,16 +28,13 @@ class RecoveryCancelled(Exception):
 
 
 class RecoveryJob:
-    """``recover_channels`` of one sparse render in a worker thread."""
+    """``recover_sparse`` of one sparse render (or sparse-render file) in a worker thread."""
 
-    def __init__(self, pixels, channels, mask, method: str = "ss", options: dict | None = None, *,
-                 denoised: bool = False):
-        self._arguments = (pixels, list(channels) if channels is not None else None, mask, method,
-                           dict(options or {}))
-        self._denoised = denoised
+    def __init__(self, sparse, method: str = "ss", options: dict | None = None):
+        self._method, self._options = method, dict(options or {})
         self._path = None
-        #: the sparse-render file read by a job made with :meth:`from_file`
-        self.sparse = None
+        #: what is recovered: the sparse render, or the file read by a job made with :meth:`from_file`
+        self.sparse = sparse
         self._cancel = threading.Event()
         self._thread = None
         self.progress = 0.0
@@ -49,7 +46,7 @@ class RecoveryJob:
     @classmethod
     def from_file(cls, path, method: str = "ss", options: dict | None = None) -> "RecoveryJob":
         """A job that reads the sparse-render file at ``path`` in its thread too (the UI thread never waits)."""
-        job = cls(None, None, None, method, options)
+        job = cls(None, method, options)
         job._path = path
         return job
 
@@ -59,19 +56,15 @@ class RecoveryJob:
         self.progress = fraction
 
     def _run(self) -> None:
-        pixels, channels, mask, method, options = self._arguments
         start = time.perf_counter()
         try:
-            denoised = self._denoised
             if self._path is not None:
                 self.sparse = read_sparse(self._path)
-                pixels, channels, mask = self.sparse.pixels, self.sparse.channels, self.sparse.mask
-                denoised = self.sparse.undenoised is not None
-            if method == QUICK_FILL:
-                self.result = np.moveaxis(push_pull_fill(np.moveaxis(pixels, -1, 0), mask), 0, -1)
+            if self._method == QUICK_FILL:
+                self.result = np.moveaxis(push_pull_fill(np.moveaxis(self.sparse.pixels, -1, 0),
+                                                         self.sparse.mask), 0, -1)
             else:
-                self.result = recover_channels(pixels, channels, mask, method, denoised=denoised,
-                                               progress=self._report, **options)
+                self.result = recover_sparse(self.sparse, self._method, progress=self._report, **self._options)
         except RecoveryCancelled:
             self.error = RecoveryCancelled("cancelled")
         except Exception as error:  # handed to the UI thread, which reports it

@@ -124,8 +124,7 @@ class CompressiveTask(FrameTask):
                 self.scene.frame_set(number)
             self.status = f"frame {number}: rendering"
             self._sparse = render_samples(self.scene, method=self.method, options=self.options, **self.render_options)
-            self._job = RecoveryJob(self._sparse.pixels, self._sparse.channels, self._sparse.mask, self.method,
-                                    self.options, denoised=self._sparse.undenoised is not None).start()
+            self._job = RecoveryJob(self._sparse, self.method, self.options).start()
             self.status = f"frame {number}: recovering with {self.method}"
             return RUNNING
         if not self._job.done:

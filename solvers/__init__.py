@@ -9,13 +9,13 @@ files.
 
 from .masks import DISTRIBUTIONS, grid_mask, lps_mask, lps_order, make_mask, poisson_mask, random_mask
 from .metrics import delta_e_luv, display_psnr, error_image, evaluate, psnr, ssim
-from .passes import combined_channels, combined_rgb, pass_groups, recover_channels
+from .passes import combined_channels, combined_rgb, pass_groups, recover_channels, recover_sparse
 from .recover import METHODS, method_options, place_on_lattice, recover, upscale
 
 __all__ = [
     "DISTRIBUTIONS", "METHODS",
     "grid_mask", "lps_mask", "lps_order", "make_mask", "poisson_mask", "random_mask",
     "recover", "upscale", "place_on_lattice", "method_options",
-    "pass_groups", "recover_channels", "combined_channels", "combined_rgb",
+    "pass_groups", "recover_channels", "recover_sparse", "combined_channels", "combined_rgb",
     "psnr", "display_psnr", "ssim", "delta_e_luv", "error_image", "evaluate",
 ]

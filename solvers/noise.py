@@ -52,17 +52,15 @@ _GCV_PIXELS = 160_000
 _TILE = 128
 
 
-def _tiles(values: np.ndarray, mask: np.ndarray, pixels: int = _GCV_PIXELS, tile: int = _TILE):
-    """A mosaic of tiles spread over the frame: the frame itself if it is small."""
-    h, w = mask.shape
+def _tiles(*images: np.ndarray, pixels: int = _GCV_PIXELS, tile: int = _TILE) -> list:
+    """The same mosaic of tiles spread over the frame of each ``(H, W)`` image: the images if they are small."""
+    h, w = images[0].shape
     if h * w <= pixels or h < tile or w < tile:
-        return values, mask
+        return list(images)
     per_side = max(1, int(np.sqrt(pixels) // tile))
     rows = np.linspace(0, h - tile, per_side).astype(int)
     cols = np.linspace(0, w - tile, per_side).astype(int)
-    pick = lambda a: np.concatenate([np.concatenate([a[..., r:r + tile, c:c + tile] for c in cols], axis=-1)  # noqa: E731
-                                     for r in rows], axis=-2)
-    return pick(values), pick(mask)
+    return [np.block([[image[r:r + tile, c:c + tile] for c in cols] for r in rows]) for image in images]
 
 
 def gcv_lambda(values: np.ndarray, mask: np.ndarray, *, candidates=LAMBDA_CANDIDATES, tolerance: float = 0.01,
@@ -103,20 +101,19 @@ def gcv_lambda(values: np.ndarray, mask: np.ndarray, *, candidates=LAMBDA_CANDID
     """
     from .ss import ss_recover
 
-    values = np.asarray(values, dtype=np.float32)
     mask = np.asarray(mask, dtype=bool)
-    if weights is not None:
-        values_t, mask_t = _tiles(np.concatenate([values, np.asarray(weights, np.float32)[None]]), mask)
-        values_t, weights_t = values_t[:-1], values_t[-1]
-    else:
-        values_t, mask_t = _tiles(values, mask)
+    # the weight is chosen on the brightness: one channel, like the image's noise
+    brightness = np.asarray(values, dtype=np.float32).mean(axis=0)
+    if weights is None:
+        brightness, mask_t = _tiles(brightness, mask)
         weights_t = None
+    else:
+        brightness, mask_t, weights_t = _tiles(brightness, mask, np.asarray(weights, dtype=np.float32))
     n = int(mask_t.sum())
     if n < MIN_SAMPLES:
         return float(candidates[0])
     probe = np.where(mask_t, np.random.default_rng(seed).choice(np.float32([-1, 1]), size=mask_t.shape), 0)
-    # the weight is chosen on the brightness: one channel, like the image's noise
-    stack = np.stack([np.where(mask_t, values_t.mean(axis=0), 0), probe.astype(np.float32)])
+    stack = np.stack([np.where(mask_t, brightness, 0), probe.astype(np.float32)])
     scores, noise_levels = [], []
     for lam in candidates:
         fit = ss_recover(stack, mask_t, lam=lam, weights=weights_t, tol=tol, workers=workers, fireflies=False)

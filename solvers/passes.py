@@ -86,6 +86,13 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
     return out
 
 
+def recover_sparse(sparse, method: str = "ss", *, progress=None, **options) -> np.ndarray:
+    """:func:`recover_channels` of a sparse render or a sparse-render file (anything with ``pixels``,
+    ``channels``, ``mask`` and ``undenoised``): samples that keep an undenoised copy were denoised."""
+    return recover_channels(sparse.pixels, sparse.channels, sparse.mask, method,
+                            denoised=sparse.undenoised is not None, progress=progress, **options)
+
+
 def combined_rgb(pixels: np.ndarray, channels, layer: str | None = None) -> np.ndarray:
     """The ``(H, W, 3)`` colour of the Combined pass of ``layer`` (default: the first layer)."""
     return pixels[..., combined_channels(channels, layer)[:3]]
