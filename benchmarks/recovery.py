@@ -1,6 +1,6 @@
 """Recovery benchmark: PSNR and seconds per method x distribution x fraction kept.
 
-    .venv/bin/python benchmarks/recovery.py [--size 160] [--skip-1080p] [--skip-cycles] [--only-noise]
+    .venv/bin/python benchmarks/recovery.py [--size 160] [--skip-1080p] [--skip-cycles] [--only-noise] [--only-1080p]
 
 Three tables. (1) Cycles renders (``benchmarks/cycles_renders.py``, rendered and
 cached by this script, needs ``bpy``): a cloud and a CT-like volume, hard-edged
@@ -14,7 +14,9 @@ SS interpolating (``lam=1e-2``), with the weight chosen by cross-validation,
 and the default (that and firefly weights), beside biharmonic.
 (2) Synthetic images, linear PSNR, every method in the scene-linear domain (the
 paper's setting): two smooth volume renderings and a hard-edged isosurface
-(noise-free), and two photos from scikit-image.
+(noise-free), and two photos from scikit-image. (3) 1920x1080 RGB at 25% LPS:
+time, iterations and seconds per iteration of each method on the synthetic
+volume, and on the 1080p Cycles volume (display PSNR against its 128-spp render).
 
 Peers run in the same process on the same inputs: scikit-image's
 ``inpaint_biharmonic`` (on linear values, as a user would call it), a
@@ -127,21 +129,40 @@ def markdown(columns, rows, size):
     return "\n".join(lines)
 
 
-def full_hd(tgv_maxiter):
+def full_hd(tgv_maxiter, cycles=True):
+    """Time and quality at 1920x1080 RGB, 25% LPS: the synthetic volume (linear values, every method), and
+    the Cycles volume (display PSNR against its 128-spp render, the default perceptual domain)."""
     shape = (1080, 1920)
     image = synthetic.volume_image(shape, seed=1)
     mask = masks.lps_mask(shape, 0.25)
     sparse = np.where(mask[..., None], image, 0)
-    lines = ["| 1920x1080 RGB, 25% LPS | PSNR (dB) | seconds | iterations |", "|---|---|---|---|"]
-    for method, options in (("ss", {}), ("hybrid", {}), ("tv", {}), ("tgv", {"maxiter": tgv_maxiter})):
+    lines = ["| 1920x1080 RGB, 25% LPS | PSNR (dB) | seconds | iterations | seconds per iteration |",
+             "|---|---|---|---|---|"]
+
+    def run(method, values, options, score, perceptual):
         count = []
         callback = (lambda k, *_: count.append(k) and False)
-        out, seconds = timed(lambda: solvers.recover(sparse, mask, method, callback=callback, perceptual=False,
+        out, seconds = timed(lambda: solvers.recover(values, mask, method, callback=callback, perceptual=perceptual,
                                                      **options))
-        lines.append(f"| {method} | {solvers.psnr(image, out):.2f} | {seconds:.2f} | {len(count)} |")
+        per_step = f"{seconds / len(count):.3f}" if method in ("tv", "tgv") else "-"
+        return f"{score(out):.2f} | {seconds:.2f} | {len(count)} | {per_step}"
+
+    for method, options in (("ss", {}), ("hybrid", {}), ("tv", {}), ("tgv", {"maxiter": tgv_maxiter})):
+        lines.append(f"| synthetic volume, {method} | "
+                     + run(method, sparse, options, lambda out: solvers.psnr(image, out), False) + " |")
         print(lines[-1], file=sys.stderr, flush=True)
     out, seconds = timed(lambda: np.moveaxis(fill.nearest_fill(np.moveaxis(sparse, -1, 0), mask), 0, -1))
-    lines.append(f"| nearest | {solvers.psnr(image, out):.2f} | {seconds:.2f} | - |")
+    lines.append(f"| synthetic volume, nearest | {solvers.psnr(image, out):.2f} | {seconds:.2f} | - | - |")
+    if cycles:
+        from cycles_renders import cached_render
+        from paper_scenes import SCENES
+
+        reference = cached_render("smooth volume", SCENES["smooth volume"], 1920, 1080, 128)
+        rendered = np.where(mask[..., None], reference, 0).astype(np.float32)
+        for method in ("ss", "hybrid", "tv"):
+            lines.append(f"| Cycles volume (display PSNR), {method} | " + run(
+                method, rendered, {}, lambda out: solvers.display_psnr(reference, out), True) + " |")
+            print(lines[-1], file=sys.stderr, flush=True)
     return "\n".join(lines)
 
 
@@ -254,6 +275,7 @@ def main():
     parser.add_argument("--cs-maxiter", type=int, default=400)
     parser.add_argument("--tgv-maxiter-1080p", type=int, default=400)
     parser.add_argument("--skip-1080p", action="store_true")
+    parser.add_argument("--only-1080p", action="store_true", help="only the 1920x1080 table")
     parser.add_argument("--skip-cycles", action="store_true", help="no Cycles renders (needs bpy)")
     parser.add_argument("--cycles-size", default="400x300")
     parser.add_argument("--only-noise", action="store_true", help="only the noisy-samples table")
@@ -263,6 +285,9 @@ def main():
     if args.only_noise:
         print(noise_table())
         return
+    if args.only_1080p:
+        print(full_hd(args.tgv_maxiter_1080p, cycles=not args.skip_cycles))
+        return
     if not args.skip_cycles:
         width, height = (int(v) for v in args.cycles_size.split("x"))
         text += ["Display PSNR / linear PSNR (dB) / seconds; best display PSNR of a row in bold.", "",
@@ -271,7 +296,7 @@ def main():
     if not args.skip_synthetic:
         text += synthetic_text(args)
     if not args.skip_1080p:
-        text += ["", full_hd(args.tgv_maxiter_1080p)]
+        text += ["", full_hd(args.tgv_maxiter_1080p, cycles=not args.skip_cycles)]
     text += ["", peak_memory_4k()]
     report = "\n".join(text)
     print(report)

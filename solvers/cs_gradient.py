@@ -35,10 +35,10 @@ def gradient_sampling_mask(locations: np.ndarray) -> np.ndarray:
 
 def _fourier_l1(samples: np.ndarray, known: np.ndarray, tol: float, maxiter: int) -> np.ndarray:
     """``min ||F v||_1  s.t.  v = samples on known`` for a ``(C, H, W)`` stack."""
-    def K(v):
+    def K(v, out=None):
         return np.fft.fft2(v, norm="ortho")
 
-    def KT(z):
+    def KT(z, out=None):
         return np.fft.ifft2(z, norm="ortho").real
 
     def project_unit_modulus(z, sigma):

@@ -88,13 +88,13 @@ def cs_wavelet_recover(
 
     slices = None
 
-    def K(x):
+    def K(x, out=None):
         nonlocal slices
         coefficients = pywt.wavedec2(blur_op(x), wavelet, mode="periodization", level=level, axes=(-2, -1))
         array, slices = pywt.coeffs_to_array(coefficients, axes=(-2, -1))
         return array
 
-    def KT(z):
+    def KT(z, out=None):
         coefficients = pywt.array_to_coeffs(z, slices, output_format="wavedec2")
         return blur_op(pywt.waverec2(coefficients, wavelet, mode="periodization", axes=(-2, -1)))
 

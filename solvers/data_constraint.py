@@ -9,13 +9,49 @@ from __future__ import annotations
 
 import numpy as np
 
+from .parallel import for_row_slabs
 
-def project(x: np.ndarray, data: np.ndarray, mask: np.ndarray, eps: float) -> np.ndarray:
-    """Euclidean projection of a ``(C, H, W)`` stack onto ``C``, channel by channel."""
+
+def project(x: np.ndarray, data: np.ndarray, mask: np.ndarray, eps: float, *,
+            out: np.ndarray | None = None) -> np.ndarray:
+    """Euclidean projection of a ``(C, H, W)`` stack onto ``C``, channel by channel.
+
+    ``data`` is zero outside ``mask``. ``out`` (which may be ``x``) receives
+    the result if given.
+    """
+    return projector(data, mask, eps)(x, out)
+
+
+def projector(data: np.ndarray, mask: np.ndarray, eps: float):
+    """``project(x, out)`` onto ``C`` for one ``data``/``mask``/``eps``, set up once for many calls.
+
+    With ``eps = 0`` it is ``x (1 - m) + data`` (``data`` is zero outside the
+    mask ``m``), row slabs in threads: the step solvers take every iteration.
+    """
     if eps <= 0:
-        return np.where(mask, data, x)
-    residual = np.where(mask, x - data, 0)
-    radius = eps * np.sqrt(max(int(mask.sum()), 1))
-    norms = np.sqrt(np.einsum("chw,chw->c", residual, residual, dtype=np.float64)).reshape(-1, 1, 1)
-    shrink = np.minimum(1.0, radius / np.maximum(norms, 1e-30)).astype(x.dtype)
-    return np.where(mask, data + shrink * residual, x)
+        free = (~np.asarray(mask, dtype=bool)).astype(data.dtype)
+
+        def project_exact(x, out=None):
+            out = np.empty_like(x) if out is None else out
+
+            def rows(lo, hi):
+                np.multiply(x[..., lo:hi, :], free[lo:hi], out=out[..., lo:hi, :])
+                out[..., lo:hi, :] += data[..., lo:hi, :]
+
+            for_row_slabs(rows, x.shape[-2])
+            return out
+
+        return project_exact
+    radius = eps * np.sqrt(max(int(np.count_nonzero(mask)), 1))
+
+    def project_ball(x, out=None):
+        residual = np.where(mask, x - data, 0)
+        norms = np.sqrt(np.einsum("chw,chw->c", residual, residual, dtype=np.float64)).reshape(-1, 1, 1)
+        shrink = np.minimum(1.0, radius / np.maximum(norms, 1e-30)).astype(x.dtype)
+        out = x.copy() if out is None else out
+        if out is not x:
+            np.copyto(out, x)
+        np.copyto(out, data + shrink * residual, where=mask)
+        return out
+
+    return project_ball

@@ -84,26 +84,41 @@ def correlate_same(a: np.ndarray, taps, axis: int) -> np.ndarray:
 # gradient, divergence, symmetrised gradient
 
 
-def grad(x: np.ndarray) -> np.ndarray:
+def grad(x: np.ndarray, out: np.ndarray | None = None, rows: tuple[int, int] | None = None) -> np.ndarray:
     """Forward differences with Neumann boundary: returns ``(2, *x.shape)``.
 
     Component 0 is the horizontal difference ``x[i, j+1] - x[i, j]``, component
-    1 the vertical one; both are zero on the last column/row.
+    1 the vertical one; both are zero on the last column/row. ``out``, if
+    given, receives the result; ``rows = (lo, hi)`` computes only those rows of
+    it (threads can then share one ``out``).
     """
-    g = np.zeros((2,) + x.shape, dtype=x.dtype)
-    np.subtract(x[..., :, 1:], x[..., :, :-1], out=g[0][..., :, :-1])
-    np.subtract(x[..., 1:, :], x[..., :-1, :], out=g[1][..., :-1, :])
-    return g
+    if out is None:
+        out = np.empty((2,) + x.shape, dtype=x.dtype)
+    height = x.shape[-2]
+    lo, hi = (0, height) if rows is None else rows
+    inner = min(hi, height - 1)
+    np.subtract(x[..., lo:hi, 1:], x[..., lo:hi, :-1], out=out[0][..., lo:hi, :-1])
+    out[0][..., lo:hi, -1] = 0
+    np.subtract(x[..., lo + 1:inner + 1, :], x[..., lo:inner, :], out=out[1][..., lo:inner, :])
+    out[1][..., inner:hi, :] = 0
+    return out
 
 
-def grad_adjoint(g: np.ndarray) -> np.ndarray:
-    """Adjoint of :func:`grad` (minus the discrete divergence)."""
+def grad_adjoint(g: np.ndarray, out: np.ndarray | None = None, rows: tuple[int, int] | None = None) -> np.ndarray:
+    """Adjoint of :func:`grad` (minus the discrete divergence); ``out`` and ``rows`` as there."""
     gx, gy = g[0], g[1]
-    out = np.zeros(gx.shape, dtype=g.dtype)
-    out[..., :, :-1] -= gx[..., :, :-1]
-    out[..., :, 1:] += gx[..., :, :-1]
-    out[..., :-1, :] -= gy[..., :-1, :]
-    out[..., 1:, :] += gy[..., :-1, :]
+    if out is None:
+        out = np.empty(gx.shape, dtype=g.dtype)
+    height = gx.shape[-2]
+    lo, hi = (0, height) if rows is None else rows
+    o = out[..., lo:hi, :]
+    np.negative(gx[..., lo:hi, :], out=o)
+    o[..., :, -1] = 0
+    o[..., :, 1:] += gx[..., lo:hi, :-1]
+    inner = min(hi, height - 1)
+    o[..., : inner - lo, :] -= gy[..., lo:inner, :]
+    first = max(lo, 1)
+    o[..., first - lo:, :] += gy[..., first - 1: hi - 1, :]
     return out
 
 

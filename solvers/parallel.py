@@ -53,3 +53,47 @@ def map_row_slabs(function, arrays, *, halo: int, workers: int | None = None) ->
 
     parts = list(_pool(workers).map(run, range(slabs)))
     return np.concatenate(parts, axis=-2)
+
+
+def for_row_slabs(function, height: int, *, workers: int | None = None) -> list:
+    """``function(lo, hi)`` for row slabs ``[lo, hi)`` covering ``range(height)``, in threads.
+
+    For operators that write their rows of a shared output in place. Returns
+    the results in slab order.
+    """
+    workers = default_workers() if workers is None else max(1, int(workers))
+    slabs = max(1, min(workers, height // _MIN_ROWS_PER_SLAB))
+    bounds = np.linspace(0, height, slabs + 1).astype(int)
+    if slabs == 1:
+        return [function(0, height)]
+    return list(_pool(workers).map(lambda k: function(bounds[k], bounds[k + 1]), range(slabs)))
+
+
+#: elements per piece of an elementwise step: a few pieces of each operand fit a core's L2 cache
+_PIECE = 1 << 16
+
+
+def map_pieces(function, arrays, *, workers: int | None = None) -> list:
+    """``function(*pieces)`` over matching pieces of equally shaped arrays, in threads.
+
+    For elementwise work: the arrays are cut into flat pieces small enough to
+    stay in cache while ``function`` makes several passes over them (in place
+    on an output among ``arrays``); each thread takes one contiguous range of
+    pieces. Returns the results of all the calls, in order. Arrays that are not
+    C-contiguous (their flat pieces would be copies) are processed whole.
+    """
+    if not all(a.flags.c_contiguous and a.shape == arrays[0].shape for a in arrays):
+        return [function(*arrays)]
+    flats = [a.reshape(-1) for a in arrays]
+    size = flats[0].size
+    workers = default_workers() if workers is None else max(1, int(workers))
+    workers = min(workers, max(1, size // (4 * _PIECE)))
+    bounds = np.linspace(0, size, workers + 1).astype(int)
+
+    def run(k):
+        start, stop = bounds[k], bounds[k + 1]
+        return [function(*(f[s: min(s + _PIECE, stop)] for f in flats)) for s in range(start, stop, _PIECE)]
+
+    if workers == 1:
+        return run(0)
+    return [r for part in _pool(workers).map(run, range(workers)) for r in part]

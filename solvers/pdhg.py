@@ -21,67 +21,157 @@ objective has converged; the objective is what the model asks to minimise.
 Measured for TV on a 256x256 volume rendering at 25% LPS, the objective after
 400 steps (where ``tol = 1e-4`` per 25 steps stops) was within 3e-4 of its
 value after 3200 steps, and the PSNR within 0.02 dB.
+
+Cost: every step works in place on buffers made once, in the dtype of the
+iterates (step sizes are Python floats, which numpy 2 does not let promote
+float32 arrays to float64); elementwise passes run in threads on pieces that
+stay in cache. At 1920x1080 RGB, TV's step took 0.55 s with fresh arrays in
+float64 (numpy 2) and 0.09 s this way (TV itself now takes the block steps of
+:mod:`solvers.tv_steps`: 0.07 s); TGV's 0.93 s and 0.42 s.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .parallel import for_row_slabs, map_pieces
 
-def _norm(a) -> float:
+#: dual values per slab of the dual step (measured best at 1080p among 2^16-2^20: the largest)
+_DUAL_SLAB = 1 << 20
+
+
+def _parts(a) -> tuple:
+    return a if isinstance(a, tuple) else (a,)
+
+
+def _like(a):
     if isinstance(a, tuple):
-        return float(np.sqrt(sum(np.vdot(v, v).real for v in a)))
-    return float(np.sqrt(np.vdot(a, a).real))
+        return tuple(np.empty_like(v) for v in a)
+    return np.empty_like(a)
 
 
-def _sub(a, b):
-    if isinstance(a, tuple):
-        return tuple(u - v for u, v in zip(a, b))
-    return a - b
+def _residual_norm(old, new, op_old, op_new, step) -> float:
+    """``||(old - new) - step (op_old - op_new)|| / step``."""
+    def piece(o, n, po, pn):
+        r = pn - po
+        r *= step
+        r += o
+        r -= n
+        return float(np.vdot(r, r).real)
+
+    total = sum(sum(map_pieces(piece, parts)) for parts in zip(_parts(old), _parts(new), _parts(op_old),
+                                                                   _parts(op_new)))
+    return float(np.sqrt(total)) / step
 
 
-def _axpy(a, b, s):
-    """a + s * b"""
-    if isinstance(a, tuple):
-        return tuple(u + s * v for u, v in zip(a, b))
-    return a + s * b
+def _descend(x, kty, tau, out):
+    """``out = x - tau K^T y``"""
+    def piece(a, b, o):
+        np.multiply(b, -tau, out=o)
+        o += a
+
+    for parts in zip(_parts(x), _parts(kty), _parts(out)):
+        map_pieces(piece, parts)
+
+
+def _dual_step(y, kx_new, kx, sigma, prox_fstar, out) -> float:
+    """``out = prox_F*(y + sigma K (2 x_{k+1} - x_k))``; returns the dual residual ``||D||``.
+
+    Done on row slabs small enough to stay in cache, in threads: the three
+    passes over the dual variable (step, projection, residual) cost the memory
+    traffic of one. ``prox_fstar`` must therefore be local to each pixel.
+    """
+    single = not isinstance(y, tuple)
+    ys, kns, ks, outs = _parts(y), _parts(kx_new), _parts(kx), _parts(out)
+    height = ys[0].shape[-2]
+    rows_per_slab = max(1, _DUAL_SLAB // max(1, sum(p.size for p in ys) // height))
+
+    def slab(lo, hi):
+        total = 0.0
+        for top in range(lo, hi, rows_per_slab):
+            rows = (Ellipsis, slice(top, min(top + rows_per_slab, hi)), slice(None))
+            for a, kn, k, o in zip(ys, kns, ks, outs):
+                np.subtract(kn[rows], k[rows], out=o[rows])
+                o[rows] += kn[rows]
+                o[rows] *= sigma
+                o[rows] += a[rows]
+            step = tuple(o[rows] for o in outs)
+            projected = _parts(prox_fstar(step[0] if single else step, sigma))
+            for a, kn, k, o, stepped, p in zip(ys, kns, ks, outs, step, projected):
+                if p is not stepped:
+                    o[rows] = p
+                r = k[rows] - kn[rows]
+                r *= -sigma
+                r += a[rows]
+                r -= o[rows]
+                total += float(np.vdot(r, r).real)
+        return total
+
+    return float(np.sqrt(sum(for_row_slabs(slab, height)))) / sigma
+
+
+#: Goldstein, Li and Yuan's constants: first adaptivity, its decay, the residual ratio that triggers a change
+ALPHA, ETA, DELTA = 0.5, 0.95, 1.5
+
+
+def initial_steps(norm_K2: float) -> tuple[float, float, float]:
+    """``(tau, sigma, alpha)`` to start from: equal steps with ``tau sigma ||K||^2 = 0.98``."""
+    step = 0.99 / float(np.sqrt(norm_K2))
+    return step, step, ALPHA
+
+
+def adapt_steps(tau: float, sigma: float, alpha: float, primal: float, dual: float) -> tuple[float, float, float]:
+    """The next ``(tau, sigma, alpha)``: shift weight to the larger residual, by a shrinking factor."""
+    if primal > DELTA * dual:
+        return tau / (1 - alpha), sigma * (1 - alpha), alpha * ETA
+    if primal < dual / DELTA:
+        return tau * (1 - alpha), sigma / (1 - alpha), alpha * ETA
+    return tau, sigma, alpha
+
+
+def converged(previous: float, current: float, tol: float) -> bool:
+    """The stopping rule: the objective fell by at most ``tol`` (relative) since the last check."""
+    return abs(previous - current) <= tol * max(abs(current), 1e-30)
 
 
 def pdhg(x0, y0, *, K, KT, prox_g, prox_fstar, norm_K2: float, objective, tol: float,
          maxiter: int, check_every: int = 25, callback=None):
     """Run adaptive PDHG from ``(x0, y0)``; ``x`` and ``y`` may be arrays or tuples of arrays.
 
-    ``prox_g(v, tau)`` and ``prox_fstar(v, sigma)`` are the proximal maps.
-    Returns ``(x, y, iterations)``.
+    ``K(x, out)`` and ``KT(y, out)`` return the operator applied to their
+    argument, written into ``out`` (arrays shaped like their result, owned by
+    this function) or not. ``prox_g(v, tau)`` and ``prox_fstar(v, sigma)`` are
+    the proximal maps; they may overwrite ``v``. ``callback(k, x)`` sees the
+    iterate only during the call. Returns ``(x, y, iterations)``.
     """
-    tau = sigma = 0.99 / np.sqrt(norm_K2)
-    alpha, eta, delta = 0.5, 0.95, 1.5
+    tau, sigma, alpha = initial_steps(norm_K2)
     x, y = x0, y0
-    kx = K(x)
-    kty = KT(y)
+    kx = K(x, None)
+    kty = KT(y, None)
+    # the other half of each pair: written by the next step while the current one is read
+    x_next, y_next, kx_next, kty_next = _like(x), _like(y), _like(kx), _like(kty)
     previous = objective(x)
     iteration = 0
     for iteration in range(1, maxiter + 1):
-        x_new = prox_g(_axpy(x, kty, -tau), tau)
-        kx_new = K(x_new)
-        # K applied to the extrapolated point 2 x_{k+1} - x_k
-        kx_bar = _axpy(kx_new, _sub(kx_new, kx), 1.0)
-        y_new = prox_fstar(_axpy(y, kx_bar, sigma), sigma)
-        kty_new = KT(y_new)
-
-        primal = _norm(_axpy(_sub(x, x_new), _sub(kty, kty_new), -tau)) / tau
-        dual = _norm(_axpy(_sub(y, y_new), _sub(kx, kx_new), -sigma)) / sigma
+        # x_{k+1} = prox_G(x_k - tau K^T y_k)
+        _descend(x, kty, tau, x_next)
+        x_new = prox_g(x_next, tau)
+        kx_new = K(x_new, kx_next)
+        # y_{k+1} = prox_F*(y_k + sigma K (2 x_{k+1} - x_k))
+        dual = _dual_step(y, kx_new, kx, sigma, prox_fstar, y_next)
+        y_new = y_next
+        kty_new = KT(y_new, kty_next)
+        primal = _residual_norm(x, x_new, kty, kty_new, tau)
+        # the arrays of step k become the buffers of step k + 2
+        x_next, y_next, kx_next, kty_next = x, y, kx, kty
         x, y, kx, kty = x_new, y_new, kx_new, kty_new
 
         if callback is not None and callback(iteration, x):
             break
         if iteration % check_every == 0:
             current = objective(x)
-            if abs(previous - current) <= tol * max(abs(current), 1e-30):
+            if converged(previous, current, tol):
                 break
             previous = current
-        if primal > delta * dual:
-            tau, sigma, alpha = tau / (1 - alpha), sigma * (1 - alpha), alpha * eta
-        elif primal < dual / delta:
-            tau, sigma, alpha = tau * (1 - alpha), sigma / (1 - alpha), alpha * eta
+        tau, sigma, alpha = adapt_steps(tau, sigma, alpha, primal, dual)
     return x, y, iteration

@@ -47,8 +47,11 @@ def _sym_grad_adjoint(q):
 
 
 def _project_coupled(v: np.ndarray, radius: float) -> np.ndarray:
-    magnitude = np.sqrt((v * v).sum(axis=(0, 1), keepdims=True))
-    return v / np.maximum(1.0, magnitude / radius)
+    """Project ``v`` (``(K, C, H, W)``) in place onto the colour-coupled ball of ``radius``."""
+    magnitude = np.sqrt(np.einsum("kchw,kchw->hw", v, v))
+    magnitude *= 1.0 / radius
+    np.maximum(magnitude, 1.0, out=magnitude)
+    return np.divide(v, magnitude, out=v)
 
 
 def tgv_recover(
@@ -104,23 +107,25 @@ def tgv_recover(
         xx, ww = primal
         return alpha1 * huber_norm(linops.grad(xx) - ww, 0) + alpha0 * huber_norm(_sym_grad(ww), huber)
 
-    def K(primal):
+    def K(primal, out):
         xx, ww = primal
-        return linops.grad(xx) - ww, _sym_grad(ww)
+        p_out = linops.grad(xx, None if out is None else out[0])
+        p_out -= ww
+        return p_out, _sym_grad(ww)
 
-    def KT(dual):
+    def KT(dual, out):
         pp, qq = dual
-        return linops.grad_adjoint(pp), _sym_grad_adjoint(qq) - pp
+        return linops.grad_adjoint(pp, None if out is None else out[0]), _sym_grad_adjoint(qq) - pp
 
     def prox_g(primal, tau):
         xx, ww = primal
-        return data_constraint.project(xx, data, mask, eps), ww
+        return data_constraint.project(xx, data, mask, eps, out=xx), ww
 
     def prox_fstar(dual, sigma):
         pp, qq = dual
         if huber > 0:
             # conjugate of the Huber function: a ball plus a quadratic term
-            qq = qq / (1.0 + sigma * huber / alpha0)
+            qq *= 1.0 / (1.0 + sigma * huber / alpha0)
         return _project_coupled(pp, alpha1), _project_coupled(qq, alpha0)
 
     (x, _), _, _ = pdhg(

@@ -1,0 +1,106 @@
+"""TV's PDHG, each step one pass over blocks of rows.
+
+The same adaptive PDHG as :mod:`solvers.pdhg` (same steps, step-size rule and
+stopping rule) for ``min ||x||_TV`` with the rendered pixels kept exactly
+(``eps = 0``), where every operator is local: the data projection and the dual
+ball act pixel by pixel, the gradient and its adjoint reach one row. So a step
+
+    x_{k+1} = (x_k - tau K^T y_k) (1 - m) + d          (m: the mask, d: the data, 0 off it)
+    y_{k+1} = P(y_k + sigma K (2 x_{k+1} - x_k))
+    P_k = (x_k - x_{k+1}) / tau - (K^T y_k - K^T y_{k+1})
+    D_k = (w - y_{k+1}) / sigma - K x_{k+1},     w = y_k + sigma K (2 x_{k+1} - x_k)
+
+(the form of ``D_k`` avoids storing ``K x``) is computed block after block of
+16 rows, each block from its own rows plus one on either side, in threads: every
+full-size array is read or written once per step, the rest happens in cache. The
+halo rows are computed by both neighbouring blocks, from the same inputs, so both
+write the same bits (tested).
+
+Measured at 1920x1080 RGB, 25% LPS, on this project's two-core machine: 0.07 s
+per step against 0.09 s for :func:`solvers.pdhg.pdhg` with in-place operators
+(0.55 s before that, when numpy 2 promoted the steps to float64); blocks of 16
+rows were faster than 64 or 135 (6.5 and 7.5 s for 75 steps against 5.6 s).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import linops
+from .parallel import for_row_slabs
+from .pdhg import adapt_steps, converged, initial_steps
+
+#: rows per block: a block's arrays stay in a core's L2 cache at 1920 columns of RGB
+BLOCK_ROWS = 16
+
+
+def tv_pdhg(x, data, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, check_every: int = 25,
+            callback=None):
+    """Run the steps from a feasible ``x`` (``(C, H, W)``, equal to ``data`` on ``mask``).
+
+    ``project_dual(v, out)`` projects ``(2, C, h, W)`` dual values onto the
+    dual ball of the TV norm, into ``out``; ``gradient_norm(g)`` is the TV norm of the
+    rows whose gradient is ``g``. Returns ``(x, iterations)``.
+    """
+    height = x.shape[-2]
+    free = (~mask).astype(x.dtype)
+    y = np.zeros((2,) + x.shape, dtype=x.dtype)
+    kty = np.zeros_like(x)
+    x_new, y_new, kty_new = np.empty_like(x), np.empty_like(y), np.empty_like(x)
+    tau, sigma, alpha = initial_steps(8.0)
+
+    def block(top, bottom, norm_wanted):
+        """One step on rows ``[top, bottom)``: ``(||P||^2 tau^2, ||D||^2 sigma^2, TV of x_{k+1} there)``."""
+        first, last = max(top - 1, 0), min(bottom + 1, height)
+        rows = (Ellipsis, slice(first, last), slice(None))
+        step = np.multiply(kty[rows], -tau)
+        step += x[rows]
+        step *= free[first:last]
+        step += data[rows]
+        x_new[rows] = step
+        # dual rows [first, bottom): the row above the block feeds its K^T
+        dual_rows = (Ellipsis, slice(first, bottom), slice(None))
+        n = bottom - first
+        k_new = linops.grad(step)[..., :n, :]
+        k_bar = linops.grad(x[rows])[..., :n, :]
+        np.subtract(k_new, k_bar, out=k_bar)
+        k_bar += k_new
+        k_bar *= sigma
+        k_bar += y[dual_rows]
+        projected = project_dual(k_bar, y_new[dual_rows])
+        own = slice(top - first, n)
+        k_own = k_new[..., own, :]
+        d = np.multiply(k_own, -sigma)
+        d += k_bar[..., own, :]
+        d -= projected[..., own, :]
+        tv = gradient_norm(k_own) if norm_wanted else 0.0
+        linops.grad_adjoint(y_new, out=kty_new, rows=(top, bottom))
+        block_rows = (Ellipsis, slice(top, bottom), slice(None))
+        p = kty[block_rows] - kty_new[block_rows]
+        p *= -tau
+        p += x[block_rows]
+        p -= x_new[block_rows]
+        return float(np.vdot(p, p)), float(np.vdot(d, d)), tv
+
+    def slab(lo, hi, norm_wanted):
+        return [block(top, min(top + BLOCK_ROWS, hi), norm_wanted) for top in range(lo, hi, BLOCK_ROWS)]
+
+    previous = gradient_norm(linops.grad(x))
+    iteration = 0
+    for iteration in range(1, maxiter + 1):
+        check = iteration % check_every == 0
+        parts = [r for part in for_row_slabs(lambda lo, hi: slab(lo, hi, check), height) for r in part]
+        primal = float(np.sqrt(sum(r[0] for r in parts))) / tau
+        dual = float(np.sqrt(sum(r[1] for r in parts))) / sigma
+        x, x_new = x_new, x
+        y, y_new = y_new, y
+        kty, kty_new = kty_new, kty
+        if callback is not None and callback(iteration, x):
+            break
+        if check:
+            current = sum(r[2] for r in parts)
+            if converged(previous, current, tol):
+                break
+            previous = current
+        tau, sigma, alpha = adapt_steps(tau, sigma, alpha, primal, dual)
+    return x, iteration

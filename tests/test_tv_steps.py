@@ -1,0 +1,63 @@
+"""TV's block-wise PDHG steps against the generic solver, and the dtype of every solver's iterates."""
+import numpy as np
+import pytest
+
+from cvr.solvers import linops, masks, pdhg, synthetic, tv, tv_steps
+
+
+@pytest.fixture(scope="module")
+def problem():
+    """Hard edges, 200 rows (two thread slabs, several blocks of rows), 25% LPS."""
+    image = np.moveaxis(synthetic.isosurface_image((200, 160)), -1, 0).astype(np.float32)
+    mask = masks.lps_mask(image.shape[1:], 0.25)
+    return np.where(mask, image, 0).astype(np.float32), mask
+
+
+def generic_tv(data, mask, maxiter):
+    """TV by :func:`pdhg.pdhg` with whole-array operators: what the block steps must reproduce."""
+    x = tv.push_pull_fill(data, mask)
+    x[:, mask] = data[:, mask]
+    x, _, _ = pdhg.pdhg(
+        x, np.zeros((2,) + x.shape, np.float32),
+        K=lambda v, out: linops.grad(v, out), KT=lambda v, out: linops.grad_adjoint(v, out),
+        prox_g=lambda v, tau: np.where(mask, data, v),
+        prox_fstar=lambda v, sigma: tv.project_dual_ball(v, "isotropic"),
+        norm_K2=8.0, objective=lambda v: tv.tv_norm(v), tol=0.0, maxiter=maxiter)
+    return x
+
+
+def test_block_steps_are_the_generic_pdhg(problem):
+    data, mask = problem
+    blocks = tv.tv_recover(data, mask, tol=0.0, maxiter=150)
+    whole = generic_tv(data, mask, 150)
+    assert np.abs(blocks - whole).max() < 1e-3
+    assert tv.tv_norm(blocks) == pytest.approx(tv.tv_norm(whole), rel=1e-5)
+
+
+def test_block_steps_do_not_depend_on_threads_or_block_size(problem, monkeypatch):
+    """Halo rows are computed by two blocks; both must write the same bits."""
+    data, mask = problem
+    monkeypatch.setenv("CVR_THREADS", "1")
+    one = tv.tv_recover(data, mask, maxiter=120)
+    monkeypatch.setenv("CVR_THREADS", "2")
+    monkeypatch.setattr(tv_steps, "BLOCK_ROWS", 7)
+    two = tv.tv_recover(data, mask, maxiter=120)
+    assert np.array_equal(one, two)
+
+
+def test_block_steps_stop_by_the_objective_rule(problem):
+    data, mask = problem
+    steps = []
+    tv.tv_recover(data, mask, callback=lambda k, x: steps.append(k) and False)
+    assert len(steps) % 25 == 0 and 25 <= len(steps) < 5000
+
+
+@pytest.mark.parametrize("method, options", [("tv", {}), ("tv", {"eps": 1e-3}), ("tgv", {"maxiter": 30})])
+def test_iterates_stay_float32(problem, method, options):
+    """numpy 2 turns float32 arrays times NumPy float64 scalars into float64: twice the memory and time."""
+    from cvr.solvers.recover import METHODS
+    data, mask = problem
+    dtypes = set()
+    out = METHODS[method](data, mask, callback=lambda k, x: dtypes.add(x.dtype) and False, **options)
+    assert dtypes == {np.dtype(np.float32)}
+    assert out.dtype == np.float32
