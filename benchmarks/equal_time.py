@@ -54,6 +54,10 @@ def reference(build, name, width, height, samples, cache: Path, log):
     """The converged frame (cached per Blender version) and the PSNR of one half-sample render against it."""
     path = cache / f"{name.replace(' ', '_')}-{width}x{height}-{samples}spp-{bpy.app.version_string}.npy"
     scene = build(width, height, samples)
+    # as a user's scene: paper_scenes stores Cycles' denoising passes for benchmarks/paper.py, and every
+    # sparse render here would recover them too (1.7 s of (e)'s 2.4 s recovery at 960x540)
+    for layer in scene.view_layers:
+        layer.cycles.denoising_store_passes = False
     if not path.exists():
         full = operators.render_sparse(scene, 1.0, backend="mask")
         np.save(path, rgb(full))

@@ -119,6 +119,11 @@ def recover(values, mask, method: str = "ss", *, channel_axis: int | None = -1, 
         raise ValueError("the mask is empty: no rendered pixel to recover from")
 
     out_dtype = np.float64 if values.dtype == np.float64 else np.float32
+    rendered = stack[:, mask]
+    if np.array_equal(rendered.min(axis=1), rendered.max(axis=1)):
+        # every channel constant where rendered (the alpha of an opaque film): every model keeps constants
+        constant = np.broadcast_to(rendered[:, :1, None].astype(out_dtype), stack.shape)
+        return np.ascontiguousarray(restore(constant))
     clean = np.where(mask, np.nan_to_num(stack, nan=0.0, posinf=0.0, neginf=0.0), 0).astype(np.float32)
     if perceptual:
         clean = encode(clean)

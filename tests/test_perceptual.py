@@ -37,10 +37,12 @@ def test_bright_edge_rings_less_where_it_is_seen():
 
 
 def test_constants_and_negative_values_are_kept():
-    image = np.full((30, 40, 3), [-0.2, 0.0, 3.5], np.float32)
+    """Constant channels beside a varying one (all constant, the solver is skipped: test_recover)."""
+    image = np.full((30, 40, 4), [-0.2, 0.0, 3.5, 0.0], np.float32)
+    image[..., 3] = np.linspace(0, 1, 40)
     mask = masks.random_mask(image.shape[:2], 0.2, seed=1)
     out = solvers.recover(np.where(mask[..., None], image, np.nan), mask, "ss")
-    np.testing.assert_allclose(out, image, atol=2e-4)
+    np.testing.assert_allclose(out[..., :3], image[..., :3], atol=2e-4)
 
 
 def test_cli_linear_flag(tmp_path, volume):

@@ -105,6 +105,17 @@ def test_channel_layouts(volume):
     assert solvers.recover(sparse.astype(np.float64), mask, "ss").dtype == np.float64
 
 
+@pytest.mark.parametrize("method", ALL)
+def test_constant_channels_are_filled_without_solving(method):
+    """An opaque film's alpha: 1 at every rendered pixel, so 1 everywhere, exactly and at no cost."""
+    alpha = np.where(masks.lps_mask((40, 50), 0.3), 1.0, np.nan).astype(np.float32)
+    mask = np.isfinite(alpha)
+    steps = []
+    watch = {"callback": lambda k, *_: steps.append(k) and False} if method != "cs-gradient" else {}
+    out = solvers.recover(alpha, mask, method, **watch)
+    assert np.array_equal(out, np.ones_like(alpha)) and steps == []
+
+
 def test_anisotropic_tv_is_channel_wise(volume):
     mask = masks.lps_mask(volume.shape[:2], 0.3)
     sparse = np.where(mask[..., None], volume, 0)
