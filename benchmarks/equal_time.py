@@ -39,9 +39,9 @@ import paper_scenes  # noqa: E402
 FULL = [
     ("smooth volume", 960, 540, (0.25, 0.5, 2, 4, 8, 16), 256),
     ("smooth volume", 1920, 1080, (2, 4, 8), 128),
-    ("hard-edged", 480, 270, (4, 16), 512),
-    ("path traced", 480, 270, (16, 64), 1024),
-    ("high-frequency texture", 480, 270, (4, 16), 512),
+    ("hard-edged", 960, 540, (4, 16), 512),
+    ("path traced", 960, 540, (16, 64), 1024),
+    ("high-frequency texture", 960, 540, (4, 16), 512),
 ]
 QUICK = [("smooth volume", 240, 136, (4,), 64)]
 

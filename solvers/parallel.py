@@ -59,7 +59,8 @@ def for_row_slabs(function, height: int, *, workers: int | None = None) -> list:
     """``function(lo, hi)`` for row slabs ``[lo, hi)`` covering ``range(height)``, in threads.
 
     For operators that write their rows of a shared output in place. Returns
-    the results in slab order.
+    the results in slab order. ``function`` must not itself call into this
+    module's threads (the slabs would wait for each other).
     """
     workers = default_workers() if workers is None else max(1, int(workers))
     slabs = max(1, min(workers, height // _MIN_ROWS_PER_SLAB))
