@@ -41,7 +41,7 @@ def _fourier_l1(samples: np.ndarray, known: np.ndarray, tol: float, maxiter: int
     def KT(z, out=None):
         return np.fft.ifft2(z, norm="ortho").real
 
-    def project_unit_modulus(z, sigma):
+    def project_unit_modulus(z, sigma, rows):
         return z / np.maximum(1.0, np.abs(z))
 
     start = np.where(known, samples, 0.0)

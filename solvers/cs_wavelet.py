@@ -108,7 +108,7 @@ def cs_wavelet_recover(
         start, dual,
         K=K, KT=KT,
         prox_g=lambda v, tau: data_constraint.project(v, data, known, eps),
-        prox_fstar=lambda v, sigma: np.clip(v, -weight, weight),
+        prox_fstar=lambda v, sigma, rows: np.clip(v, -weight[rows], weight[rows], out=v),
         norm_K2=1.0,
         objective=lambda v: float(np.abs(weight * K(v)).sum()),
         tol=tol, maxiter=maxiter, callback=callback,

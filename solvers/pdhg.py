@@ -79,7 +79,8 @@ def _dual_step(y, kx_new, kx, sigma, prox_fstar, out) -> float:
 
     Done on row slabs small enough to stay in cache, in threads: the three
     passes over the dual variable (step, projection, residual) cost the memory
-    traffic of one. ``prox_fstar`` must therefore be local to each pixel.
+    traffic of one. ``prox_fstar`` must therefore act on each pixel alone; it
+    is told which rows (``rows``, an index of the dual's last two axes) it sees.
     """
     single = not isinstance(y, tuple)
     ys, kns, ks, outs = _parts(y), _parts(kx_new), _parts(kx), _parts(out)
@@ -96,7 +97,7 @@ def _dual_step(y, kx_new, kx, sigma, prox_fstar, out) -> float:
                 o[rows] *= sigma
                 o[rows] += a[rows]
             step = tuple(o[rows] for o in outs)
-            projected = _parts(prox_fstar(step[0] if single else step, sigma))
+            projected = _parts(prox_fstar(step[0] if single else step, sigma, rows))
             for a, kn, k, o, stepped, p in zip(ys, kns, ks, outs, step, projected):
                 if p is not stepped:
                     o[rows] = p
@@ -140,8 +141,9 @@ def pdhg(x0, y0, *, K, KT, prox_g, prox_fstar, norm_K2: float, objective, tol: f
 
     ``K(x, out)`` and ``KT(y, out)`` return the operator applied to their
     argument, written into ``out`` (arrays shaped like their result, owned by
-    this function) or not. ``prox_g(v, tau)`` and ``prox_fstar(v, sigma)`` are
-    the proximal maps; they may overwrite ``v``. ``callback(k, x)`` sees the
+    this function) or not. ``prox_g(v, tau)`` and ``prox_fstar(v, sigma, rows)``
+    are the proximal maps; they may overwrite ``v``. ``prox_fstar`` acts on each
+    dual value alone and is given row slabs: ``v`` is ``y[rows]``. ``callback(k, x)`` sees the
     iterate only during the call. Returns ``(x, y, iterations)``.
     """
     tau, sigma, alpha = initial_steps(norm_K2)

@@ -121,7 +121,7 @@ def tgv_recover(
         xx, ww = primal
         return data_constraint.project(xx, data, mask, eps, out=xx), ww
 
-    def prox_fstar(dual, sigma):
+    def prox_fstar(dual, sigma, rows):
         pp, qq = dual
         if huber > 0:
             # conjugate of the Huber function: a ball plus a quadratic term

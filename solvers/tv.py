@@ -110,7 +110,7 @@ def tv_recover(
         K=lambda v, out: linops.grad(v, out),
         KT=lambda v, out: linops.grad_adjoint(v, out),
         prox_g=lambda v, tau: project_data(v, v),
-        prox_fstar=lambda v, sigma: project_dual_ball(v, norm, out=v),
+        prox_fstar=lambda v, sigma, rows: project_dual_ball(v, norm, out=v),
         norm_K2=8.0,
         objective=lambda v: tv_norm(v, norm),
         tol=tol,

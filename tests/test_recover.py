@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from cvr import solvers
-from cvr.solvers import cs_gradient, fill, irls_tv, masks, tv
+from cvr.solvers import cs_gradient, fill, irls_tv, masks, synthetic, tv
 from cvr.solvers import perceptual as perceptual_domain
 
 ALL = list(solvers.METHODS)
@@ -103,6 +103,20 @@ def test_channel_layouts(volume):
     np.testing.assert_allclose(single, last[..., 3], atol=1e-5)
     np.testing.assert_allclose(last[..., 4], 1.0, atol=1e-5)
     assert solvers.recover(sparse.astype(np.float64), mask, "ss").dtype == np.float64
+
+
+@pytest.mark.parametrize("method", ALL)
+def test_threads_do_not_change_the_result(method, monkeypatch):
+    """200 rows: the solvers' operators run on two row slabs in threads (one below 128 rows)."""
+    image = synthetic.isosurface_image((200, 96))
+    mask = masks.lps_mask(image.shape[:2], 0.3)
+    sparse = np.where(mask[..., None], image, 0)
+    options = {"maxiter": 40} if "maxiter" in solvers.method_options(method) else {}
+    monkeypatch.setenv("CVR_THREADS", "1")
+    one = solvers.recover(sparse, mask, method, **options)
+    monkeypatch.setenv("CVR_THREADS", "2")
+    two = solvers.recover(sparse, mask, method, **options)
+    np.testing.assert_allclose(two, one, atol=1e-5)
 
 
 @pytest.mark.parametrize("method", ALL)

@@ -21,7 +21,7 @@ def generic_tv(data, mask, maxiter):
         x, np.zeros((2,) + x.shape, np.float32),
         K=lambda v, out: linops.grad(v, out), KT=lambda v, out: linops.grad_adjoint(v, out),
         prox_g=lambda v, tau: np.where(mask, data, v),
-        prox_fstar=lambda v, sigma: tv.project_dual_ball(v, "isotropic"),
+        prox_fstar=lambda v, sigma, rows: tv.project_dual_ball(v, "isotropic"),
         norm_K2=8.0, objective=lambda v: tv.tv_norm(v), tol=0.0, maxiter=maxiter)
     return x
 
