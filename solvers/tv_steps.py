@@ -11,7 +11,7 @@ ball act pixel by pixel, the gradient and its adjoint reach one row. So a step
     D_k = (w - y_{k+1}) / sigma - K x_{k+1},     w = y_k + sigma K (2 x_{k+1} - x_k)
 
 (the form of ``D_k`` avoids storing ``K x``) is computed block after block of
-16 rows, each block from its own rows plus one on either side, in threads: every
+rows (16 at 1920 columns), each block from its own rows plus one on either side, in threads: every
 full-size array is read or written once per step, the rest happens in cache. The
 halo rows are computed by both neighbouring blocks, from the same inputs, so both
 write the same bits (tested).
@@ -30,8 +30,9 @@ from . import linops
 from .parallel import for_row_slabs
 from .pdhg import adapt_steps, converged, initial_steps
 
-#: rows per block: a block's arrays stay in a core's L2 cache at 1920 columns of RGB
-BLOCK_ROWS = 16
+#: pixels per block of rows (16 rows at 1920 columns: a block's arrays stay in a core's L2 cache); on
+#: narrow frames the blocks get more rows, so that numpy's per-call cost stays small against the work
+BLOCK_PIXELS = 16 * 1920
 
 
 def tv_pdhg(x, data, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, check_every: int = 25,
@@ -82,8 +83,10 @@ def tv_pdhg(x, data, mask, *, project_dual, gradient_norm, tol: float, maxiter: 
         p -= x_new[block_rows]
         return float(np.vdot(p, p)), float(np.vdot(d, d)), tv
 
+    rows_per_block = max(1, BLOCK_PIXELS // x.shape[-1])
+
     def slab(lo, hi, norm_wanted):
-        return [block(top, min(top + BLOCK_ROWS, hi), norm_wanted) for top in range(lo, hi, BLOCK_ROWS)]
+        return [block(top, min(top + rows_per_block, hi), norm_wanted) for top in range(lo, hi, rows_per_block)]
 
     previous = gradient_norm(linops.grad(x))
     iteration = 0

@@ -40,7 +40,7 @@ def test_block_steps_do_not_depend_on_threads_or_block_size(problem, monkeypatch
     monkeypatch.setenv("CVR_THREADS", "1")
     one = tv.tv_recover(data, mask, maxiter=120)
     monkeypatch.setenv("CVR_THREADS", "2")
-    monkeypatch.setattr(tv_steps, "BLOCK_ROWS", 7)
+    monkeypatch.setattr(tv_steps, "BLOCK_PIXELS", 7 * data.shape[-1])  # blocks of 7 rows
     two = tv.tv_recover(data, mask, maxiter=120)
     assert np.array_equal(one, two)
 
