@@ -153,6 +153,7 @@ def full_hd(tgv_maxiter, cycles=True):
         print(lines[-1], file=sys.stderr, flush=True)
     out, seconds = timed(lambda: np.moveaxis(fill.nearest_fill(np.moveaxis(sparse, -1, 0), mask), 0, -1))
     lines.append(f"| synthetic volume, nearest | {solvers.psnr(image, out):.2f} | {seconds:.2f} | - | - |")
+    lines += ["", tv_steps_against_pdhg(np.moveaxis(sparse, -1, 0).astype(np.float32), mask)]
     if cycles:
         from cycles_renders import cached_render
         from paper_scenes import SCENES
@@ -164,6 +165,22 @@ def full_hd(tgv_maxiter, cycles=True):
                 method, rendered, {}, lambda out: solvers.display_psnr(reference, out), True) + " |")
             print(lines[-1], file=sys.stderr, flush=True)
     return "\n".join(lines)
+
+
+def tv_steps_against_pdhg(data, mask, steps=50):
+    """Seconds per step of TV's block steps against the generic PDHG on the same problem, same process."""
+    from cvr.solvers import linops, pdhg, tv
+
+    start = np.where(mask, data, fill.push_pull_fill(data, mask))
+    _, blocks = timed(lambda: tv.tv_recover(data, mask, tol=0.0, maxiter=steps, x0=start))
+    _, whole = timed(lambda: pdhg.pdhg(
+        start.copy(), np.zeros((2,) + data.shape, np.float32),
+        K=lambda v, out: linops.grad(v, out), KT=lambda v, out: linops.grad_adjoint(v, out),
+        prox_g=lambda v, tau: np.where(mask, data, v),
+        prox_fstar=lambda v, sigma, rows: tv.project_dual_ball(v, "isotropic", out=v),
+        norm_K2=8.0, objective=tv.tv_norm, tol=0.0, maxiter=steps))
+    return (f"TV, {steps} steps on the same data: block steps {blocks / steps:.3f} s per step, the generic PDHG "
+            f"{whole / steps:.3f} s ({blocks / whole:.2f} of its time).")
 
 
 #: the Cycles table's columns: (name, recovery of (sparse, mask))
