@@ -104,10 +104,11 @@ def cs_wavelet_recover(
     # should not pull towards zero: only detail coefficients are penalised
     weight = np.ones(dual.shape)
     weight[slices[0]] = 0.0
+    project_data = data_constraint.projector(data, known, eps)
     x, _, _ = pdhg(
         start, dual,
         K=K, KT=KT,
-        prox_g=lambda v, tau: data_constraint.project(v, data, known, eps),
+        prox_g=lambda v, tau: project_data(v, v),
         prox_fstar=lambda v, sigma, rows: np.clip(v, -weight[rows], weight[rows], out=v),
         norm_K2=1.0,
         objective=lambda v: float(np.abs(weight * K(v)).sum()),

@@ -12,21 +12,12 @@ import numpy as np
 from .parallel import for_row_slabs
 
 
-def project(x: np.ndarray, data: np.ndarray, mask: np.ndarray, eps: float, *,
-            out: np.ndarray | None = None) -> np.ndarray:
-    """Euclidean projection of a ``(C, H, W)`` stack onto ``C``, channel by channel.
-
-    ``data`` is zero outside ``mask``. ``out`` (which may be ``x``) receives
-    the result if given.
-    """
-    return projector(data, mask, eps)(x, out)
-
-
 def projector(data: np.ndarray, mask: np.ndarray, eps: float):
-    """``project(x, out)`` onto ``C`` for one ``data``/``mask``/``eps``, set up once for many calls.
+    """``project(x, out=None)``: the Euclidean projection of a ``(C, H, W)`` stack onto ``C``, channel by
+    channel, into ``out`` (which may be ``x``), set up once for one ``data``/``mask``/``eps``.
 
-    With ``eps = 0`` it is ``x (1 - m) + data`` (``data`` is zero outside the
-    mask ``m``), row slabs in threads: the step solvers take every iteration.
+    ``data`` is zero outside ``mask``. With ``eps = 0`` it is ``x (1 - m) + data``
+    (``m``: the mask), row slabs in threads: the step solvers take every iteration.
     """
     if eps <= 0:
         free = (~np.asarray(mask, dtype=bool)).astype(data.dtype)

@@ -38,21 +38,15 @@ def map_row_slabs(function, arrays, *, halo: int, workers: int | None = None) ->
     ``(..., h, W)`` and be local: each output row may depend only on input rows
     at most ``halo`` away (border effects of a slab included).
     """
-    workers = default_workers() if workers is None else max(1, int(workers))
     height = arrays[0].shape[-2]
-    slabs = min(workers, height // _MIN_ROWS_PER_SLAB)
-    if slabs <= 1:
-        return function(*arrays)
-    bounds = np.linspace(0, height, slabs + 1).astype(int)
 
-    def run(k):
-        start, stop = bounds[k], bounds[k + 1]
+    def run(start, stop):
         lo, hi = max(0, start - halo), min(height, stop + halo)
         part = function(*(a[..., lo:hi, :] for a in arrays))
         return part[..., start - lo: start - lo + (stop - start), :]
 
-    parts = list(_pool(workers).map(run, range(slabs)))
-    return np.concatenate(parts, axis=-2)
+    parts = for_row_slabs(run, height, workers=workers)
+    return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=-2)
 
 
 def for_row_slabs(function, height: int, *, workers: int | None = None) -> list:

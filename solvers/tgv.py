@@ -91,7 +91,8 @@ def tgv_recover(
     mask = np.asarray(mask, dtype=bool)
     data = np.where(mask, values, np.float32(0))
     x = ss_recover(data, mask, lam=1e-2, fireflies=False) if x0 is None else np.asarray(x0, dtype=np.float32).copy()
-    x = data_constraint.project(x, data, mask, eps)
+    project_data = data_constraint.projector(data, mask, eps)
+    x = project_data(x, x)
     w = linops.grad(x)
     p = np.zeros_like(w)
     q = np.zeros((3,) + x.shape, dtype=np.float32)
@@ -119,7 +120,7 @@ def tgv_recover(
 
     def prox_g(primal, tau):
         xx, ww = primal
-        return data_constraint.project(xx, data, mask, eps, out=xx), ww
+        return project_data(xx, xx), ww
 
     def prox_fstar(dual, sigma, rows):
         pp, qq = dual

@@ -107,8 +107,8 @@ def tv_recover(
         return x
     x, _, _ = pdhg(
         x, np.zeros((2,) + x.shape, dtype=np.float32),
-        K=lambda v, out: linops.grad(v, out),
-        KT=lambda v, out: linops.grad_adjoint(v, out),
+        K=linops.grad,
+        KT=linops.grad_adjoint,
         prox_g=lambda v, tau: project_data(v, v),
         prox_fstar=lambda v, sigma, rows: project_dual_ball(v, norm, out=v),
         norm_K2=8.0,
