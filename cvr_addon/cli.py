@@ -133,7 +133,7 @@ def command_recover(args) -> None:
         return command_recover_sparse(args)
     if len(args.input) != 1 or args.output is None:
         raise CommandError("with --mask or --scale give one image and -o OUT")
-    args.method = args.method or "ss"
+    args.method = args.method or "auto"
     options = _method_options(args)
     source = args.input[0]
     values, names, _ = image_io.read_image(source)
@@ -244,7 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
     recover.add_argument("-o", "--output", type=Path, help="output image; format from extension; # becomes the "
                          "frame number (default for sparse renders: NAME.exr beside NAME.sparse.exr)")
     recover.add_argument("--method", choices=list(solvers.METHODS), default=None, help="recovery method "
-                         "(default: the sparse render's, else ss)")
+                         "(default: the sparse render's, else auto)")
     recover.add_argument("--jobs", type=_positive_int, help="frames recovered at once (default: one per core)")
     recover.add_argument("--overwrite", action="store_true", help="recover frames whose output exists too")
     add_method_flags(recover)

@@ -276,7 +276,7 @@ class CVR_OT_recover_image(bpy.types.Operator):
     image_path: StringProperty(name="Image File", subtype="FILE_PATH", description="...or an image file")
     mask: StringProperty(name="Mask", description="Image in Blender, nonzero where rendered")
     mask_path: StringProperty(name="Mask File", subtype="FILE_PATH", description="...or a mask file")
-    method: EnumProperty(name="Method", items=METHOD_ITEMS, default="ss")
+    method: EnumProperty(name="Method", items=METHOD_ITEMS, default="auto")
 
     def _load(self, name, path, what):
         if name:

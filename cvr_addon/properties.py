@@ -18,6 +18,8 @@ DISTRIBUTION_ITEMS = [
 #: TGV is left out: minutes per HD frame (373 s at 1080p) and, in benchmarks/recovery.py, never more than
 #: 0.1 dB ahead of the best of the others; it stays in the library and `cvr recover --method tgv`
 METHOD_ITEMS = [
+    ("auto", "Automatic", "Spline, Spline + TV or TV, whichever predicts held-out samples of the frame best: "
+     "the spline on volumes, TV on hard edges; a few seconds more per HD frame, tens of seconds where TV wins"),
     ("ss", "Spline (SS)", "Variational spline: best on smooth images such as volumes, and fast"),
     ("hybrid", "Spline + TV", "The spline where the image is smooth, a total-variation fill at edges: best on "
      "surfaces and path-traced light, a few seconds per HD frame"),
@@ -49,7 +51,7 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         description="Fraction of the frame's pixels that are rendered")
     distribution: EnumProperty(name="Distribution", items=DISTRIBUTION_ITEMS, default="lps")
     seed: IntProperty(name="Seed", default=0, min=0, description="Random/Poisson seed, LPS ordering offset")
-    method: EnumProperty(name="Method", items=METHOD_ITEMS, default="ss")
+    method: EnumProperty(name="Method", items=METHOD_ITEMS, default="auto")
     auto_smoothing: BoolProperty(
         name="Automatic Smoothing", default=True,
         description="SS: choose the spline weight from the rendered pixels' Monte-Carlo noise (cross-validation) "

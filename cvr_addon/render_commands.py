@@ -204,7 +204,9 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
                         "auto (default: on for volume scenes, where it wins at equal time; the reason is "
                         "printed), on, off")
     render.add_argument("--seed", type=int, default=0, help="random/poisson seed; LPS ordering offset")
-    render.add_argument("--method", choices=methods, default="ss", help="recovery method (default ss)")
+    render.add_argument("--method", choices=methods, default="auto",
+                        help="recovery method (default auto: ss, hybrid or tv, chosen for the frame by "
+                        "cross-validation on its samples)")
     render.add_argument("--backend", choices=("auto", "camera", "grid", "mask"), default="auto",
                         help="auto (default), camera (OSL compact render), grid (low-resolution lattice), "
                         "mask (full render, no time saved)")
@@ -231,7 +233,7 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
         "recover, and write the images, the error image, the time saved and the PSNR.")
     demo.add_argument("-o", "--output", default="demo_out", help="folder for the images (default demo_out)")
     demo.add_argument("--fraction", type=fraction_type, default=0.25)
-    demo.add_argument("--method", choices=methods, default="ss")
+    demo.add_argument("--method", choices=methods, default="auto")
     demo.add_argument("--denoise", choices=DENOISE_MODES, default="auto",
                       help="denoise the samples on a lattice first (auto: on, the demo is a volume)")
     demo.add_argument("--width", type=positive_int, default=960)

@@ -12,7 +12,7 @@
 // Tested with Flamenco 3.9-beta1.
 
 const DISTRIBUTIONS = ["lps", "random", "poisson", "grid"];
-const METHODS = ["ss", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"];
+const METHODS = ["auto", "ss", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"];
 const BACKENDS = ["auto", "camera", "grid", "mask"];
 const DENOISE = ["auto", "on", "off"];
 
@@ -43,7 +43,7 @@ const JOB_TYPE = {
                       fromScene("C.scene.cvr.distribution", "'lps'", "The scene's Compressive Rendering panel")),
         Object.assign({ key: "method", type: "string", required: true, choices: METHODS, visible: "submission",
                         description: "Recovery method" },
-                      fromScene("C.scene.cvr.method", "'ss'", "The scene's Compressive Rendering panel")),
+                      fromScene("C.scene.cvr.method", "'auto'", "The scene's Compressive Rendering panel")),
         Object.assign({ key: "backend", type: "string", required: true, choices: BACKENDS, visible: "submission",
                         description: "Sparse rendering back-end (the sparse camera needs CPU or OptiX)" },
                       fromScene("C.scene.cvr.backend", "'auto'", "The scene's Compressive Rendering panel")),

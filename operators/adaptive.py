@@ -44,7 +44,7 @@ def choose_pixels(score: np.ndarray, free: np.ndarray, count: int, *, seed: int 
     return out.reshape(score.shape)
 
 
-def adaptive_refine(scene, first: SparseRender, extra: float, *, method: str = "ss", options: dict | None = None,
+def adaptive_refine(scene, first: SparseRender, extra: float, *, method: str = "auto", options: dict | None = None,
                     backend: str = "auto", samples: int | None = None, seed: int = 0,
                     report=None) -> SparseRender:
     """Render ``extra`` (a fraction of the frame) more pixels of ``scene`` where ``first``'s recovery is least

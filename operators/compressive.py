@@ -27,7 +27,7 @@ class CompressiveFrame:
         return self.sparse.channels
 
 
-def render_samples(scene, fraction: float, *, adaptive: float = 0.0, method: str = "ss",
+def render_samples(scene, fraction: float, *, adaptive: float = 0.0, method: str = "auto",
                    options: dict | None = None, report: Callable[[str], None] | None = None,
                    **render_options) -> SparseRender:
     """:func:`render_sparse` of ``fraction``, of which an ``adaptive`` share (0 to 0.9) is placed by a second
@@ -49,7 +49,7 @@ def render_samples(scene, fraction: float, *, adaptive: float = 0.0, method: str
 
 
 def render_compressive(scene, *, fraction: float | None = 0.25, distribution: str = "lps", seed: int = 0,
-                       method: str = "ss", options: dict | None = None, backend: str = "auto",
+                       method: str = "auto", options: dict | None = None, backend: str = "auto",
                        samples: int | None = None, scale: int = 1, denoise: bool = False, adaptive: float = 0.0,
                        report: Callable[[str], None] | None = None) -> CompressiveFrame:
     """Render a fraction of the scene's current frame and recover the full (or upscaled) frame.

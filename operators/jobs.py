@@ -30,7 +30,7 @@ class RecoveryCancelled(Exception):
 class RecoveryJob:
     """``recover_sparse`` of one sparse render (or sparse-render file) in a worker thread."""
 
-    def __init__(self, sparse, method: str = "ss", options: dict | None = None):
+    def __init__(self, sparse, method: str = "auto", options: dict | None = None):
         self._method, self._options = method, dict(options or {})
         self._path = None
         #: what is recovered: the sparse render, or the file read by a job made with :meth:`from_file`
@@ -44,7 +44,7 @@ class RecoveryJob:
         self.seconds = None
 
     @classmethod
-    def from_file(cls, path, method: str = "ss", options: dict | None = None) -> "RecoveryJob":
+    def from_file(cls, path, method: str = "auto", options: dict | None = None) -> "RecoveryJob":
         """A job that reads the sparse-render file at ``path`` in its thread too (the UI thread never waits)."""
         job = cls(None, method, options)
         job._path = path

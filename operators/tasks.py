@@ -38,7 +38,7 @@ def write_frame_files(scene, frame: CompressiveFrame, path, *, keep_sparse: bool
 class FrameTask:
     """What a compressive task holds: the scene, what to render and how to recover it, where frames go."""
 
-    def __init__(self, scene, *, render_options: dict, method: str = "ss", options: dict | None = None,
+    def __init__(self, scene, *, render_options: dict, method: str = "auto", options: dict | None = None,
                  frames=None, output=None, keep_sparse: bool = False,
                  on_frame: Callable[[CompressiveFrame], None] | None = None):
         self.scene = scene

@@ -44,7 +44,7 @@ def is_colour(channel: str) -> bool:
     return letter in ("R", "G", "B") and group.rsplit(".", 1)[-1] not in DATA_PASSES and not _keeps_values(group)
 
 
-def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str = "ss", *,
+def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str = "auto", *,
                      perceptual: bool = True, denoised: bool = False, progress=None, **options) -> np.ndarray:
     """``(H, W, C)`` recovered frame of every channel of ``pixels`` (rendered where ``mask``).
 
@@ -86,7 +86,7 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
     return out
 
 
-def recover_sparse(sparse, method: str = "ss", *, progress=None, **options) -> np.ndarray:
+def recover_sparse(sparse, method: str = "auto", *, progress=None, **options) -> np.ndarray:
     """:func:`recover_channels` of a sparse render or a sparse-render file (anything with ``pixels``,
     ``channels``, ``mask`` and ``undenoised``): samples that keep an undenoised copy were denoised."""
     return recover_channels(sparse.pixels, sparse.channels, sparse.mask, method,

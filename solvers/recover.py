@@ -12,6 +12,7 @@ import warnings
 
 import numpy as np
 
+from .auto import auto_recover
 from .cs_gradient import cs_gradient_recover
 from .cs_wavelet import cs_wavelet_recover
 from .hybrid import hybrid_recover
@@ -23,6 +24,7 @@ from .tv import tv_recover
 
 METHODS = {
     "ss": ss_recover,
+    "auto": auto_recover,
     "hybrid": hybrid_recover,
     "tv": tv_recover,
     "tgv": tgv_recover,
@@ -37,7 +39,7 @@ def method_options(method: str) -> dict:
     return {
         name: p.default
         for name, p in inspect.signature(function).parameters.items()
-        if p.kind is p.KEYWORD_ONLY and name not in ("callback", "x0")
+        if p.kind is p.KEYWORD_ONLY and name not in ("callback", "x0", "report")
     }
 
 
@@ -48,7 +50,7 @@ def _method(method: str):
         raise ValueError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}") from None
 
 
-def recover(values, mask, method: str = "ss", *, channel_axis: int | None = -1, perceptual: bool = True,
+def recover(values, mask, method: str = "auto", *, channel_axis: int | None = -1, perceptual: bool = True,
             **options) -> np.ndarray:
     """Recover the missing pixels of an image from the rendered ones.
 
@@ -59,8 +61,9 @@ def recover(values, mask, method: str = "ss", *, channel_axis: int | None = -1, 
         Whatever the others hold (zeros, garbage, NaN) has no effect.
     mask : (H, W) array
         Nonzero where the pixel was rendered.
-    method : {"ss", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"}, optional
-        The recovery method (see each module for the model it solves).
+    method : {"ss", "auto", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"}, optional
+        The recovery method (see each module for the model it solves; "auto"
+        chooses among SS, hybrid and TV by cross-validation on the samples).
     channel_axis : int or None, optional
         Axis of ``values`` holding the channels (RGB, RGBA, any number of
         passes); None for a single-channel ``(H, W)`` image. Ignored for 2-D
@@ -159,7 +162,7 @@ def place_on_lattice(image, factor: int, *, channel_axis: int | None = -1):
     return values, mask
 
 
-def upscale(image, factor: int, method: str = "ss", *, channel_axis: int | None = -1, **options) -> np.ndarray:
+def upscale(image, factor: int, method: str = "auto", *, channel_axis: int | None = -1, **options) -> np.ndarray:
     """Upscale a full low-resolution frame by an integer ``factor`` (Sec. 4.5).
 
     The low-resolution pixels are placed on the lattice of the high-resolution

@@ -41,7 +41,7 @@ class SparseFile:
 
     @property
     def method(self) -> str:
-        return self.settings.get("method", "ss")
+        return self.settings.get("method", "auto")
 
     @property
     def method_options(self) -> dict:

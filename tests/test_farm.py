@@ -80,7 +80,7 @@ def test_sparse_only_then_recover_equals_one_step_render(blend, tmp_path):
     result = cvr("recover", tmp_path / "sparse" / "f_####.sparse.exr", "-o", tmp_path / "split_####.exr")
     assert result.returncode == 0, result.stderr
     result = cvr("render", blend, "-o", tmp_path / "one_####.exr", "--frames", "1-3", "--fraction", 0.3,
-                 "--lam", 0.02)
+                 "--method", "ss", "--lam", 0.02)
     assert result.returncode == 0, result.stderr
     for n in (1, 2, 3):
         split, split_names = read(tmp_path / f"split_{n:04d}.exr")

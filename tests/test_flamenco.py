@@ -49,7 +49,7 @@ def save_scene(path, broken_frame=None):
 
 def settings(blend, out, frames, chunk, **extra):
     return {"frames": frames, "chunk_size": chunk, "fraction": 0.30000001192092896, "distribution": "lps",
-            "method": "ss", "backend": "auto", "samples": 0,
+            "method": "auto", "backend": "auto", "samples": 0,
             "addon_module": "bl_ext.user_default.compressive_rendering", "render_output_root": str(out),
             "add_path_components": 0, "render_output_path": str(out / "######"), "blendfile": str(blend), **extra}
 
@@ -171,4 +171,4 @@ def test_settings_follow_the_scene_panel_as_flamencos_add_on_evaluates_them(farm
         properties.unregister()
         bpy.utils.unregister_class(properties.CompressiveSettings)
     # without the extension the defaults apply
-    assert eval(by_key["method"]["eval"], {"C": bpy.context}) == "ss"
+    assert eval(by_key["method"]["eval"], {"C": bpy.context}) == "auto"

@@ -136,7 +136,7 @@ def test_background_render_is_the_recovery_of_its_pixels_and_leaves_the_scene(lo
     run = long_render
     mask = run.sparse[..., 3] > 0.5
     assert np.array_equal(mask, masks.lps_mask(mask.shape, 0.25))  # the stages together: the LPS prefix
-    direct = solvers.recover(run.sparse[..., :3], mask, "ss", **run.scene.cvr.method_options())
+    direct = solvers.recover(run.sparse[..., :3], mask, run.scene.cvr.method, **run.scene.cvr.method_options())
     assert np.abs(direct - run.image[..., :3]).max() < 1e-4 and np.abs(run.image[..., 3] - 1).max() < 1e-4
     assert diff(run.before, run.after) == [".images: [] -> ['CVR Recovered [Compressive demo]', " \
                                           "'CVR Sparse [Compressive demo]']"]
@@ -295,7 +295,7 @@ def test_animation_in_the_background_writes_every_frame_and_leaves_the_frame(tmp
         assert sparse.settings["frame"] == frame and sparse.mask.sum() == masks.pixel_count(sparse.mask.shape, 0.3)
         pixels, channels, _ = image_io.read_image(tmp_path / "anim" / f"frame_{frame:04d}.exr")
         assert channels == sparse.channels
-        expected = recover_channels(sparse.pixels, sparse.channels, sparse.mask, "ss",
+        expected = recover_channels(sparse.pixels, sparse.channels, sparse.mask, scene.cvr.method,
                                     **scene.cvr.method_options())
         assert np.abs(pixels - expected).max() < 1e-5
 

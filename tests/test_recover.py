@@ -65,8 +65,9 @@ def test_unrendered_pixels_have_no_effect(volume, method):
     clean = np.where(mask[..., None], volume, 0)
     garbage = np.where(mask[..., None], volume, np.nan).astype(np.float32)
     garbage[~mask] = np.where(np.random.default_rng(0).random((int((~mask).sum()), 3)) < 0.5, np.inf, np.nan)
-    a = solvers.recover(clean, mask, method, maxiter=100)
-    b = solvers.recover(garbage, mask, method, maxiter=100)
+    options = {"maxiter": 100} if "maxiter" in solvers.method_options(method) else {}
+    a = solvers.recover(clean, mask, method, **options)
+    b = solvers.recover(garbage, mask, method, **options)
     assert np.isfinite(b).all()
     np.testing.assert_array_equal(a, b)
 
@@ -75,8 +76,9 @@ def test_unrendered_pixels_have_no_effect(volume, method):
 def test_deterministic(volume, method):
     mask = masks.random_mask(volume.shape[:2], 0.3, seed=4)
     sparse = np.where(mask[..., None], volume, 0)
-    np.testing.assert_array_equal(solvers.recover(sparse, mask, method, maxiter=50),
-                                  solvers.recover(sparse, mask, method, maxiter=50))
+    options = {"maxiter": 50} if "maxiter" in solvers.method_options(method) else {}
+    np.testing.assert_array_equal(solvers.recover(sparse, mask, method, **options),
+                                  solvers.recover(sparse, mask, method, **options))
 
 
 @pytest.mark.parametrize("method", FAST)

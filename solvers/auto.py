@@ -1,0 +1,180 @@
+"""Auto: the method chosen for the frame by cross-validation on its own samples.
+
+No one model wins everywhere on Cycles renders (README, Benchmark): SS on
+smooth volumes, TV on hard edges and path-traced light (2-7 dB ahead of SS),
+the spline + TV ``hybrid`` on fine texture. Which of them a frame needs can be
+read from the frame: hold out a share ``h`` of the rendered pixels, recover
+the frame from the others with each candidate ``M``, and keep the one that
+predicts the held-out values best,
+
+    M* = argmin_M  sum_{p in H} |M(y restricted to S \\ H)(p) - y(p)|^2,
+
+``H`` the held-out pixels, ``S`` the rendered ones. Noise in ``y`` adds the same
+expected amount to every candidate's error, so the ranking is that of the error
+against the noise-free image (the idea behind SS's own GCV weight). SS's
+weight is chosen once, from all the samples, so that the spline scored is the
+one that recovers the frame. The chosen method then recovers the frame from
+all its samples.
+
+Cost: the choice runs every candidate once, on the whole frame up to
+``tiles * tile**2`` pixels and on ``tiles`` windows of ``tile x tile`` pixels
+spread over larger frames (centred in the cells of a grid: corners are often
+empty background), so it costs about one 400x300 recovery per candidate at any
+size. Candidates are scored cheapest first, and each must beat the best before
+it by ``tie`` (5%, 0.2 dB) to be kept; the first that does not ends the walk,
+so a smooth frame pays for SS and the hybrid only, never for TV.
+
+Measured (400x300 Cycles renders, 20/50/80% LPS of converged renders and 25% of
+32-spp ones, display PSNR): within 0.3 dB of the better of SS and TV on 21 of
+24 cases; it misses the path-traced room at 20% by 1.0 dB (the held-out error
+prefers ``hybrid`` there) and from 32-spp samples by 0.2 dB.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import noise
+
+#: candidates in order of cost: a later one is kept only if it predicts clearly better
+CANDIDATES = ("ss", "hybrid", "tv")
+
+
+def windows(shape, tile: int, tiles: int) -> list[tuple[slice, slice]]:
+    """The whole frame if it has at most ``tiles * tile**2`` pixels, else ``tiles`` windows on a grid."""
+    height, width = shape
+    if height * width <= tiles * tile * tile:
+        return [(slice(0, height), slice(0, width))]
+    across = int(np.ceil(np.sqrt(tiles)))
+    down = int(np.ceil(tiles / across))
+    tile_h, tile_w = min(tile, height), min(tile, width)
+    # centred in the cells of a down x across grid: corners are often empty background
+    rows = np.clip(((np.arange(down) + 0.5) * height / down - tile_h / 2).astype(int), 0, height - tile_h)
+    columns = np.clip(((np.arange(across) + 0.5) * width / across - tile_w / 2).astype(int), 0, width - tile_w)
+    return [(slice(y, y + tile_h), slice(x, x + tile_w)) for y in rows for x in columns][:tiles]
+
+
+def held_out_errors(values, mask, *, candidates=CANDIDATES, held_fraction: float = 0.1, tile: int = 192,
+                    tiles: int = 4, seed: int = 0, options: dict | None = None,
+                    callback=None) -> dict[str, float] | None:
+    """Mean squared error of each candidate at the held-out pixels (see the module docstring).
+
+    ``options`` maps a candidate to its keyword options; ``callback()`` is called
+    after each candidate's recovery of each window; returning True stops the
+    scoring, and None is returned.
+    """
+    from .recover import METHODS  # the registry imports this module
+
+    values = np.asarray(values, dtype=np.float32)
+    mask = np.asarray(mask, dtype=bool)
+    held = mask & (np.random.default_rng(seed).random(mask.shape) < held_fraction)
+    sums = dict.fromkeys(candidates, 0.0)
+    counted = 0
+    for window in windows(mask.shape, tile, tiles):
+        window_held = held[window]
+        kept = mask[window] & ~window_held
+        if not window_held.any() or not kept.any():
+            continue
+        target = values[(slice(None),) + window]
+        for name in candidates:
+            recovered = METHODS[name](target, kept, **(options or {}).get(name, {}))
+            difference = (recovered - target)[:, window_held]
+            sums[name] += float(np.einsum("cn,cn->", difference, difference, dtype=np.float64))
+            if callback is not None and callback():
+                return None
+        counted += int(window_held.sum())
+    return {name: sums[name] / max(counted, 1) for name in candidates}
+
+
+def choose_method(score, candidates=CANDIDATES, tie: float = 0.05) -> tuple[str, dict[str, float]]:
+    """Walk ``candidates`` cheapest first; each must beat the best so far by ``tie`` (relative) to be kept.
+
+    ``score(name)`` gives a candidate's held-out error (None to stop). The walk
+    ends at the first candidate that does not pay for its cost: on a smooth
+    frame SS is kept and TV never scored. Returns the choice and the errors
+    scored, or ``(candidates[0], errors)`` when ``score`` stopped.
+    """
+    errors: dict[str, float] = {}
+    best = None
+    for name in candidates:
+        error = score(name)
+        if error is None:
+            return candidates[0], errors
+        errors[name] = error
+        if best is None or error < errors[best] * (1 - tie):
+            best = name
+        else:
+            break
+    return best, errors
+
+
+def auto_recover(
+    values: np.ndarray,
+    mask: np.ndarray,
+    *,
+    candidates: tuple = CANDIDATES,
+    lam: float | str = "auto",
+    held_fraction: float = 0.1,
+    tile: int = 192,
+    tiles: int = 4,
+    tie: float = 0.05,
+    seed: int = 0,
+    workers: int | None = None,
+    report=None,
+    callback=None,
+) -> np.ndarray:
+    """Recover a ``(C, H, W)`` stack with the candidate that predicts held-out samples best.
+
+    Parameters
+    ----------
+    values : (C, H, W) float array
+        Rendered values; entries outside ``mask`` are ignored.
+    mask : (H, W) bool array
+        True where a pixel was rendered.
+    candidates : tuple of str, optional
+        Methods to choose from, cheapest first (names of :func:`solvers.recover`).
+    lam : float or "auto", optional
+        SS's spline weight (:func:`solvers.ss.ss_recover`), when SS is a candidate.
+    held_fraction : float, optional
+        Share of the rendered pixels held out to score the candidates.
+    tile, tiles : int, optional
+        Frames above ``tiles * tile**2`` pixels are scored on ``tiles`` windows of ``tile`` pixels.
+    tie : float, optional
+        Relative error by which a costlier candidate must beat the cheaper ones (:func:`choose_method`).
+    seed : int, optional
+        Of the held-out draw (the same frame always gets the same choice).
+    workers : int, optional
+        Threads for the spline's filters (SS and the hybrid).
+    report : callable, optional
+        ``report(method, errors)`` with the choice and every candidate's held-out error.
+    callback : callable, optional
+        Called as ``callback(step)``; passed to the chosen method's recovery
+        (which calls it with its own arguments) and called with 0 while scoring.
+        Returning True stops.
+    """
+    from .recover import METHODS
+
+    unknown = [name for name in candidates if name not in METHODS or name == "auto"]
+    if unknown or not candidates:
+        raise ValueError(f"candidates must name recovery methods other than auto, got {candidates!r}")
+    if not 0 < held_fraction < 1:
+        raise ValueError(f"held_fraction must be between 0 and 1, got {held_fraction}")
+    values = np.asarray(values, dtype=np.float32)
+    mask = np.asarray(mask, dtype=bool)
+    if lam == "auto" and "ss" in candidates:
+        # chosen once from all the samples: scored on fewer, GCV could choose another weight than the final SS's
+        lam = noise.gcv_lambda(values, mask, workers=workers)
+    options = {"ss": {"lam": lam, "workers": workers}, "hybrid": {"workers": workers}}
+
+    def score(name):
+        errors = held_out_errors(values, mask, candidates=(name,), held_fraction=held_fraction, tile=tile,
+                                 tiles=tiles, seed=seed, options=options,
+                                 callback=None if callback is None else lambda: callback(0))
+        return None if errors is None else errors[name]
+
+    # stopped while scoring: the cheapest candidate, which the same callback will stop in turn
+    method, errors = choose_method(score, candidates, tie)
+    if report is not None:
+        report(method, errors)
+    extra = {"callback": callback} if callback is not None else {}
+    return METHODS[method](values, mask, **options.get(method, {}), **extra)

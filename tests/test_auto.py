@@ -1,0 +1,126 @@
+"""The default method, auto: a choice among SS, hybrid and TV by held-out samples, and its properties."""
+import numpy as np
+import pytest
+
+from cvr import solvers
+from cvr.solvers import auto, masks, synthetic
+
+
+def choice(values, mask, **options):
+    seen = []
+    out = solvers.recover(values, mask, "auto", report=lambda method, errors: seen.append((method, errors)),
+                          **options)
+    (method, errors), = seen
+    return out, method, errors
+
+
+def piecewise_constant(shape=(96, 128)):
+    image = np.full(shape + (3,), 0.15, np.float32)
+    image[20:70, 30:90] = (0.8, 0.6, 0.3)
+    image[60:, :40] = (0.3, 0.5, 0.9)
+    return image
+
+
+def test_auto_is_the_default():
+    assert solvers.method_options("auto")["lam"] == "auto"
+    volume = synthetic.volume_image((64, 80), seed=2)
+    mask = masks.lps_mask(volume.shape[:2], 0.3)
+    sparse = np.where(mask[..., None], volume, 0)
+    np.testing.assert_array_equal(solvers.recover(sparse, mask), solvers.recover(sparse, mask, "auto"))
+
+
+def test_smooth_volume_keeps_the_spline_and_never_pays_for_tv():
+    volume = synthetic.volume_image((160, 160), seed=1)
+    mask = masks.lps_mask(volume.shape[:2], 0.25)
+    sparse = np.where(mask[..., None], volume, 0)
+    out, method, errors = choice(sparse, mask)
+    assert method == "ss" and "tv" not in errors
+    np.testing.assert_array_equal(out, solvers.recover(sparse, mask, "ss"))
+
+
+def test_hard_edges_get_tv_and_its_result():
+    image = piecewise_constant()
+    mask = masks.lps_mask(image.shape[:2], 0.25)
+    sparse = np.where(mask[..., None], image, 0)
+    out, method, errors = choice(sparse, mask)
+    assert method == "tv" and errors["tv"] < 0.95 * min(errors["ss"], errors["hybrid"])
+    np.testing.assert_array_equal(out, solvers.recover(sparse, mask, "tv"))
+    assert solvers.psnr(image, out) > solvers.psnr(image, solvers.recover(sparse, mask, "ss")) + 3
+
+
+def test_choice_loses_little_against_the_best_candidate_on_average():
+    """Held-out samples are few on small frames: a wrong choice happens, but costs little on average."""
+    losses = []
+    for seed in (1, 2, 3, 4, 5, 7):
+        for fraction in (0.2, 0.3, 0.5):
+            image = synthetic.volume_image((80, 96), seed=seed)
+            mask = masks.lps_mask(image.shape[:2], fraction)
+            sparse = np.where(mask[..., None], image, 0)
+            best = max(solvers.display_psnr(image, solvers.recover(sparse, mask, m)) for m in auto.CANDIDATES)
+            losses.append(best - solvers.display_psnr(image, solvers.recover(sparse, mask)))
+    assert min(losses) >= 0 and np.mean(losses) < 0.3 and np.median(losses) == 0
+
+
+def test_ramp_exact_constants_kept_rendered_pixels_honoured():
+    i, j = np.mgrid[0:50, 0:70]
+    ramp = np.stack([0.2 + 0.004 * i + 0.002 * j, 0.5 - 0.003 * j, 0.1 + 0.001 * (i + j)], axis=-1)
+    mask = masks.lps_mask(ramp.shape[:2], 0.25)
+    sparse = np.where(mask[..., None], ramp, 0)
+    out, method, _ = choice(sparse, mask, perceptual=False)
+    # the spline has no energy on a ramp (test_recover: exact at a tight tolerance): auto keeps it
+    assert method == "ss" and np.abs(out - ramp).max() < 2e-3
+    np.testing.assert_array_equal(out, solvers.recover(sparse, mask, "ss", perceptual=False))
+    flat = np.full((40, 50, 3), 0.37, np.float32)
+    flat[..., 2] = 0.9  # channels differ, so the frame is solved, not filled as a constant
+    flat_mask = masks.lps_mask(flat.shape[:2], 0.2)
+    np.testing.assert_allclose(solvers.recover(np.where(flat_mask[..., None], flat, 0), flat_mask), flat, atol=1e-4)
+    image = piecewise_constant()
+    mask = masks.lps_mask(image.shape[:2], 0.4)
+    out = solvers.recover(np.where(mask[..., None], image, 0), mask)
+    assert np.abs(out[mask] - image[mask]).max() < 1e-5  # TV, the choice here, keeps them exactly
+
+
+def test_large_frames_are_scored_on_windows_inside_the_frame():
+    assert auto.windows((300, 400), 192, 4) == [(slice(0, 300), slice(0, 400))]
+    boxes = auto.windows((1080, 1920), 192, 4)
+    assert len(boxes) == 4
+    for rows, columns in boxes:
+        assert rows.stop - rows.start == 192 and columns.stop - columns.start == 192
+        assert 0 < rows.start and rows.stop < 1080 and 0 < columns.start and columns.stop < 1920  # no corner
+    assert len({(r.start, c.start) for r, c in boxes}) == 4
+    narrow = auto.windows((100, 3000), 192, 4)
+    assert all(r == slice(0, 100) for r, _ in narrow) and len(narrow) == 4
+
+
+def test_walk_stops_at_the_first_candidate_that_does_not_pay():
+    scored = []
+
+    def score(name):
+        scored.append(name)
+        return {"ss": 1.0, "hybrid": 0.97, "tv": 0.1}[name]
+
+    assert auto.choose_method(score) == ("ss", {"ss": 1.0, "hybrid": 0.97})  # 3% is within the 5% margin
+    assert scored == ["ss", "hybrid"]
+    assert auto.choose_method(lambda n: {"ss": 1.0, "hybrid": 0.5, "tv": 0.49}[n])[0] == "hybrid"
+    assert auto.choose_method(lambda n: {"ss": 1.0, "hybrid": 0.5, "tv": 0.2}[n])[0] == "tv"
+    assert auto.choose_method(lambda n: None) == ("ss", {})
+
+
+def test_stop_while_scoring_recovers_with_the_cheapest_candidate():
+    image = piecewise_constant()
+    mask = masks.lps_mask(image.shape[:2], 0.25)
+    sparse = np.where(mask[..., None], image, 0)
+    stop = lambda *args: True  # noqa: E731  (a cancel: the frame would get TV otherwise)
+    out = solvers.recover(sparse, mask, "auto", callback=stop)
+    np.testing.assert_array_equal(out, solvers.recover(sparse, mask, "ss", callback=stop))
+
+
+def test_bad_options_are_refused():
+    image = piecewise_constant((30, 40))
+    mask = masks.lps_mask(image.shape[:2], 0.3)
+    with pytest.raises(ValueError, match="candidates"):
+        solvers.recover(image, mask, "auto", candidates=("ss", "nope"))
+    with pytest.raises(ValueError, match="candidates"):
+        solvers.recover(image, mask, "auto", candidates=("auto",))
+    with pytest.raises(ValueError, match="held_fraction"):
+        solvers.recover(image, mask, "auto", held_fraction=1.5)
