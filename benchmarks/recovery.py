@@ -7,7 +7,9 @@ cached by this script, needs ``bpy``): a cloud and a CT-like volume, hard-edged
 surfaces, a path-traced room and a fine texture at 400x300, LPS masks, the
 samples taken from the converged reference (and, in the last rows, from a
 32-sample render: Monte-Carlo noise). PSNR in display values (clipped, gamma
-2.2: what people see) and in linear values (peak = the reference's maximum).
+2.2: what people see) and in linear values (peak = the reference's maximum);
+the auto column (the default) says which method it chose, and a line after
+the table counts the cases where it is within 0.3 dB of the better of SS and TV.
 (1b) Noisy samples at the demo's count (32 spp) of the smooth volume at
 960x540 and the surface scenes at 480x270 against their converged references:
 SS interpolating (``lam=1e-2``), with the weight chosen by cross-validation,
@@ -48,7 +50,7 @@ try:
 except ImportError:
     cv2 = None
 
-METHODS = ["ss", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"]
+METHODS = ["ss", "auto", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"]
 FRACTIONS = [0.2, 0.5, 0.8]
 DISTRIBUTIONS = ["random", "lps"]
 
@@ -147,7 +149,7 @@ def full_hd(tgv_maxiter, cycles=True):
         per_step = f"{seconds / len(count):.3f}" if method in ("tv", "tgv") else "-"
         return f"{score(out):.2f} | {seconds:.2f} | {len(count)} | {per_step}"
 
-    for method, options in (("ss", {}), ("hybrid", {}), ("tv", {}), ("tgv", {"maxiter": tgv_maxiter})):
+    for method, options in (("ss", {}), ("auto", {}), ("hybrid", {}), ("tv", {}), ("tgv", {"maxiter": tgv_maxiter})):
         lines.append(f"| synthetic volume, {method} | "
                      + run(method, sparse, options, lambda out: solvers.psnr(image, out), False) + " |")
         print(lines[-1], file=sys.stderr, flush=True)
@@ -160,7 +162,7 @@ def full_hd(tgv_maxiter, cycles=True):
 
         reference = cached_render("smooth volume", SCENES["smooth volume"], 1920, 1080, 128)
         rendered = np.where(mask[..., None], reference, 0).astype(np.float32)
-        for method in ("ss", "hybrid", "tv"):
+        for method in ("ss", "auto", "hybrid", "tv"):
             lines.append(f"| Cycles volume (display PSNR), {method} | " + run(
                 method, rendered, {}, lambda out: solvers.display_psnr(reference, out), True) + " |")
             print(lines[-1], file=sys.stderr, flush=True)
@@ -184,12 +186,16 @@ def tv_steps_against_pdhg(data, mask, steps=50):
 
 
 #: the Cycles table's columns: (name, recovery of (sparse, mask))
+#: what auto chose, case by case (its column shows it)
+AUTO_CHOICES = []
 CYCLES_COLUMNS = [
     ("ss linear", lambda sparse, mask: solvers.recover(sparse, mask, "ss", perceptual=False)),
     ("ss lam 1e-2", lambda sparse, mask: solvers.recover(sparse, mask, "ss", lam=1e-2)),
     ("ss", lambda sparse, mask: solvers.recover(sparse, mask, "ss")),
     ("hybrid", lambda sparse, mask: solvers.recover(sparse, mask, "hybrid")),
     ("tv", lambda sparse, mask: solvers.recover(sparse, mask, "tv")),
+    ("auto (default)", lambda sparse, mask: solvers.recover(
+        sparse, mask, "auto", report=lambda method, errors: AUTO_CHOICES.append(method))),
     ("biharmonic", lambda sparse, mask: inpaint_biharmonic(sparse, ~mask, channel_axis=-1)),
 ]
 
@@ -198,6 +204,7 @@ def cycles_table(width, height):
     from cycles_renders import cycles_images
 
     rows = []
+    choices = []
     for name, (reference, noisy) in cycles_images(width, height, log=lambda t: print(t, file=sys.stderr)).items():
         peak = float(reference.max())
         cases = [(f, "converged", reference) for f in (0.2, 0.5, 0.8)] + [(0.25, "32 spp", noisy)]
@@ -211,20 +218,27 @@ def cycles_table(width, height):
                     out, seconds = timed(lambda: recovery(sparse, mask))
                 cells[column] = (solvers.display_psnr(reference, out),
                                  solvers.psnr(reference, out, data_range=peak), seconds)
+            choices.append(AUTO_CHOICES.pop())
             rows.append((name, samples, fraction, cells))
             line = "  ".join(f"{k} {v[0]:.2f}/{v[1]:.2f}dB {v[2]:.1f}s" for k, v in cells.items())
             print(f"# {name} {samples} {fraction}: {line}", file=sys.stderr, flush=True)
     columns = [c for c, _ in CYCLES_COLUMNS]
     lines = [f"| Cycles render ({width}x{height}) | samples | kept | " + " | ".join(columns) + " |",
              "|" + "---|" * (3 + len(columns))]
-    for name, samples, fraction, cells in rows:
+    shortfalls = []
+    for (name, samples, fraction, cells), chosen in zip(rows, choices):
         best = max(cells[c][0] for c in columns)
         parts = []
         for c in columns:
             shown, linear, seconds = cells[c]
-            text = f"{shown:.2f} / {linear:.2f} / {seconds:.1f}s"
+            text = f"{shown:.2f} / {linear:.2f} / {seconds:.1f}s" + (f" ({chosen})" if c.startswith("auto") else "")
             parts.append(f"**{text}**" if shown == best else text)
         lines.append(f"| {name} | {samples} | {fraction:.0%} | " + " | ".join(parts) + " |")
+        shortfalls.append((max(cells["ss"][0], cells["tv"][0]) - cells["auto (default)"][0], name, samples, fraction))
+    within = sum(short <= 0.3 for short, *_ in shortfalls)
+    misses = ", ".join(f"{n} {s} {f:.0%} by {short:.2f} dB" for short, n, s, f in shortfalls if short > 0.3)
+    lines += ["", f"auto (the default) within 0.3 dB of the better of ss and tv: {within} of {len(rows)} cases"
+              + (f"; missed: {misses}" if misses else "")]
     return "\n".join(lines)
 
 
@@ -244,11 +258,12 @@ def noise_table(samples=32):
     columns = [
         ("ss lam 1e-2 (interpolating)", dict(lam=1e-2)),
         ("ss lam by GCV, no firefly weights", dict(fireflies=False)),
-        ("ss (default: GCV + firefly weights)", {}),
+        ("ss (GCV + firefly weights)", {}),
     ]
     lines = [f"| {samples}-spp render, 25% LPS | full frame at {samples} spp | "
-             + " | ".join(c for c, _ in columns) + " | biharmonic | weight chosen | seconds (default) |",
-             "|" + "---|" * (len(columns) + 5)]
+             + " | ".join(c for c, _ in columns) + " | auto (default) | biharmonic | weight chosen | seconds (ss) "
+             "| seconds (auto) |",
+             "|" + "---|" * (len(columns) + 7)]
     log = lambda t: print(t, file=sys.stderr)  # noqa: E731
     for name, width, height, reference_samples in NOISE_SCENES:
         reference = cached_render(name, SCENES[name], width, height, reference_samples, log=log)
@@ -259,12 +274,15 @@ def noise_table(samples=32):
         for _, options in columns:
             out, seconds = timed(lambda: solvers.recover(sparse, mask, "ss", **options))
             cells.append(f"{solvers.display_psnr(reference, out):.2f}")
+        chosen = []
+        out, auto_seconds = timed(lambda: solvers.recover(sparse, mask, "auto", report=lambda m, e: chosen.append(m)))
+        cells.append(f"{solvers.display_psnr(reference, out):.2f} ({chosen[0]})")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             biharmonic = inpaint_biharmonic(sparse, ~mask, channel_axis=-1)
         cells.append(f"{solvers.display_psnr(reference, biharmonic):.2f}")
         cells.append(f"{noise.gcv_lambda(encode(sparse).transpose(2, 0, 1), mask):g}")
-        cells.append(f"{seconds:.2f}")
+        cells += [f"{seconds:.2f}", f"{auto_seconds:.2f}"]
         lines.append(f"| {name} {width}x{height} | " + " | ".join(cells) + " |")
         print(lines[-1], file=sys.stderr, flush=True)
     return "\n".join(lines)
@@ -282,7 +300,7 @@ def peak_memory_4k():
     _, seconds = timed(lambda: solvers.recover(sparse, mask))
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    return (f"Peak memory of the default recovery (SS, perceptual) of a 3840x2160 RGB frame at 25% LPS: "
+    return (f"Peak memory of the default recovery (auto, perceptual) of a 3840x2160 RGB frame at 25% LPS: "
             f"{peak / 2**30:.2f} GiB above the input ({sparse.nbytes / 2**20:.0f} MiB), {seconds:.1f} s.")
 
 

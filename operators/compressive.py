@@ -67,6 +67,6 @@ def render_compressive(scene, *, fraction: float | None = 0.25, distribution: st
     if report:
         report(f"recovering {len(sparse.channels)} channels with {method}")
     start = time.perf_counter()
-    recovered = recover_sparse(sparse, method, **(options or {}))
+    recovered = recover_sparse(sparse, method, report=report, **(options or {}))
     return CompressiveFrame(sparse=sparse, recovered=recovered, render_seconds=sparse.seconds,
                             recovery_seconds=time.perf_counter() - start)

@@ -45,17 +45,26 @@ def is_colour(channel: str) -> bool:
 
 
 def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str = "auto", *,
-                     perceptual: bool = True, denoised: bool = False, progress=None, **options) -> np.ndarray:
+                     perceptual: bool = True, denoised: bool = False, progress=None, report=None,
+                     **options) -> np.ndarray:
     """``(H, W, C)`` recovered frame of every channel of ``pixels`` (rendered where ``mask``).
 
     Colour channels (:func:`is_colour`) are recovered in the perceptual domain
     unless ``perceptual`` is False; alpha and data passes never are. The
     noise-aware spline weight (SS's ``lam="auto"``) is used for colour only,
     and not at all for ``denoised`` samples (the denoise mode's): the others
-    interpolate unless ``lam`` is given.
+    interpolate unless ``lam`` is given. ``denoised`` samples are recovered
+    with SS where ``method`` is "auto".
     ``progress(fraction)``, if given, is called as passes finish and between
     solver iterations; an exception it raises (a cancel) stops the recovery.
+    ``report(text)``, if given, is told which method "auto" chose for each pass.
     """
+    if denoised and method == "auto":
+        # the denoise mode's lattice is a proper low-resolution image of a volume scene (where that mode is on
+        # by default): the spline upscales it (benchmarks/equal_time.py), and scoring it would add seconds
+        method = "ss"
+        if report:
+            report("auto: ss for the denoised lattice")
     out = np.empty(pixels.shape, dtype=np.float32)
     groups = list(pass_groups(channels).items())
     # the noise-aware spline weight is for noisy colour: alpha and data passes (first hits) and denoised
@@ -71,6 +80,11 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
             out[..., index] = np.moveaxis(fill.nearest_fill(np.moveaxis(stack, -1, 0), mask), 0, -1)
             continue
         extra = dict(options)
+        if report and method == "auto":
+            def chosen(name, errors, _group=group):
+                scores = ", ".join(f"{n} {e:.3g}" for n, e in errors.items())
+                report(f"auto: {name} for {_group} (held-out mean squared error: {scores})")
+            extra["report"] = chosen
         if progress and takes_callback:
             # solvers iterate for tens to hundreds of steps: creep towards the next pass
             def step(iteration, *_, _done=done):
@@ -86,11 +100,11 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
     return out
 
 
-def recover_sparse(sparse, method: str = "auto", *, progress=None, **options) -> np.ndarray:
+def recover_sparse(sparse, method: str = "auto", *, progress=None, report=None, **options) -> np.ndarray:
     """:func:`recover_channels` of a sparse render or a sparse-render file (anything with ``pixels``,
     ``channels``, ``mask`` and ``undenoised``): samples that keep an undenoised copy were denoised."""
     return recover_channels(sparse.pixels, sparse.channels, sparse.mask, method,
-                            denoised=sparse.undenoised is not None, progress=progress, **options)
+                            denoised=sparse.undenoised is not None, progress=progress, report=report, **options)
 
 
 def combined_rgb(pixels: np.ndarray, channels, layer: str | None = None) -> np.ndarray:

@@ -113,3 +113,5 @@ def test_passes_choose_the_weight_for_noisy_colour_only(volume):
     # samples the denoise mode denoised already: interpolated too
     np.testing.assert_array_equal(solvers.recover_channels(pixels, channels, mask, "ss", denoised=True),
                                   interpolating)
+    # and with the spline where the method is auto, the default (the denoise mode's lattice is not scored)
+    np.testing.assert_array_equal(solvers.recover_channels(pixels, channels, mask, denoised=True), interpolating)
