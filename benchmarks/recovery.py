@@ -147,7 +147,8 @@ def full_hd(tgv_maxiter, cycles=True):
         out, seconds = timed(lambda: solvers.recover(values, mask, method, callback=callback, perceptual=perceptual,
                                                      **options))
         per_step = f"{seconds / len(count):.3f}" if method in ("tv", "tgv") else "-"
-        return f"{score(out):.2f} | {seconds:.2f} | {len(count)} | {per_step}"
+        steps = "-" if method == "auto" else len(count)  # its callbacks count the scoring too
+        return f"{score(out):.2f} | {seconds:.2f} | {steps} | {per_step}"
 
     for method, options in (("ss", {}), ("auto", {}), ("hybrid", {}), ("tv", {}), ("tgv", {"maxiter": tgv_maxiter})):
         lines.append(f"| synthetic volume, {method} | "

@@ -24,10 +24,12 @@ size. Candidates are scored cheapest first, and each must beat the best before
 it by ``tie`` (5%, 0.2 dB) to be kept; the first that does not ends the walk,
 so a smooth frame pays for SS and the hybrid only, never for TV.
 
-Measured (400x300 Cycles renders, 20/50/80% LPS of converged renders and 25% of
-32-spp ones, display PSNR): within 0.3 dB of the better of SS and TV on 21 of
-24 cases; it misses the path-traced room at 20% by 1.0 dB (the held-out error
-prefers ``hybrid`` there) and from 32-spp samples by 0.2 dB.
+Measured (``benchmarks/recovery.py``: five 400x300 Cycles renders, 20/50/80%
+LPS of converged renders and 25% of 32-spp ones, display PSNR): within 0.3 dB
+of the better of SS and TV on 17 of 20 cases (SS alone: 11); it misses the
+path-traced room at 20% by 1.33 dB and from 32-spp samples by 0.45 dB (the
+held-out error prefers ``hybrid`` there) and the texture at 20% by 0.32 dB.
+At 1920x1080 on a Cycles volume 2.78 s (it keeps SS, 2.10 s alone).
 """
 
 from __future__ import annotations
