@@ -37,7 +37,7 @@ import paper_scenes  # noqa: E402
 
 #: (scene, width, height, budgets, reference samples)
 FULL = [
-    ("smooth volume", 960, 540, (0.25, 0.5, 2, 4, 8, 16), 256),
+    ("smooth volume", 960, 540, (0.25, 0.5, 2, 4, 8, 16, 32, 64), 256),
     ("smooth volume", 1920, 1080, (2, 4, 8), 128),
     ("hard-edged", 960, 540, (4, 16), 512),
     ("path traced", 960, 540, (16, 64), 1024),
@@ -165,25 +165,32 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="one small volume at one budget (CI)")
     parser.add_argument("--out", type=Path, help="folder for the table, the JSON and the plot")
-    parser.add_argument("--only", metavar="WxH", help="run only the scenes of this size; the other rows of an "
-                        "earlier run's JSON in the output folder are kept")
+    parser.add_argument("--only", metavar="WxH", help="run only the scenes of this size")
+    parser.add_argument("--scene", help="run only this scene (of paper_scenes)")
+    parser.add_argument("--budgets", help="run only these budgets, comma-separated (e.g. 32,64)")
+    # with any of the three, the rows of an earlier run's JSON in the output folder that are not rerun are kept
     args = parser.parse_args(argv)
     out = args.out or Path("bench_out/equal-time" if args.quick else "docs/evaluation")
     out.mkdir(parents=True, exist_ok=True)
     cache = Path("bench_out/renders")
     cache.mkdir(parents=True, exist_ok=True)
     scenes = QUICK if args.quick else FULL
+    selected = [s for s in scenes if (not args.only or f"{s[1]}x{s[2]}" == args.only)
+                and (not args.scene or s[0] == args.scene)]
+    if args.budgets:
+        budgets = tuple(float(b) if "." in b else int(b) for b in args.budgets.split(","))
+        selected = [(name, w, h, budgets, spp) for name, w, h, _, spp in selected]
+    if not selected:
+        parser.error("no scene of the benchmark matches --only / --scene")
+    fresh = run(selected, cache, lambda text: print(text, flush=True))
     earlier = []
-    if args.only:
-        selected = [s for s in scenes if f"{s[1]}x{s[2]}" == args.only]
-        if (out / "equal_time.json").exists():
-            earlier = [r for r in json.loads((out / "equal_time.json").read_text())["rows"]
-                       if r["size"] != args.only]
-    else:
-        selected = scenes
-    rows = earlier + run(selected, cache, lambda text: print(text, flush=True))
+    if (args.only or args.scene or args.budgets) and (out / "equal_time.json").exists():
+        rerun = {(r["scene"], r["size"], r["budget"]) for r in fresh}
+        earlier = [r for r in json.loads((out / "equal_time.json").read_text())["rows"]
+                   if (r["scene"], r["size"], r["budget"]) not in rerun]
+    rows = earlier + fresh
     order = {(name, f"{w}x{h}"): i for i, (name, w, h, _, _) in enumerate(scenes)}
-    rows.sort(key=lambda r: order.get((r["scene"], r["size"]), len(order)))
+    rows.sort(key=lambda r: (order.get((r["scene"], r["size"]), len(order)), r["budget"]))
     ratios = against_b(rows)
     text = markdown(rows, ratios, scenes)
     (out / "equal_time.md").write_text(text)
