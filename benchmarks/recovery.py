@@ -186,9 +186,9 @@ def tv_steps_against_pdhg(data, mask, steps=50):
             f"{whole / steps:.3f} s ({blocks / whole:.2f} of its time).")
 
 
-#: the Cycles table's columns: (name, recovery of (sparse, mask))
 #: what auto chose, case by case (its column shows it)
 AUTO_CHOICES = []
+#: the Cycles table's columns: (name, recovery of (sparse, mask))
 CYCLES_COLUMNS = [
     ("ss linear", lambda sparse, mask: solvers.recover(sparse, mask, "ss", perceptual=False)),
     ("ss lam 1e-2", lambda sparse, mask: solvers.recover(sparse, mask, "ss", lam=1e-2)),

@@ -19,7 +19,7 @@ DISTRIBUTION_ITEMS = [
 #: 0.1 dB ahead of the best of the others; it stays in the library and `cvr recover --method tgv`
 METHOD_ITEMS = [
     ("auto", "Automatic", "Spline, Spline + TV or TV, whichever predicts held-out samples of the frame best: "
-     "the spline on volumes, TV on hard edges; a few seconds more per HD frame, tens of seconds where TV wins"),
+     "the spline on volumes (under a second more per HD frame), TV on hard edges (TV's 10-40 s per HD frame)"),
     ("ss", "Spline (SS)", "Variational spline: best on smooth images such as volumes, and fast"),
     ("hybrid", "Spline + TV", "The spline where the image is smooth, a total-variation fill at edges: best on "
      "surfaces and path-traced light, a few seconds per HD frame"),
