@@ -135,6 +135,9 @@ def command_recover(args) -> None:
         raise CommandError("with --mask or --scale give one image and -o OUT")
     args.method = args.method or "auto"
     options = _method_options(args)
+    chosen = []
+    if args.method == "auto":
+        options["report"] = lambda method, errors: chosen.append(method)
     source = args.input[0]
     values, names, _ = image_io.read_image(source)
     start = time.perf_counter()
@@ -148,7 +151,8 @@ def command_recover(args) -> None:
         recovered = solvers.recover(values, mask, args.method, **options)
     seconds = time.perf_counter() - start
     image_io.write_image(args.output, recovered, names)
-    print(f"{args.output}: recovered with {args.method} in {seconds:.2f} s")
+    method = f"auto ({chosen[0]})" if chosen else args.method  # a constant image is filled, nothing chosen
+    print(f"{args.output}: recovered with {method} in {seconds:.2f} s")
 
 
 def command_recover_sparse(args) -> None:

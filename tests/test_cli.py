@@ -47,9 +47,10 @@ def test_mask_recover_eval(scene, volume):
         result = cvr("recover", sparse, "--mask", mask_path, "-o", folder / "weighted.exr", "--lam", weight)
         assert result.returncode == 0, result.stderr
         options = {} if weight == "auto" else {"lam": 0.01}
-        np.testing.assert_allclose(image_io.read_image(folder / "weighted.exr")[0],
-                                   solvers.recover(np.where(mask[..., None], volume, 0), mask, "ss", **options),
+        np.testing.assert_allclose(image_io.read_image(folder / "weighted.exr")[0],  # the default method: auto
+                                   solvers.recover(np.where(mask[..., None], volume, 0), mask, **options),
                                    atol=1e-6)
+        assert "recovered with auto (ss)" in result.stdout  # what it chose: the spline, on a smooth volume
     result = cvr("eval", reference, out, "--error-image", folder / "err.png")
     assert result.returncode == 0, result.stderr
     scores = json.loads(result.stdout)
