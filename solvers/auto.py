@@ -56,36 +56,27 @@ def windows(shape, tile: int, tiles: int) -> list[tuple[slice, slice]]:
     return [(slice(y, y + tile_h), slice(x, x + tile_w)) for y in rows for x in columns][:tiles]
 
 
-def held_out_errors(values, mask, *, candidates=CANDIDATES, held_fraction: float = 0.1, tile: int = 192,
-                    tiles: int = 4, seed: int = 0, options: dict | None = None,
-                    callback=None) -> dict[str, float] | None:
-    """Mean squared error of each candidate at the held-out pixels (see the module docstring).
+def held_out_error(method: str, values, mask, held, boxes, *, options: dict | None = None,
+                   callback=None) -> float | None:
+    """Mean squared error of ``method`` at the ``held`` pixels, recovered from the others, over ``boxes``.
 
-    ``options`` maps a candidate to its keyword options; ``callback()`` is called
-    after each candidate's recovery of each window; returning True stops the
-    scoring, and None is returned.
+    ``callback()`` is called after each window; returning True stops the scoring, and None is returned.
     """
     from .recover import METHODS  # the registry imports this module
 
-    values = np.asarray(values, dtype=np.float32)
-    mask = np.asarray(mask, dtype=bool)
-    held = mask & (np.random.default_rng(seed).random(mask.shape) < held_fraction)
-    sums = dict.fromkeys(candidates, 0.0)
-    counted = 0
-    for window in windows(mask.shape, tile, tiles):
+    total, counted = 0.0, 0
+    for window in boxes:
         window_held = held[window]
         kept = mask[window] & ~window_held
         if not window_held.any() or not kept.any():
             continue
         target = values[(slice(None),) + window]
-        for name in candidates:
-            recovered = METHODS[name](target, kept, **(options or {}).get(name, {}))
-            difference = (recovered - target)[:, window_held]
-            sums[name] += float(np.einsum("cn,cn->", difference, difference, dtype=np.float64))
-            if callback is not None and callback():
-                return None
+        difference = (METHODS[method](target, kept, **(options or {})) - target)[:, window_held]
+        total += float(np.einsum("cn,cn->", difference, difference, dtype=np.float64))
         counted += int(window_held.sum())
-    return {name: sums[name] / max(counted, 1) for name in candidates}
+        if callback is not None and callback():
+            return None
+    return total / max(counted, 1)
 
 
 def choose_method(score, candidates=CANDIDATES, tie: float = 0.05) -> tuple[str, dict[str, float]]:
@@ -168,11 +159,12 @@ def auto_recover(
         lam = noise.gcv_lambda(values, mask, workers=workers)
     options = {"ss": {"lam": lam, "workers": workers}, "hybrid": {"workers": workers}}
 
+    held = mask & (np.random.default_rng(seed).random(mask.shape) < held_fraction)
+    boxes = windows(mask.shape, tile, tiles)
+
     def score(name):
-        errors = held_out_errors(values, mask, candidates=(name,), held_fraction=held_fraction, tile=tile,
-                                 tiles=tiles, seed=seed, options=options,
-                                 callback=None if callback is None else lambda: callback(0))
-        return None if errors is None else errors[name]
+        return held_out_error(name, values, mask, held, boxes, options=options.get(name),
+                              callback=None if callback is None else lambda: callback(0))
 
     # stopped while scoring: the cheapest candidate, which the same callback will stop in turn
     method, errors = choose_method(score, candidates, tie)

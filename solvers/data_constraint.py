@@ -39,8 +39,9 @@ def projector(data: np.ndarray, mask: np.ndarray, eps: float):
         residual = np.where(mask, x - data, 0)
         norms = np.sqrt(np.einsum("chw,chw->c", residual, residual, dtype=np.float64)).reshape(-1, 1, 1)
         shrink = np.minimum(1.0, radius / np.maximum(norms, 1e-30)).astype(x.dtype)
-        out = x.copy() if out is None else out
-        if out is not x:
+        if out is None:
+            out = x.copy()
+        elif out is not x:
             np.copyto(out, x)
         np.copyto(out, data + shrink * residual, where=mask)
         return out

@@ -31,6 +31,7 @@ import numpy as np
 from . import data_constraint, linops
 from .pdhg import pdhg
 from .ss import ss_recover
+from .tv import project_dual_ball
 
 # E w is stored as (e_xx, e_yy, sqrt(2) e_xy), so that its Euclidean norm is the
 # Frobenius norm of the symmetric tensor and PDHG can pair it plainly.
@@ -44,14 +45,6 @@ def _sym_grad(w):
 def _sym_grad_adjoint(q):
     # linops.sym_grad_adjoint(e) is E^T diag(1, 1, 2) e, and diag(1, 1, sqrt 2) = diag(1, 1, 2) / _OFF_DIAGONAL
     return linops.sym_grad_adjoint(q / _OFF_DIAGONAL)
-
-
-def _project_coupled(v: np.ndarray, radius: float) -> np.ndarray:
-    """Project ``v`` (``(K, C, H, W)``) in place onto the colour-coupled ball of ``radius``."""
-    magnitude = np.sqrt(np.einsum("kchw,kchw->hw", v, v))
-    magnitude *= 1.0 / radius
-    np.maximum(magnitude, 1.0, out=magnitude)
-    return np.divide(v, magnitude, out=v)
 
 
 def tgv_recover(
@@ -127,7 +120,8 @@ def tgv_recover(
         if huber > 0:
             # conjugate of the Huber function: a ball plus a quadratic term
             qq *= 1.0 / (1.0 + sigma * huber / alpha0)
-        return _project_coupled(pp, alpha1), _project_coupled(qq, alpha0)
+        return (project_dual_ball(pp, "isotropic", alpha1, out=pp),
+                project_dual_ball(qq, "isotropic", alpha0, out=qq))
 
     (x, _), _, _ = pdhg(
         (x, w), (p, q),
