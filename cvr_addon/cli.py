@@ -231,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     mask.add_argument("--fraction", type=_fraction, required=True, help="fraction of pixels kept, in (0, 1]")
     mask.add_argument("--distribution", choices=DISTRIBUTIONS, default="lps",
                       help="lps (progressive low discrepancy, default), random, poisson (blue noise), "
-                      "grid (1/k^2 lattice)")
+                      "grid (lattices: m of every k x k block, e.g. 1/4, 1/2, 3/4, 1/9)")
     mask.add_argument("--seed", type=int, default=0, help="random/poisson seed; LPS ordering offset")
     mask.add_argument("-o", "--output", required=True, type=Path, help="mask image to write (PNG)")
     mask.set_defaults(run=command_mask)

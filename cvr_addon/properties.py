@@ -13,7 +13,7 @@ DISTRIBUTION_ITEMS = [
     ("lps", "Low Discrepancy", "Anderson's linear pixel shuffle: evenly spread and progressive"),
     ("random", "Random", "Uniformly random pixels (seeded)"),
     ("poisson", "Poisson Disk", "Blue-noise pixels, no two close together"),
-    ("grid", "Grid", "A regular lattice, one pixel per k x k block (fraction 1/k^2)"),
+    ("grid", "Grid", "Regular lattices: m pixels of every k x k block (fraction m/k^2: 1/4, 1/2, 3/4, 1/9, ...)"),
 ]
 #: TGV is left out: minutes per HD frame (373 s at 1080p) and, in benchmarks/recovery.py, never more than
 #: 0.1 dB ahead of the best of the others; it stays in the library and `cvr recover --method tgv`
@@ -30,7 +30,7 @@ METHOD_ITEMS = [
 DENOISE_ITEMS = [
     ("auto", "Automatic", "On for volume scenes (measured: a denoised full render's quality in less time), off "
      "for surfaces; the panel says why"),
-    ("on", "On", "Render a lattice (grid, 1/k^2 of the pixels), denoise it at its resolution, then recover"),
+    ("on", "On", "Render lattices (grid: 1/4, 1/2, 3/4, 1/9, ... of the pixels), denoise each at its resolution, then recover"),
     ("off", "Off", "Recover the samples as rendered"),
 ]
 BACKEND_ITEMS = [

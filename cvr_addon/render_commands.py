@@ -200,7 +200,7 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
     render.add_argument("--distribution", choices=DISTRIBUTIONS, default=None,
                         help="pixel distribution (default lps; grid where the samples are denoised)")
     render.add_argument("--denoise", choices=DENOISE_MODES, default="auto",
-                        help="denoise the samples on a lattice (grid, 1/k^2 of the pixels) before recovering them: "
+                        help="denoise the samples on lattices (grid, m/k^2 of the pixels) before recovering them: "
                         "auto (default: on for volume scenes, where it wins at equal time; the reason is "
                         "printed), on, off")
     render.add_argument("--seed", type=int, default=0, help="random/poisson seed; LPS ordering offset")

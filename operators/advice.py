@@ -13,7 +13,7 @@ reason says what to do instead.
 
 from __future__ import annotations
 
-from ..solvers.masks import grid_factor_for_fraction
+from ..solvers.masks import lattice_for_fraction
 from .sparse import frame_shape
 
 DENOISE_MODES = ("auto", "on", "off")
@@ -51,9 +51,10 @@ def is_volume_scene(scene) -> bool:
 
 
 def lattice_factor(fraction: float) -> int | None:
-    """``k`` where ``fraction`` is ``1/k^2`` with ``k >= 2``, else None."""
+    """``k`` where ``fraction`` is ``m/k^2`` (one or a union of shifted ``k x k`` lattices), ``k >= 2``, else
+    None."""
     try:
-        factor = grid_factor_for_fraction(fraction)
+        factor = lattice_for_fraction(fraction).factor
     except ValueError:
         return None
     return factor if factor >= 2 else None
@@ -79,7 +80,7 @@ def choose_denoise(scene, mode: str, *, fraction: float, backend: str = "auto", 
         return False, f"the {backend} back-end was asked for; denoising renders with the grid back-end"
     factor = lattice_factor(fraction)
     if factor is None:
-        return False, f"{fraction:g} of the pixels is no lattice (1/4, 1/9, 1/16, ...)"
+        return False, f"{fraction:g} of the pixels is no union of lattices (1/4, 1/2, 3/4, 1/9, 2/9, ...)"
     h, w = frame_shape(scene)
     if h % factor or w % factor:
         return False, f"the frame ({w}x{h}) does not divide into {factor}x{factor} blocks for a lattice"

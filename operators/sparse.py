@@ -170,7 +170,7 @@ def _split_denoising_passes(scene, values, channels):
             [channels[i] for i in undenoised])
 
 
-def _render(scene, indices, shape, backend: str, lattice_factor, samples, report, denoise=False):
+def _render(scene, indices, shape, backend: str, lattice, samples, report, denoise=False):
     if report:
         report(f"rendering {len(indices)} of {shape[0] * shape[1]} pixels ({backend} back-end)")
     with render_copy(scene) as setup:
@@ -184,16 +184,33 @@ def _render(scene, indices, shape, backend: str, lattice_factor, samples, report
             elif hasattr(scene, "eevee"):
                 setup.scene.eevee.taa_render_samples = int(samples)
         if backend == "camera":
-            # a lattice's mapping is computed in the shader: measured 6% faster than the texture
-            lattice = (lattice_factor, grid_backend.lattice_offset(lattice_factor)) if lattice_factor else None
-            return camera_backend.render_pixels(setup, indices, shape, lattice=lattice)
+            # a single lattice's mapping is computed in the shader: measured 6% faster than the texture
+            single = lattice is not None and len(lattice.offsets) == 1
+            computed = (lattice.factor, grid_backend.lattice_offset(lattice.factor)) if single else None
+            return camera_backend.render_pixels(setup, indices, shape, lattice=computed)
         if backend == "grid":
-            return grid_backend.render_pixels(setup, indices, shape, factor=lattice_factor, denoise=denoise)
+            return grid_backend.render_pixels(setup, indices, shape, factor=lattice.factor, offsets=lattice.offsets,
+                                              denoise=denoise, report=report)
         return mask_backend.render_pixels(setup, indices, shape)
 
 
+def _lattice_of(mask) -> masks.Lattice | None:
+    """The (union of shifted) lattice(s) ``mask`` is, if it is one."""
+    h, w = mask.shape
+    factor = int(round(np.sqrt(h * w / max(int(mask.sum()), 1))))
+    if factor > 1 and np.array_equal(mask, masks.grid_mask(mask.shape, factor)):
+        return masks.Lattice(factor, ((grid_backend.lattice_offset(factor),) * 2,))
+    rows, cols = np.nonzero(mask)
+    for factor in range(2, masks.MAX_LATTICE_FACTOR + 1):
+        present = set(zip((rows % factor).tolist(), (cols % factor).tolist()))
+        if len(present) < factor**2 and np.array_equal(mask, masks.lattice_mask(mask.shape, factor, present)):
+            centre = (grid_backend.lattice_offset(factor),) * 2
+            return masks.Lattice(factor, tuple(sorted(present, key=lambda cell: cell != centre)))
+    return None
+
+
 def _selection(shape, fraction, distribution, seed, mask, order):
-    """``(indices in render order, ordering or None, lattice factor or None)``."""
+    """``(indices in render order, ordering or None, masks.Lattice or None)``."""
     h, w = shape
     if mask is not None:
         mask = np.asarray(mask, dtype=bool)
@@ -202,9 +219,7 @@ def _selection(shape, fraction, distribution, seed, mask, order):
         indices = np.flatnonzero(mask.ravel())
         if len(indices) == 0:
             raise SparseRenderError("the mask selects no pixels")
-        factor = int(round(np.sqrt(h * w / max(len(indices), 1))))
-        lattice = factor if factor > 1 and np.array_equal(mask, masks.grid_mask(shape, factor)) else None
-        return indices, None, lattice
+        return indices, None, _lattice_of(mask)
     if fraction is None:
         raise SparseRenderError("give a fraction of pixels, a mask or an ordering")
     if not 0.0 < fraction <= 1.0:
@@ -221,7 +236,7 @@ def _selection(shape, fraction, distribution, seed, mask, order):
         chosen = solvers.make_mask(shape, fraction, distribution, seed=seed)
     except ValueError as error:
         raise SparseRenderError(str(error)) from None
-    lattice = masks.grid_factor_for_fraction(fraction) if distribution == "grid" else None
+    lattice = masks.lattice_for_fraction(fraction) if distribution == "grid" else None
     return np.flatnonzero(chosen.ravel()), None, lattice
 
 
@@ -273,7 +288,7 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
     indices, ordering, lattice = _selection(shape, fraction, distribution, seed, mask, order)
     if denoise:
         _check_denoise(scene, lattice, backend)
-    chosen, notes = choose_backend(scene, backend, lattice, shape, report=report)
+    chosen, notes = choose_backend(scene, backend, lattice.factor if lattice else None, shape, report=report)
     for note in notes:
         if report:
             report(note)
@@ -299,7 +314,7 @@ def _scatter(values, indices, shape) -> np.ndarray:
 def _check_denoise(scene, lattice, backend: str) -> None:
     if lattice is None:
         raise SparseRenderError("denoising the samples needs them on a lattice: distribution 'grid' "
-                                "(fraction 1/4, 1/9, 1/16, ...)")
+                                "(fraction 1/4, 1/2, 3/4, 1/9, 2/9, ...)")
     if scene.render.engine != "CYCLES":
         raise SparseRenderError(f"denoising the samples needs Cycles, the scene renders with {scene.render.engine}")
     if backend not in ("auto", "grid"):

@@ -2,7 +2,7 @@
 
 Every function returns a boolean ``(H, W)`` mask with exactly the requested
 number of ``True`` pixels, ``M = round(fraction * N)`` (at least one), except
-:func:`grid_mask`, whose count is fixed by the lattice.
+:func:`grid_mask` and :func:`lattice_mask`, whose count is fixed by the lattice.
 
 - :func:`random_mask` -- M distinct pixels drawn uniformly (seeded).
 - :func:`lps_order` / :func:`lps_mask` -- Anderson's linear pixel shuffle: a
@@ -12,9 +12,15 @@ number of ``True`` pixels, ``M = round(fraction * N)`` (at least one), except
 - :func:`poisson_mask` -- blue noise (Poisson disk), very even, not progressive.
 - :func:`grid_mask` -- a regular lattice, one pixel per ``factor x factor`` block,
   the layout of an upscaled low-resolution frame.
+- :func:`lattice_mask` -- a union of shifted copies of that lattice (``m`` of the
+  ``factor^2`` pixels of every block: 1/2 and 3/4 with ``factor = 2``, 2/9, ...):
+  each copy is a proper low-resolution image, which a denoiser can work on.
 """
 
 from __future__ import annotations
+
+from fractions import Fraction
+from typing import NamedTuple
 
 import numpy as np
 from scipy import ndimage
@@ -226,8 +232,74 @@ def grid_factor_for_fraction(fraction: float, *, tolerance: float = 0.02) -> int
     k = max(1, int(round(1.0 / np.sqrt(fraction))))
     if abs(1.0 / k ** 2 - fraction) > tolerance * fraction:
         options = ", ".join(f"{1 / j ** 2:.4g} (factor {j})" for j in range(1, 5))
-        raise ValueError(f"a grid keeps 1/k^2 of the pixels; {fraction} is none of {options}, ...")
+        raise ValueError(f"a single lattice keeps 1/k^2 of the pixels; {fraction} is none of {options}, ...")
     return k
+
+
+class Lattice(NamedTuple):
+    """``m`` of the ``factor^2`` pixel positions of every ``factor x factor`` block.
+
+    ``offsets`` are ``(row, column)`` positions inside the block, the first the
+    centred one of :func:`grid_mask`.
+    """
+
+    factor: int
+    offsets: tuple
+
+    @property
+    def fraction(self) -> float:
+        return len(self.offsets) / self.factor ** 2
+
+
+#: the largest lattice factor a grid fraction is made of (each shifted lattice is one low-resolution render)
+MAX_LATTICE_FACTOR = 4
+
+
+def lattice_offsets(factor: int, count: int) -> tuple:
+    """``count`` positions in a ``factor x factor`` block, spread out: the centred one of
+    :func:`grid_mask` first, then each time the one farthest (on the torus the lattice tiles) from those
+    chosen, so the union stays as even as it can (1/2 with ``factor = 2``: a quincunx)."""
+    factor, count = int(factor), int(count)
+    if factor < 1 or not 1 <= count <= factor ** 2:
+        raise ValueError(f"a {factor}x{factor} block has 1 to {factor ** 2} positions, not {count}")
+    centre = (factor - 1) // 2
+    chosen = [(centre, centre)]
+    cells = [(r, c) for r in range(factor) for c in range(factor)]
+
+    def torus_distance(a, b):
+        dr, dc = abs(a[0] - b[0]), abs(a[1] - b[1])
+        return min(dr, factor - dr) ** 2 + min(dc, factor - dc) ** 2
+
+    while len(chosen) < count:
+        free = [cell for cell in cells if cell not in chosen]
+        chosen.append(max(free, key=lambda cell: min(torus_distance(cell, other) for other in chosen)))
+    return tuple(chosen)
+
+
+def lattice_for_fraction(fraction: float, *, tolerance: float = 0.02) -> Lattice:
+    """The union of shifted lattices that keeps ``fraction`` of the pixels: ``m / k^2`` with the smallest
+    ``k`` (up to :data:`MAX_LATTICE_FACTOR`) within ``tolerance`` (relative)."""
+    fraction = float(fraction)
+    if not (0.0 < fraction <= 1.0):
+        raise ValueError(f"fraction must be in (0, 1], got {fraction}")
+    for k in range(1, MAX_LATTICE_FACTOR + 1):
+        m = int(round(fraction * k * k))
+        if m >= 1 and abs(m / k ** 2 - fraction) <= tolerance * fraction:
+            return Lattice(k, lattice_offsets(k, m))
+    options = sorted({Fraction(m, k * k) for k in range(2, 4) for m in range(1, k * k)}, reverse=True)
+    raise ValueError(f"a grid keeps m/k^2 of the pixels (k up to {MAX_LATTICE_FACTOR}); {fraction} is none of "
+                     f"{', '.join(map(str, options))}, ... (m/16)")
+
+
+def lattice_mask(shape, factor: int, offsets) -> np.ndarray:
+    """The pixels at ``offsets`` (``(row, column)`` in each ``factor x factor`` block) of every block."""
+    h, w = _check_shape(shape)
+    mask = np.zeros((h, w), dtype=bool)
+    for row, col in offsets:
+        if not (0 <= row < factor and 0 <= col < factor):
+            raise ValueError(f"offset {(row, col)} is outside a {factor}x{factor} block")
+        mask[row::factor, col::factor] = True
+    return mask
 
 
 def make_mask(shape, fraction: float, distribution: str = "lps", *, seed: int = 0) -> np.ndarray:
@@ -239,5 +311,8 @@ def make_mask(shape, fraction: float, distribution: str = "lps", *, seed: int = 
     if distribution == "poisson":
         return poisson_mask(shape, fraction, seed=seed)
     if distribution == "grid":
-        return grid_mask(shape, grid_factor_for_fraction(fraction))
+        lattice = lattice_for_fraction(fraction)
+        if len(lattice.offsets) == 1:
+            return grid_mask(shape, lattice.factor)  # also on frames the factor does not divide
+        return lattice_mask(shape, *lattice)
     raise ValueError(f"unknown distribution {distribution!r}; choose one of {', '.join(DISTRIBUTIONS)}")

@@ -61,6 +61,37 @@ def test_the_sparse_file_keeps_the_undenoised_samples_apart(volume_renders, tmp_
     assert np.array_equal(read.undenoised, denoised.undenoised)
 
 
+def test_a_union_of_shifted_lattices_is_denoised_lattice_by_lattice(volume_renders):
+    scene, _, _, reference = volume_renders
+    plain = operators.render_sparse(scene, 0.5, distribution="grid")
+    denoised = operators.render_sparse(scene, 0.5, distribution="grid", denoise=True)
+    assert denoised.backend == "grid"
+    assert np.array_equal(denoised.mask, solvers.make_mask(plain.shape, 0.5, "grid"))
+    m = denoised.mask
+    rgb = lambda render: solvers.combined_rgb(render.pixels, render.channels)[m]  # noqa: E731
+    before = solvers.display_psnr(reference[m], rgb(plain))
+    after = solvers.display_psnr(reference[m], rgb(denoised))
+    print(f"two shifted lattices at 2 spp: {before:.2f} dB display as rendered, {after:.2f} dB denoised")
+    assert after > before + 1.5
+    combined = operators.combined_channels(plain.channels)
+    assert np.abs(denoised.undenoised - plain.pixels[..., combined]).max() < 1e-4  # the same samples
+
+
+def test_each_shifted_lattice_has_its_own_noise():
+    scene = demo_scene.build_demo_scene(width=192, height=108, samples=2)
+    renders = []
+    for seed in (0, 7):
+        scene.cycles.seed = seed
+        render = operators.render_sparse(scene, 0.5, distribution="grid")
+        renders.append(solvers.combined_rgb(render.pixels, render.channels))
+    noise = renders[0] - renders[1]  # the two renders' noise, per pixel
+    first, second = noise[0::2, 0::2].ravel(), noise[1::2, 1::2].ravel()  # the quincunx's two lattices
+    correlation = np.corrcoef(first, second)[0, 1]
+    print(f"noise correlation between the two lattices: {correlation:.3f}")
+    # measured 0.01 on the 960x540 volume; 0.93 (and 1.7 dB lost) when both took the scene's seed
+    assert abs(correlation) < 0.3
+
+
 def test_a_layer_storing_its_denoising_passes_keeps_them():
     scene = demo_scene.build_demo_scene(width=32, height=18, samples=2)
     scene.view_layers[0].cycles.denoising_store_passes = True
@@ -82,8 +113,9 @@ def test_auto_denoises_volumes_and_says_why_not_elsewhere():
     scene = demo_scene.build_demo_scene(width=32, height=18, samples=2)
     assert advice.is_volume_scene(scene)
     assert advice.choose_denoise(scene, "auto", fraction=0.25) == (True, advice.ON_VOLUMES)
+    assert advice.choose_denoise(scene, "auto", fraction=0.5) == (True, advice.ON_VOLUMES)  # two lattices
     assert advice.choose_denoise(scene, "off", fraction=0.25) == (False, "off")
-    assert advice.choose_denoise(scene, "auto", fraction=0.3)[1].startswith("0.3 of the pixels is no lattice")
+    assert advice.choose_denoise(scene, "auto", fraction=0.3)[1].startswith("0.3 of the pixels is no union of lattices")
     assert "random distribution was asked" in advice.choose_denoise(scene, "auto", fraction=0.25,
                                                                      distribution="random")[1]
     assert advice.choose_denoise(scene, "auto", fraction=0.25, backend="camera")[0] is False

@@ -61,6 +61,35 @@ def test_grid_mask_is_the_lattice():
         masks.grid_factor_for_fraction(0.2)
 
 
+@pytest.mark.parametrize("fraction, factor, count", [(1 / 4, 2, 1), (1 / 2, 2, 2), (3 / 4, 2, 3), (1 / 9, 3, 1),
+                                                     (2 / 9, 3, 2), (1 / 3, 3, 3), (1 / 8, 4, 2), (1.0, 1, 1)])
+def test_grid_fractions_are_unions_of_shifted_lattices(fraction, factor, count):
+    lattice = masks.lattice_for_fraction(fraction)
+    assert (lattice.factor, len(lattice.offsets)) == (factor, count)
+    assert lattice.offsets[0] == ((factor - 1) // 2,) * 2  # the single lattice's position comes first
+    shape = (6 * factor, 5 * factor)
+    mask = masks.make_mask(shape, fraction, "grid")
+    assert mask.sum() == round(fraction * mask.size)
+    # every lattice of the union is a full low-resolution image: each block holds the same positions
+    blocks = mask.reshape(6, factor, 5, factor).transpose(0, 2, 1, 3)
+    assert (blocks == blocks[0, 0]).all()
+    if count == 1:
+        assert np.array_equal(mask, masks.grid_mask(shape, factor))
+
+
+def test_shifted_lattices_spread_out():
+    # half of a 2x2 block: the quincunx, not two neighbours in a row
+    assert set(masks.lattice_offsets(2, 2)) == {(0, 0), (1, 1)}
+    # every count keeps the positions distinct, and more positions never drop one chosen before
+    for count in range(1, 10):
+        offsets = masks.lattice_offsets(3, count)
+        assert len(set(offsets)) == count and offsets[: count - 1] == masks.lattice_offsets(3, max(count - 1, 1))[: count - 1]
+    with pytest.raises(ValueError, match="m/k"):
+        masks.lattice_for_fraction(0.2)
+    with pytest.raises(ValueError, match="positions"):
+        masks.lattice_offsets(2, 5)
+
+
 @pytest.mark.parametrize("bad", [0.0, -0.1, 1.5, float("nan")])
 def test_bad_fractions(bad):
     with pytest.raises(ValueError, match="fraction"):

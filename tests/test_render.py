@@ -161,6 +161,25 @@ def test_grid_backend_renders_the_lattice_pixels(scene, factor):
     assert_matches_full(scene, sparse)
 
 
+@pytest.mark.parametrize("fraction, factor, renders", [(1 / 2, 2, 2), (3 / 4, 2, 3), (2 / 9, 3, 2)])
+def test_grid_backend_renders_a_union_of_shifted_lattices(scene, fraction, factor, renders, render_sizes):
+    scene.cycles.pixel_filter_type = "BLACKMAN_HARRIS"  # a box cannot be narrowed exactly (grid_backend)
+    scene.cycles.filter_width = 1.5
+    scene.cycles.samples = 32
+    scene.render.resolution_x, scene.render.resolution_y = 48, 36
+    lines = []
+    sparse = operators.render_sparse(scene, fraction, distribution="grid", report=lines.append)
+    assert sparse.backend == "grid"
+    assert render_sizes == [(48 // factor, 36 // factor)] * renders  # one low-resolution render per lattice
+    assert f"rendering lattice {renders} of {renders}" in lines
+    assert np.array_equal(sparse.mask, masks.make_mask(sparse.shape, fraction, "grid"))
+    assert sparse.count == round(fraction * 48 * 36)
+    assert_matches_full(scene, sparse)
+    # a mask that is such a union renders the same way
+    again = operators.render_sparse(scene, mask=sparse.mask, backend="grid")
+    assert np.array_equal(again.mask, sparse.mask)
+
+
 @pytest.mark.parametrize("size", [(48, 36), (47, 35)])
 def test_camera_backend_on_a_lattice_computes_its_mapping(scene, size, render_sizes, monkeypatch):
     scene.render.resolution_x, scene.render.resolution_y = size
