@@ -90,7 +90,7 @@ def command_render(args, method_options: dict) -> None:
     if fraction is None:  # with --scale K: the lattice of a render at the scene's resolution
         fraction, distribution = operators.upscale_lattice(args.scale) if args.scale > 1 else (0.25, distribution)
     denoise, why = choose_denoise(scene, args.denoise, fraction=fraction, backend=args.backend, scale=args.scale,
-                                  distribution=args.distribution)
+                                  distribution=args.distribution, samples=args.samples)
     if denoise:
         distribution = "grid"
     print(f"denoise the samples: {'on' if denoise else 'off'} ({why})", flush=True)

@@ -50,20 +50,25 @@ def is_volume_scene(scene) -> bool:
     return seen
 
 
-def lattice_factor(fraction: float) -> int | None:
-    """``k`` where ``fraction`` is ``m/k^2`` (one or a union of shifted ``k x k`` lattices), ``k >= 2``, else
-    None."""
+#: samples per pixel up to which two or more shifted lattices gain from denoising, each at its resolution
+#: (benchmarks/lattices.py, the 960x540 volume at 50%: +2.3 dB display over LPS as rendered at 8 spp, +0.3 at
+#: 32, -0.6 at 128, where the lattices as rendered are 0.6 dB ahead of their denoised selves)
+UNION_DENOISE_SAMPLES = 32
+
+
+def lattice_of(fraction: float):
+    """The ``solvers.masks.Lattice`` (``k >= 2``) that keeps ``fraction`` of the pixels, or None."""
     try:
-        factor = lattice_for_fraction(fraction).factor
+        lattice = lattice_for_fraction(fraction)
     except ValueError:
         return None
-    return factor if factor >= 2 else None
+    return lattice if lattice.factor >= 2 else None
 
 
 def choose_denoise(scene, mode: str, *, fraction: float, backend: str = "auto", scale: int = 1,
-                   distribution: str | None = None) -> tuple[bool, str]:
+                   distribution: str | None = None, samples: int | None = None) -> tuple[bool, str]:
     """``(denoise the samples?, why)`` for ``mode`` (``auto``, ``on`` or ``off``); ``distribution``: the one
-    asked for, if any (``auto`` keeps any but the grid as asked)."""
+    asked for, if any (``auto`` keeps any but the grid as asked); ``samples``: per pixel, if not the scene's."""
     if mode not in DENOISE_MODES:
         raise ValueError(f"unknown denoise mode {mode!r}; choose one of {', '.join(DENOISE_MODES)}")
     if mode == "on":
@@ -78,12 +83,18 @@ def choose_denoise(scene, mode: str, *, fraction: float, backend: str = "auto", 
         return False, "upscaling renders its own lattice"
     if backend not in ("auto", "grid"):
         return False, f"the {backend} back-end was asked for; denoising renders with the grid back-end"
-    factor = lattice_factor(fraction)
-    if factor is None:
+    lattice = lattice_of(fraction)
+    if lattice is None:
         return False, f"{fraction:g} of the pixels is no union of lattices (1/4, 1/2, 3/4, 1/9, 2/9, ...)"
+    factor = lattice.factor
     h, w = frame_shape(scene)
     if h % factor or w % factor:
         return False, f"the frame ({w}x{h}) does not divide into {factor}x{factor} blocks for a lattice"
     if not is_volume_scene(scene):
         return False, ON_SURFACES
+    samples = scene.cycles.samples if samples is None else samples
+    if len(lattice.offsets) > 1 and samples > UNION_DENOISE_SAMPLES:
+        return False, (f"{len(lattice.offsets)} shifted lattices at {samples} samples: above "
+                       f"{UNION_DENOISE_SAMPLES} samples such lattices were measured no better denoised than as "
+                       "rendered; 1/4 of the pixels (one lattice) denoises at any sample count")
     return True, ON_VOLUMES

@@ -53,3 +53,12 @@ def test_equal_time_quick(tmp_path):
     assert all(math.isfinite(r["display_psnr"]) and r["seconds"] > 0 for r in results["rows"])
     assert len(results["against_b"]) == 1
     assert (tmp_path / "equal_time.png").stat().st_size > 0 and "(e) / (b) time" in (tmp_path / "equal_time.md").read_text()
+
+
+def test_lattices_quick():
+    result = run("lattices.py", "--quick")
+    rows = [line for line in result.stdout.splitlines() if line.startswith("| 4 |")]
+    assert [row.split(" | ")[1] for row in rows[-5:]] == [
+        "25%, one lattice, denoised", "50%, two lattices, denoised", "50%, two lattices as rendered",
+        "50% LPS as rendered", "75%, three lattices, denoised"]
+    assert all(math.isfinite(float(row.split(" | ")[4])) for row in rows[-5:])

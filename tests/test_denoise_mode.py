@@ -114,6 +114,13 @@ def test_auto_denoises_volumes_and_says_why_not_elsewhere():
     assert advice.is_volume_scene(scene)
     assert advice.choose_denoise(scene, "auto", fraction=0.25) == (True, advice.ON_VOLUMES)
     assert advice.choose_denoise(scene, "auto", fraction=0.5) == (True, advice.ON_VOLUMES)  # two lattices
+    assert advice.choose_denoise(scene, "auto", fraction=0.25, samples=256) == (True, advice.ON_VOLUMES)
+    more = advice.choose_denoise(scene, "auto", fraction=0.5, samples=advice.UNION_DENOISE_SAMPLES + 1)
+    assert more[0] is False and "2 shifted lattices at 33 samples" in more[1]
+    scene.cycles.samples = 64
+    assert advice.choose_denoise(scene, "auto", fraction=0.75)[0] is False  # the scene's samples count
+    assert advice.choose_denoise(scene, "on", fraction=0.75) == (True, "asked for")
+    scene.cycles.samples = 2
     assert advice.choose_denoise(scene, "off", fraction=0.25) == (False, "off")
     assert advice.choose_denoise(scene, "auto", fraction=0.3)[1].startswith("0.3 of the pixels is no union of lattices")
     assert "random distribution was asked" in advice.choose_denoise(scene, "auto", fraction=0.25,
