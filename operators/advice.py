@@ -8,7 +8,10 @@ smooth volume (benchmarks/equal_time.py, docs/evaluation.md) that reaches the
 quality of a full frame at a quarter of the samples + OIDN in less time. On
 surfaces the half-resolution step loses edges and texture that a full-resolution
 denoised render keeps, so there ``auto`` leaves the samples as rendered and the
-reason says what to do instead.
+reason says what to do instead. Unions of shifted lattices (1/2, 3/4, 2/9, ... of
+the pixels) are denoised lattice by lattice on volumes up to
+:data:`UNION_DENOISE_SAMPLES` samples, above which they were measured better as
+rendered (docs/evaluation.md, *Unions of shifted lattices*).
 """
 
 from __future__ import annotations
