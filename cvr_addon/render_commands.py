@@ -75,7 +75,7 @@ def blender_time(seconds: float) -> str:
 
 def command_render(args, method_options: dict) -> None:
     from .. import operators
-    from ..operators.advice import choose_denoise
+    from ..operators.advice import choose_denoise, choose_guides
 
     scene = _open_blend(args.scene)
     frames = parse_frames(args.frames) or [scene.frame_current]
@@ -94,6 +94,14 @@ def command_render(args, method_options: dict) -> None:
     if denoise:
         distribution = "grid"
     print(f"denoise the samples: {'on' if denoise else 'off'} ({why})", flush=True)
+    try:
+        guides, why = choose_guides(scene, args.guides, denoise=denoise)
+    except ValueError as error:
+        raise RenderCommandError(str(error)) from None
+    if guides and args.sparse_only:
+        guides, why = False, "--sparse-only writes the samples; a guide is part of their recovery"
+    if args.guides != "off" or guides:
+        print(f"albedo guide: {'on' if guides else 'off'} ({why})", flush=True)
     args.distribution = distribution
     for number in frames:
         path = operators.frame_path(args.output, number)
@@ -124,7 +132,9 @@ def command_render(args, method_options: dict) -> None:
                     print(blender_time(sparse.seconds), flush=True)
                 continue
             frame = operators.render_compressive(scene, method=args.method, options=method_options,
-                                                 adaptive=args.adaptive, report=_progress, **render_options)
+                                                 adaptive=args.adaptive, guides=guides,
+                                                 guide_samples=args.guide_samples, report=_progress,
+                                                 **render_options)
         except (operators.RenderCancelled, operators.SparseRenderError, OSError) as error:
             raise RenderCommandError(f"frame {number}: {error}") from None
         operators.write_frame(path, frame.recovered, frame.channels, scene)
@@ -183,7 +193,8 @@ def add_progress_lines_flag(parser) -> None:
 
 
 def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, methods) -> None:
-    from ..operators.advice import DENOISE_MODES
+    from ..operators.advice import DENOISE_MODES, GUIDE_MODES
+    from ..operators.guides import GUIDE_SAMPLES
     from ..solvers.masks import DISTRIBUTIONS
 
     render = sub.add_parser(
@@ -203,6 +214,12 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
                         help="denoise the samples on lattices (grid, m/k^2 of the pixels) before recovering them: "
                         "auto (default: on for volume scenes, where it wins at equal time; the reason is "
                         "printed), on, off")
+    render.add_argument("--guides", choices=GUIDE_MODES, default="auto",
+                        help="with denoised samples, render a full-resolution albedo guide (first hits only) and "
+                        "recover the colour guided by it: auto (default: on for surfaces on a denoised lattice, "
+                        "off for volumes), on, off")
+    render.add_argument("--guide-samples", type=positive_int, default=GUIDE_SAMPLES, metavar="N",
+                        help=f"samples per pixel of the albedo guide (default {GUIDE_SAMPLES})")
     render.add_argument("--seed", type=int, default=0, help="random/poisson seed; LPS ordering offset")
     render.add_argument("--method", choices=methods, default="auto",
                         help="recovery method (default auto: ss, hybrid or tv, chosen for the frame by "

@@ -101,3 +101,27 @@ def choose_denoise(scene, mode: str, *, fraction: float, backend: str = "auto", 
                        f"{UNION_DENOISE_SAMPLES} samples such lattices were measured no better denoised than as "
                        "rendered; 1/4 of the pixels (one lattice) denoises at any sample count")
     return True, ON_VOLUMES
+
+
+GUIDE_MODES = ("auto", "on", "off")
+GUIDES_ON_SURFACES = ("surfaces on a denoised lattice: a full-resolution albedo guide puts their texture back "
+                      "(measured +11.6 dB display PSNR on a diffuse texture, +2.0 on hard edges, +0.4 on a "
+                      "path-traced room; still behind a denoised full render at equal time)")
+
+
+def choose_guides(scene, mode: str, *, denoise: bool) -> tuple[bool, str]:
+    """``(render an albedo guide?, why)`` for ``mode`` (``auto``, ``on`` or ``off``) when the samples are
+    (``denoise``) or are not denoised on a lattice."""
+    if mode not in GUIDE_MODES:
+        raise ValueError(f"unknown guides mode {mode!r}; choose one of {', '.join(GUIDE_MODES)}")
+    if mode == "off":
+        return False, "off"
+    if not denoise:
+        if mode == "on":
+            raise ValueError("the albedo guide upsamples denoised lattices: use it with --denoise on")
+        return False, "the samples are not denoised on a lattice"
+    if mode == "on":
+        return True, "asked for"
+    if is_volume_scene(scene):
+        return False, "a volume scene: Cycles writes a volume's emission as its albedo, no guide to texture"
+    return True, GUIDES_ON_SURFACES

@@ -56,6 +56,9 @@ class SparseRender:
     #: with ``denoise``: the samples as rendered, before Cycles denoised them (``(H, W, K)``, zero elsewhere)
     undenoised: np.ndarray | None = None
     undenoised_channels: list = field(default_factory=list)
+    #: with ``denoise``: Cycles' albedo of the samples ("<layer>.Denoising Albedo.R", ...), for guided recovery
+    albedo: np.ndarray | None = None
+    albedo_channels: list = field(default_factory=list)
 
     @property
     def count(self) -> int:
@@ -152,22 +155,25 @@ def choose_backend(scene, requested: str, lattice_factor: int | None, shape=None
 #: guides named "Denoising ..." (Albedo, Normal, Depth; 5.x adds Specular Albedo and Roughness)
 UNDENOISED_PASS = "Noisy Image"
 DENOISING_GUIDES = "Denoising "
+ALBEDO_PASS = "Denoising Albedo"
 
 
 def _split_denoising_passes(scene, values, channels):
-    """``(values, channels, undenoised values, their channels)``: the passes a denoised render added are taken
-    out (the undenoised Combined kept apart, the guides dropped), except on layers that store them anyway."""
-    kept, undenoised = [], []
+    """``(kept, undenoised, albedo)``, each ``(values, channels)``: the passes a denoised render added are taken
+    out (the undenoised Combined and the albedo kept apart, the other guides dropped), except on layers that
+    store them anyway (whose albedo is also kept apart, as a copy)."""
+    kept, undenoised, albedo = [], [], []
     storing = {layer.name for layer in scene.view_layers if layer.cycles.denoising_store_passes}
     for i, channel in enumerate(channels):
         layer, _, rest = channel.partition(".")
         name = rest.rpartition(".")[0]
+        if name == ALBEDO_PASS:
+            albedo.append(i)
         if layer in storing or not (name == UNDENOISED_PASS or name.startswith(DENOISING_GUIDES)):
             kept.append(i)
         elif name == UNDENOISED_PASS:
             undenoised.append(i)
-    return (values[:, kept], [channels[i] for i in kept], values[:, undenoised],
-            [channels[i] for i in undenoised])
+    return tuple((values[:, part], [channels[i] for i in part]) for part in (kept, undenoised, albedo))
 
 
 def _render(scene, indices, shape, backend: str, lattice, samples, report, denoise=False):
@@ -293,16 +299,18 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
         if report:
             report(note)
     values, channels = _render(scene, indices, shape, chosen, lattice, samples, report, denoise)
-    undenoised, undenoised_channels = None, []
+    undenoised, undenoised_channels, albedo, albedo_channels = None, [], None, []
     if denoise:
-        values, channels, noisy, undenoised_channels = _split_denoising_passes(scene, values, channels)
-        undenoised = _scatter(noisy, indices, shape)
+        (values, channels), (noisy, undenoised_channels), (albedo, albedo_channels) = _split_denoising_passes(
+            scene, values, channels)
+        undenoised, albedo = _scatter(noisy, indices, shape), _scatter(albedo, indices, shape)
     selected = np.zeros(shape[0] * shape[1], dtype=bool)
     selected[indices] = True
     return SparseRender(pixels=_scatter(values, indices, shape), channels=list(channels),
                         mask=selected.reshape(shape), backend=chosen, frame=scene.frame_current,
                         seconds=time.perf_counter() - start, rendered=len(indices), order=ordering, notes=notes,
-                        undenoised=undenoised, undenoised_channels=undenoised_channels)
+                        undenoised=undenoised, undenoised_channels=undenoised_channels, albedo=albedo,
+                        albedo_channels=albedo_channels)
 
 
 def _scatter(values, indices, shape) -> np.ndarray:
