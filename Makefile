@@ -8,7 +8,7 @@ VENV_4_5 := .venv-4.5
 VENV_5_2 := .venv-5.2
 #: what runs on 5.2 LTS besides the whole suite on 5.3 and 4.5
 BLENDER_TESTS := tests/test_render.py tests/test_calibration.py tests/test_denoise.py tests/test_extension.py \
-	tests/test_install.py tests/test_cli_render.py tests/test_panel_render.py tests/test_denoise_mode.py tests/test_adaptive.py
+	tests/test_install.py tests/test_cli_render.py tests/test_panel_render.py tests/test_denoise_mode.py tests/test_adaptive.py tests/test_guides_render.py
 
 .PHONY: setup demo test bench bench-render clean
 

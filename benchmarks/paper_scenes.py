@@ -4,7 +4,10 @@
 - hard-edged: opaque shapes under a sun, direct light only (an isosurface
   rendering's look: flat shading, sharp silhouettes and shadows);
 - path traced: a small room lit by a ceiling panel, four diffuse bounces;
-- high-frequency texture: a tilted plane with a fine checker and noise texture.
+- high-frequency texture: a tilted plane with a fine checker and noise texture;
+- diffuse texture (benchmarks/guides.py only): the same texture on a diffuse
+  plane under a sun (texture in the albedo, light in the shading: what an
+  albedo guide is for).
 """
 
 from __future__ import annotations
@@ -134,6 +137,25 @@ def high_frequency_texture(width, height, samples):
     scene.world.color = (0.2, 0.22, 0.25)
     _add(scene, "Plane", bpy.ops.mesh.primitive_plane_add, _material("Texture", (1, 1, 1), emission=1.0, checker=40.0),
          size=8)
+    _camera(scene, (0.0, -5.0, 2.2), (math.radians(60), 0.0, 0.0))
+    return scene
+
+
+def diffuse_texture(width, height, samples):
+    """The texture scene's checker-and-noise plane as a diffuse surface under a sun and the sky, with a ball
+    casting a shadow on it: texture in the albedo, light in the shading (two bounces)."""
+    scene = _base(width, height, samples)
+    scene.world.color = (0.25, 0.27, 0.3)
+    scene.cycles.max_bounces = 2
+    _add(scene, "Plane", bpy.ops.mesh.primitive_plane_add, _material("Texture", (1, 1, 1), checker=40.0), size=8)
+    _add(scene, "Ball", bpy.ops.mesh.primitive_uv_sphere_add, _material("Red", (0.8, 0.15, 0.1)),
+         radius=0.6, location=(0.5, 0.0, 0.6), segments=48, ring_count=24)
+    sun_data = bpy.data.lights.new("Sun", "SUN")
+    sun_data.energy = 3.0
+    sun_data.angle = math.radians(3)
+    sun = bpy.data.objects.new("Sun", sun_data)
+    sun.rotation_euler = (0.6, 0.2, 0.7)
+    scene.collection.objects.link(sun)
     _camera(scene, (0.0, -5.0, 2.2), (math.radians(60), 0.0, 0.0))
     return scene
 

@@ -105,8 +105,33 @@ def choose_denoise(scene, mode: str, *, fraction: float, backend: str = "auto", 
 
 GUIDE_MODES = ("auto", "on", "off")
 GUIDES_ON_SURFACES = ("surfaces on a denoised lattice: a full-resolution albedo guide puts their texture back "
-                      "(measured +11.6 dB display PSNR on a diffuse texture, +2.0 on hard edges, +0.4 on a "
-                      "path-traced room; still behind a denoised full render at equal time)")
+                      "(measured +11.6 dB display PSNR on a diffuse texture, +2.0 on hard edges; still 2.5-10 dB "
+                      "behind a denoised full render at equal time)")
+
+
+def _emits(material) -> bool:
+    tree = material.node_tree if material and material.node_tree else None
+    for node in tree.nodes if tree else ():
+        if node.bl_idname == "ShaderNodeEmission" and node.outputs[0].is_linked:
+            strength = node.inputs["Strength"]
+            if strength.is_linked or strength.default_value > 0:
+                return True
+        elif node.bl_idname == "ShaderNodeBsdfPrincipled" and "Emission Strength" in node.inputs:
+            strength = node.inputs["Emission Strength"]
+            if strength.is_linked or strength.default_value > 0:
+                return True
+    return False
+
+
+def emitting_material(scene) -> str | None:
+    """The name of a material of an object the render sees that emits light, if there is one."""
+    for obj in scene.objects:
+        if obj.hide_render or obj.type not in ("MESH", "CURVE", "SURFACE", "META", "FONT"):
+            continue
+        for slot in obj.material_slots:
+            if slot.material is not None and _emits(slot.material):
+                return slot.material.name
+    return None
 
 
 def choose_guides(scene, mode: str, *, denoise: bool) -> tuple[bool, str]:
@@ -124,4 +149,8 @@ def choose_guides(scene, mode: str, *, denoise: bool) -> tuple[bool, str]:
         return True, "asked for"
     if is_volume_scene(scene):
         return False, "a volume scene: Cycles writes a volume's emission as its albedo, no guide to texture"
+    emitter = emitting_material(scene)
+    if emitter is not None:
+        return False, (f"material {emitter!r} emits light: Cycles writes emission as albedo, which the guide "
+                       "would multiply into the light (measured: -10 dB linear PSNR at a path-traced room's lamp)")
     return True, GUIDES_ON_SURFACES

@@ -57,6 +57,56 @@ def emission_plane_scene(width=48, height=36, samples=8):
     return scene
 
 
+def diffuse_checker_scene(width=96, height=54, samples=4):
+    """A fresh scene: a diffuse plane with a fine checker in its colour under a sun and a grey sky, seen at a
+    slant (texture in the albedo, light in the shading)."""
+    import bpy
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_denoising = False
+    scene.cycles.use_adaptive_sampling = False
+    scene.cycles.max_bounces = 2
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    scene.world = bpy.data.worlds.new("World")
+    scene.world.color = (0.25, 0.27, 0.3)
+    data = bpy.data.cameras.new("Camera")
+    camera = bpy.data.objects.new("Camera", data)
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    camera.location, camera.rotation_euler = (0.0, -5.0, 2.2), (1.05, 0.0, 0.0)
+    mesh = bpy.data.meshes.new("Plane")
+    mesh.from_pydata([(-4, -4, 0), (4, -4, 0), (4, 4, 0), (-4, 4, 0)], [], [(0, 1, 2, 3)])
+    plane = bpy.data.objects.new("Plane", mesh)
+    scene.collection.objects.link(plane)
+    material = bpy.data.materials.new("Checker")
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True
+    tree = material.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    diffuse = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    coords = tree.nodes.new("ShaderNodeTexCoord")
+    checker = tree.nodes.new("ShaderNodeTexChecker")
+    checker.inputs["Scale"].default_value = 2.0
+    checker.inputs["Color1"].default_value = (0.8, 0.7, 0.5, 1.0)
+    checker.inputs["Color2"].default_value = (0.05, 0.05, 0.08, 1.0)
+    tree.links.new(coords.outputs["Object"], checker.inputs["Vector"])
+    tree.links.new(checker.outputs["Color"], diffuse.inputs["Color"])
+    tree.links.new(diffuse.outputs[0], out.inputs["Surface"])
+    mesh.materials.append(material)
+    sun_data = bpy.data.lights.new("Sun", "SUN")
+    sun_data.energy = 3.0
+    sun = bpy.data.objects.new("Sun", sun_data)
+    sun.rotation_euler = (0.6, 0.2, 0.7)
+    scene.collection.objects.link(sun)
+    return scene
+
+
 def save_moving_camera_blend(path, width=40, height=30, samples=8):
     """The emission-plane scene, Depth pass on, camera moving over frames 1-3, saved to ``path`` (a copy)."""
     import bpy

@@ -7,7 +7,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blender_scenes import save_moving_camera_blend  # noqa: E402
+from blender_scenes import diffuse_checker_scene, save_moving_camera_blend  # noqa: E402
 from test_cli import cvr  # noqa: E402
 from cvr.solvers import image_io, masks  # noqa: E402
 
@@ -53,6 +53,7 @@ def test_render_png_and_upscale(blend, tmp_path):
     (["{blend}", "--frames", "1-3"], "needs #"),
     (["{blend}", "--frames", "3-1"], "before the first"),
     (["{blend}", "--backend", "grid", "--distribution", "random"], "grid"),
+    (["{blend}", "--guides", "on", "--denoise", "off"], "--denoise on"),
 ])
 def test_render_errors(blend, tmp_path, args, message):
     args = [str(a).format(blend=blend) for a in args]
@@ -61,3 +62,18 @@ def test_render_errors(blend, tmp_path, args, message):
     assert result.returncode == 2
     assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_render_a_surface_with_the_albedo_guide(tmp_path):
+    diffuse_checker_scene(width=48, height=28, samples=4)
+    blend = tmp_path / "checker.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
+    out = tmp_path / "frame.exr"
+    result = cvr("render", blend, "-o", out, "--denoise", "on", "--guides", "auto", "--guide-samples", 4)
+    assert result.returncode == 0, result.stderr
+    assert "albedo guide: on (surfaces on a denoised lattice" in result.stdout
+    assert "rendering the albedo guide (4 samples" in result.stdout and "guided by the albedo: ViewLayer" in result.stdout
+    assert image_io.read_image(out)[0].shape[:2] == (28, 48)
+    quiet = cvr("render", blend, "-o", tmp_path / "plain.exr", "--denoise", "off")
+    assert quiet.returncode == 0, quiet.stderr
+    assert "albedo guide" not in quiet.stdout  # nothing to say when it is neither asked for nor on

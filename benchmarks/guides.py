@@ -1,0 +1,65 @@
+"""The albedo guide on surfaces: denoise-then-recover with and without it, against a denoised full render.
+
+    .venv/bin/python benchmarks/guides.py           # four surface scenes at 480x270, budgets 4 and 16 (about 6 minutes)
+    .venv/bin/python benchmarks/guides.py --quick   # the diffuse texture at 160x90, one budget
+
+A budget of ``s`` samples per full-frame pixel: (b) the full frame at ``s`` samples denoised by Cycles;
+(e) the 25% lattice at ``4 s`` samples denoised at its resolution, then SS (``cvr render --denoise on``);
+(g) (e) with a full-resolution albedo guide of 4 or 16 samples (``--guides on``), its render charged to the
+frame. Seconds: the whole ``render_compressive`` call (renders, guide, recovery). Display and linear PSNR
+against the references of benchmarks/equal_time.py (cached in bench_out/renders).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from cvr import operators, solvers  # noqa: E402
+import paper_scenes  # noqa: E402
+from equal_time import reference, rgb  # noqa: E402
+
+BUILDERS = {**paper_scenes.SCENES, "diffuse texture": paper_scenes.diffuse_texture}
+#: (scene, width, height, budgets, reference samples)
+FULL = [("diffuse texture", 480, 270, (4, 16), 512), ("hard-edged", 480, 270, (4, 16), 512),
+        ("path traced", 480, 270, (4, 16), 1024), ("high-frequency texture", 480, 270, (4, 16), 512)]
+QUICK = [("diffuse texture", 160, 90, (4,), 128)]
+GUIDE_SAMPLES = (4, 16)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args(argv)
+    cache = Path("bench_out/renders")
+    cache.mkdir(parents=True, exist_ok=True)
+    lines = ["| scene | budget (spp) | option | seconds | display PSNR | PSNR |", "|---|---|---|---|---|---|"]
+    for name, width, height, budgets, reference_samples in (QUICK if args.quick else FULL):
+        scene, ref = reference(BUILDERS[name], name, width, height, reference_samples, cache, print)
+        peak = float(ref.max())
+
+        def row(budget, option, image, seconds):
+            lines.append(f"| {name} {width}x{height} | {budget} | {option} | {seconds:.1f} | "
+                         f"{solvers.display_psnr(ref, image):.2f} | {solvers.psnr(ref, image, data_range=peak):.2f} |")
+            print(lines[-1], flush=True)
+
+        for budget in budgets:
+            scene.cycles.use_denoising = True
+            full = operators.render_sparse(scene, 1.0, backend="mask", samples=budget)
+            scene.cycles.use_denoising = False
+            row(budget, "(b) full frame + OIDN", rgb(full), full.seconds)
+            for guides in (0,) + GUIDE_SAMPLES:
+                frame = operators.render_compressive(scene, fraction=0.25, distribution="grid", method="ss",
+                                                     samples=4 * budget, denoise=True, guides=bool(guides),
+                                                     guide_samples=guides or 1)
+                option = "(e) 25% lattice, OIDN, SS" + (f" + {guides}-spp albedo guide" if guides else "")
+                row(budget, option, solvers.combined_rgb(frame.recovered, frame.channels),
+                    frame.render_seconds + frame.recovery_seconds)
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
