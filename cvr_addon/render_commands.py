@@ -100,7 +100,7 @@ def command_render(args, method_options: dict) -> None:
         raise RenderCommandError(str(error)) from None
     if guides and args.sparse_only:
         guides, why = False, "--sparse-only writes the samples; a guide is part of their recovery"
-    if args.guides != "off" or guides:
+    if denoise:  # the guide is a question only for denoised samples
         print(f"albedo guide: {'on' if guides else 'off'} ({why})", flush=True)
     args.distribution = distribution
     for number in frames:
