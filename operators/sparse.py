@@ -210,8 +210,11 @@ def _lattice_of(mask) -> masks.Lattice | None:
     for factor in range(2, masks.MAX_LATTICE_FACTOR + 1):
         present = set(zip((rows % factor).tolist(), (cols % factor).tolist()))
         if len(present) < factor**2 and np.array_equal(mask, masks.lattice_mask(mask.shape, factor, present)):
+            spread = masks.lattice_offsets(factor, len(present))
+            if set(spread) == present:  # the fraction's own union: the same renders, the same seeds
+                return masks.Lattice(factor, spread)
             centre = (grid_backend.lattice_offset(factor),) * 2
-            return masks.Lattice(factor, tuple(sorted(present, key=lambda cell: cell != centre)))
+            return masks.Lattice(factor, tuple(sorted(sorted(present), key=lambda cell: cell != centre)))
     return None
 
 

@@ -62,3 +62,14 @@ def test_lattices_quick():
         "25%, one lattice, denoised", "50%, two lattices, denoised", "50%, two lattices as rendered",
         "50% LPS as rendered", "75%, three lattices, denoised"]
     assert all(math.isfinite(float(row.split(" | ")[4])) for row in rows[-5:])
+
+
+def test_guides_and_render_cost_quick():
+    rows = [line for line in run("guides.py", "--quick").stdout.splitlines() if line.startswith("| diffuse")]
+    assert [row.split(" | ")[2] for row in rows[-4:]] == [
+        "(b) full frame + OIDN", "(e) 25% lattice, OIDN, SS", "(e) 25% lattice, OIDN, SS + 4-spp albedo guide",
+        "(e) 25% lattice, OIDN, SS + 16-spp albedo guide"]
+    rows = [line for line in run("render_cost.py", "--quick").stdout.splitlines() if line.startswith("| 192x108")]
+    assert [row.split(" | ")[1] for row in rows[-3:]] == [
+        "full frame", "25% lattice, grid back-end", "25% LPS, sparse camera"]
+    assert rows[-3].endswith("| 1.000 |")

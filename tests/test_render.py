@@ -175,9 +175,9 @@ def test_grid_backend_renders_a_union_of_shifted_lattices(scene, fraction, facto
     assert np.array_equal(sparse.mask, masks.make_mask(sparse.shape, fraction, "grid"))
     assert sparse.count == round(fraction * 48 * 36)
     assert_matches_full(scene, sparse)
-    # a mask that is such a union renders the same way
+    # a mask that is such a union renders the same way: the same renders, the same seeds, the same values
     again = operators.render_sparse(scene, mask=sparse.mask, backend="grid")
-    assert np.array_equal(again.mask, sparse.mask)
+    assert np.array_equal(again.mask, sparse.mask) and np.array_equal(again.pixels, sparse.pixels)
 
 
 @pytest.mark.parametrize("size", [(48, 36), (47, 35)])
