@@ -33,6 +33,11 @@ DENOISE_ITEMS = [
     ("on", "On", "Render lattices (grid: 1/4, 1/2, 3/4, 1/9, ... of the pixels), denoise each at its resolution, then recover"),
     ("off", "Off", "Recover the samples as rendered"),
 ]
+GUIDE_ITEMS = [
+    ("auto", "Automatic", "On for denoised samples of surfaces without emitting materials; the panel says why"),
+    ("on", "On", "Also render a full-resolution albedo guide (first hits) and recover the colour guided by it"),
+    ("off", "Off", "No guide"),
+]
 BACKEND_ITEMS = [
     ("auto", "Automatic", "Grid for lattices, else the sparse camera where it can reproduce the scene camera, "
      "else a full render"),
@@ -71,6 +76,13 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         name="Denoise Samples", items=DENOISE_ITEMS, default="auto",
         description="Denoise the rendered samples on a lattice (OpenImageDenoise at its resolution) before "
         "recovering the frame")
+    guides: EnumProperty(
+        name="Albedo Guide", items=GUIDE_ITEMS, default="auto",
+        description="With denoised samples: render the surfaces' albedo at every pixel and recover the colour as "
+        "that albedo times the recovered shading (measured +11.6 dB on a diffuse texture)")
+    guide_samples: IntProperty(
+        name="Guide Samples", default=16, min=1, max=4096,
+        description="Samples per pixel of the albedo guide (first hits only; an aliased guide costs detail)")
     adaptive: FloatProperty(
         name="Adaptive Share", default=0.0, min=0.0, max=0.9, subtype="FACTOR",
         description="Share of the pixels placed by a second render where a first recovery is least certain "
@@ -107,6 +119,15 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         distribution = None if self.distribution in ("lps", "grid") else self.distribution
         return choose_denoise(self.id_data, self.denoise, fraction=self.fraction, backend=self.backend,
                               scale=self.upscale, distribution=distribution)
+
+    def guides_choice(self) -> tuple[bool, str]:
+        """(render an albedo guide?, why) for this scene and these settings."""
+        from ..operators.advice import choose_guides
+
+        denoise = self.upscale == 1 and self.denoise_choice()[0]
+        if self.guides == "on" and not denoise:
+            return False, "the guide upsamples denoised lattices: set Denoise Samples on"
+        return choose_guides(self.id_data, self.guides, denoise=denoise)
 
     def method_options(self) -> dict:
         if self.smooths_automatically and self.auto_smoothing:

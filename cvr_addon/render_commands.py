@@ -98,8 +98,6 @@ def command_render(args, method_options: dict) -> None:
         guides, why = choose_guides(scene, args.guides, denoise=denoise)
     except ValueError as error:
         raise RenderCommandError(str(error)) from None
-    if guides and args.sparse_only:
-        guides, why = False, "--sparse-only writes the samples; a guide is part of their recovery"
     if denoise:  # the guide is a question only for denoised samples
         print(f"albedo guide: {'on' if guides else 'off'} ({why})", flush=True)
     args.distribution = distribution
@@ -114,6 +112,8 @@ def command_render(args, method_options: dict) -> None:
         scene.frame_set(number)
         render_options = dict(fraction=fraction, distribution=distribution, seed=args.seed, backend=args.backend,
                               samples=args.samples, scale=args.scale, denoise=denoise)
+        if guides:
+            render_options.update(guides=True, guide_samples=args.guide_samples)
 
         def save_sparse(target, sparse):
             settings = operators.sparse_settings(scene, sparse, method=args.method, method_options=method_options,
@@ -132,9 +132,7 @@ def command_render(args, method_options: dict) -> None:
                     print(blender_time(sparse.seconds), flush=True)
                 continue
             frame = operators.render_compressive(scene, method=args.method, options=method_options,
-                                                 adaptive=args.adaptive, guides=guides,
-                                                 guide_samples=args.guide_samples, report=_progress,
-                                                 **render_options)
+                                                 adaptive=args.adaptive, report=_progress, **render_options)
         except (operators.RenderCancelled, operators.SparseRenderError, OSError) as error:
             raise RenderCommandError(f"frame {number}: {error}") from None
         operators.write_frame(path, frame.recovered, frame.channels, scene)

@@ -60,6 +60,15 @@ class RENDER_PT_compressive(CompressivePanel, bpy.types.Panel):
         if settings.denoise == "auto":
             for i, line in enumerate(_wrap(f"{'On' if denoise else 'Off'}: {why}", 48)):
                 layout.label(text=line, icon="INFO" if i == 0 else "NONE")
+        column = layout.column()
+        column.active = denoise
+        column.prop(settings, "guides")
+        guides, why = settings.guides_choice()
+        if guides:
+            column.prop(settings, "guide_samples")
+        if denoise and settings.guides != "off":
+            for i, line in enumerate(_wrap(f"Guide {'on' if guides else 'off'}: {why}", 48)):
+                column.label(text=line, icon="INFO" if i == 0 else "NONE")
         row = layout.row(align=True)
         row.operator(CVR_OT_render_compressive.bl_idname, icon="RENDER_STILL")
         row.operator(CVR_OT_render_compressive_animation.bl_idname, text="Animation", icon="RENDER_ANIMATION")

@@ -158,7 +158,9 @@ class BackgroundTask(FrameTask):
                               backend=event["backend"], frame=event["frame"],
                               seconds=self._seconds.get(event["frame"], event["seconds"]),
                               rendered=event["count"], notes=list(event.get("notes") or []),
-                              undenoised=sparse.undenoised, undenoised_channels=list(sparse.undenoised_channels))
+                              undenoised=sparse.undenoised, undenoised_channels=list(sparse.undenoised_channels),
+                              albedo=sparse.albedo, albedo_channels=list(sparse.albedo_channels),
+                              guide=sparse.guide, guide_channels=list(sparse.guide_channels))
         return CompressiveFrame(sparse=render, recovered=job.result, render_seconds=render.seconds,
                                 recovery_seconds=job.seconds)
 

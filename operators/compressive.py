@@ -8,12 +8,10 @@ from typing import Callable
 
 import numpy as np
 
-from ..solvers import noise
-from ..solvers.guides import guide_combined
 from ..solvers.passes import recover_sparse
 from .adaptive import adaptive_refine
 from .errors import SparseRenderError
-from .guides import GUIDE_SAMPLES, render_albedo_guide
+from .guides import GUIDE_SAMPLES
 from .sparse import SparseRender, render_sparse, upscale_lattice
 
 
@@ -63,35 +61,16 @@ def render_compressive(scene, *, fraction: float | None = 0.25, distribution: st
     samples (a lattice) are denoised before they are recovered (:func:`render_sparse`); with ``adaptive``
     that share of the pixels is placed by a second pass (:func:`render_samples`). With ``guides`` (denoised
     samples only) a full-resolution albedo guide of ``guide_samples`` is rendered too and each view layer's
-    Combined colour is recovered guided by it (:mod:`solvers.guides`); its time counts as render time.
+    colour is recovered guided by it (``solvers.recover_sparse``); its time counts as render time.
     """
-    if guides and not denoise:
-        raise SparseRenderError("the albedo guide upsamples denoised lattices: denoise the samples too")
-    if guides and scale != 1:
-        raise SparseRenderError("the albedo guide renders the scene's own resolution: it does not upscale")
     if scale > 1 and fraction is None:
         fraction, distribution = upscale_lattice(scale)
     sparse = render_samples(scene, fraction, adaptive=adaptive, method=method, options=options, report=report,
                             distribution=distribution, seed=seed, backend=backend, samples=samples, scale=scale,
-                            denoise=denoise)
-    render_seconds = sparse.seconds
-    guide = {}
-    if guides:
-        guide, seconds = render_albedo_guide(scene, samples=guide_samples, report=report)
-        render_seconds += seconds
+                            denoise=denoise, **({"guides": True, "guide_samples": guide_samples} if guides else {}))
     if report:
         report(f"recovering {len(sparse.channels)} channels with {method}")
     start = time.perf_counter()
     recovered = recover_sparse(sparse, method, report=report, **(options or {}))
-    if guide:
-        # the denoised samples interpolate, as recover_sparse recovers them (the spline for "auto")
-        shading_method = "ss" if method == "auto" else method
-        shading_options = dict(options or {})
-        if shading_method == "ss":
-            shading_options.setdefault("lam", noise.LAMBDA_CANDIDATES[0])
-        layers = guide_combined(recovered, sparse.pixels, sparse.channels, sparse.mask, sparse.albedo,
-                                sparse.albedo_channels, guide, shading_method, **shading_options)
-        if report:
-            report(f"guided by the albedo: {', '.join(layers) or 'no view layer had an albedo'}")
-    return CompressiveFrame(sparse=sparse, recovered=recovered, render_seconds=render_seconds,
+    return CompressiveFrame(sparse=sparse, recovered=recovered, render_seconds=sparse.seconds,
                             recovery_seconds=time.perf_counter() - start)

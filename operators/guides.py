@@ -18,10 +18,7 @@ from ..solvers.passes import pass_groups
 from .errors import SparseRenderError
 from .render_output import render_layers
 from .scene_state import render_copy
-from .sparse import ALBEDO_PASS, frame_shape
-
-#: samples per pixel of the guide (the default)
-GUIDE_SAMPLES = 16
+from .sparse import ALBEDO_PASS, GUIDE_SAMPLES, frame_shape
 
 
 def render_albedo_guide(scene, *, samples: int = GUIDE_SAMPLES, report=None) -> tuple[dict, float]:

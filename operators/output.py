@@ -18,7 +18,7 @@ import numpy as np
 
 from ..solvers import image_io
 from ..solvers.passes import combined_channels
-from ..solvers.sparse_file import write_sparse
+from ..solvers.sparse_file import EXTRAS, write_sparse
 
 
 def _copy_colour_settings(source, target) -> None:
@@ -67,7 +67,8 @@ def write_display_image(path, rgba: np.ndarray, scene) -> Path:
 
 
 def sparse_settings(scene, sparse, *, method: str, method_options: dict, distribution: str, seed: int = 0,
-                    scale: int = 1, samples: int | None = None, denoise: bool = False, **_ignored) -> dict:
+                    scale: int = 1, samples: int | None = None, denoise: bool = False, guides: bool = False,
+                    **_ignored) -> dict:
     """The header of a sparse-render file (``solvers.sparse_file``) for ``sparse``, a SparseRender of ``scene``."""
     import bpy
 
@@ -78,14 +79,17 @@ def sparse_settings(scene, sparse, *, method: str, method_options: dict, distrib
         "blendfile": Path(bpy.data.filepath).name, "camera": camera.name if camera else None,
         "fraction": round(sparse.count / sparse.mask.size, 6), "distribution": distribution, "seed": seed,
         "backend": sparse.backend, "scale": scale, "samples": samples, "method": method,
-        "method_options": method_options, "denoise": bool(denoise),
+        "method_options": method_options, "denoise": bool(denoise), "guides": bool(guides),
     }
 
 
 def save_sparse(path, sparse, settings: dict) -> Path:
-    """Write ``sparse`` (a SparseRender) as a sparse-render file, its undenoised samples too."""
-    return write_sparse(path, sparse.pixels, sparse.channels, sparse.mask, settings, undenoised=sparse.undenoised,
-                        undenoised_channels=sparse.undenoised_channels)
+    """Write ``sparse`` (a SparseRender) as a sparse-render file, its undenoised samples, their albedo and an
+    albedo guide too."""
+    extras = {}
+    for _, name in EXTRAS:
+        extras[name], extras[name + "_channels"] = getattr(sparse, name), getattr(sparse, name + "_channels")
+    return write_sparse(path, sparse.pixels, sparse.channels, sparse.mask, settings, **extras)
 
 
 def sparse_path(path) -> Path:

@@ -59,6 +59,9 @@ class SparseRender:
     #: with ``denoise``: Cycles' albedo of the samples ("<layer>.Denoising Albedo.R", ...), for guided recovery
     albedo: np.ndarray | None = None
     albedo_channels: list = field(default_factory=list)
+    #: with ``guides``: the full-resolution albedo guide ("<layer>.Denoising Albedo.R", ...; ``operators.guides``)
+    guide: np.ndarray | None = None
+    guide_channels: list = field(default_factory=list)
 
     @property
     def count(self) -> int:
@@ -156,6 +159,8 @@ def choose_backend(scene, requested: str, lattice_factor: int | None, shape=None
 UNDENOISED_PASS = "Noisy Image"
 DENOISING_GUIDES = "Denoising "
 ALBEDO_PASS = "Denoising Albedo"
+#: samples per pixel of an albedo guide (measured: 16 gains 2.3-9.5 dB over 4 on a fine texture)
+GUIDE_SAMPLES = 16
 
 
 def _split_denoising_passes(scene, values, channels):
@@ -251,7 +256,7 @@ def _selection(shape, fraction, distribution, seed, mask, order):
 
 def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "lps", seed: int = 0,
                   mask=None, order=None, backend: str = "auto", samples: int | None = None,
-                  scale: int = 1, denoise: bool = False,
+                  scale: int = 1, denoise: bool = False, guides: bool = False, guide_samples: int = GUIDE_SAMPLES,
                   report: Callable[[str], None] | None = None) -> SparseRender:
     """Render a fraction of the pixels of ``scene``'s current frame.
 
@@ -281,7 +286,14 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
         Denoise the samples before they are recovered: a lattice (``distribution="grid"``) rendered by the
         grid back-end is a proper low-resolution image, which Cycles denoises (OpenImageDenoise with its
         albedo and normal passes) at that resolution. The samples as rendered come back too
-        (``undenoised``). Monte-Carlo noise, not the missing pixels, limits most Cycles frames.
+        (``undenoised``), and their albedo (``albedo``). Monte-Carlo noise, not the missing pixels, limits
+        most Cycles frames.
+    guides : bool, optional
+        With ``denoise``: also render a full-resolution albedo guide of ``guide_samples`` (``guide``;
+        :mod:`operators.guides`), which ``solvers.recover_sparse`` then recovers the colour with. Its time
+        counts in ``seconds``.
+    guide_samples : int, optional
+        Samples per pixel of the guide.
     report : callable, optional
         Called with a line of text at each stage.
 
@@ -297,6 +309,10 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
     indices, ordering, lattice = _selection(shape, fraction, distribution, seed, mask, order)
     if denoise:
         _check_denoise(scene, lattice, backend)
+    if guides and not denoise:
+        raise SparseRenderError("the albedo guide upsamples denoised lattices: denoise the samples too")
+    if guides and scale != 1:
+        raise SparseRenderError("the albedo guide renders the scene's own resolution: it does not upscale")
     chosen, notes = choose_backend(scene, backend, lattice.factor if lattice else None, shape, report=report)
     for note in notes:
         if report:
@@ -307,13 +323,20 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
         (values, channels), (noisy, undenoised_channels), (albedo, albedo_channels) = _split_denoising_passes(
             scene, values, channels)
         undenoised, albedo = _scatter(noisy, indices, shape), _scatter(albedo, indices, shape)
+    guide, guide_channels = None, []
+    if guides:
+        from .guides import render_albedo_guide  # it renders through this module's helpers
+
+        layers, _ = render_albedo_guide(scene, samples=guide_samples, report=report)
+        guide_channels = [f"{layer}.{ALBEDO_PASS}.{c}" for layer in layers for c in "RGB"]
+        guide = np.concatenate(list(layers.values()), axis=-1) if layers else None
     selected = np.zeros(shape[0] * shape[1], dtype=bool)
     selected[indices] = True
     return SparseRender(pixels=_scatter(values, indices, shape), channels=list(channels),
                         mask=selected.reshape(shape), backend=chosen, frame=scene.frame_current,
                         seconds=time.perf_counter() - start, rendered=len(indices), order=ordering, notes=notes,
                         undenoised=undenoised, undenoised_channels=undenoised_channels, albedo=albedo,
-                        albedo_channels=albedo_channels)
+                        albedo_channels=albedo_channels, guide=guide, guide_channels=guide_channels)
 
 
 def _scatter(values, indices, shape) -> np.ndarray:

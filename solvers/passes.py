@@ -102,9 +102,28 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
 
 def recover_sparse(sparse, method: str = "auto", *, progress=None, report=None, **options) -> np.ndarray:
     """:func:`recover_channels` of a sparse render or a sparse-render file (anything with ``pixels``,
-    ``channels``, ``mask`` and ``undenoised``): samples that keep an undenoised copy were denoised."""
-    return recover_channels(sparse.pixels, sparse.channels, sparse.mask, method,
-                            denoised=sparse.undenoised is not None, progress=progress, report=report, **options)
+    ``channels``, ``mask`` and ``undenoised``): samples that keep an undenoised copy were denoised. Where it
+    also carries an albedo guide (``guide``, ``guide_channels``, and the samples' ``albedo``), each view
+    layer's Combined colour is recovered guided by it (:func:`solvers.guides.guide_combined`)."""
+    recovered = recover_channels(sparse.pixels, sparse.channels, sparse.mask, method,
+                                 denoised=sparse.undenoised is not None, progress=progress, report=report, **options)
+    guide = getattr(sparse, "guide", None)
+    if guide is not None and getattr(sparse, "albedo", None) is not None:
+        from .guides import guide_combined
+
+        layers = {group.partition(".")[0]: guide[..., index] for group, index in
+                  pass_groups(sparse.guide_channels).items()}
+        # the shading of denoised samples interpolates, as their colour does (the spline for "auto")
+        shading_method = "ss" if method == "auto" else method
+        accepted = method_options(shading_method)
+        shading_options = {key: value for key, value in options.items() if key in accepted}
+        if accepted.get("lam") == "auto":
+            shading_options.setdefault("lam", noise.LAMBDA_CANDIDATES[0])
+        done = guide_combined(recovered, sparse.pixels, sparse.channels, sparse.mask, sparse.albedo,
+                              sparse.albedo_channels, layers, shading_method, **shading_options)
+        if report:
+            report(f"guided by the albedo: {', '.join(done) or 'no view layer had an albedo'}")
+    return recovered
 
 
 def combined_rgb(pixels: np.ndarray, channels, layer: str | None = None) -> np.ndarray:

@@ -3,7 +3,9 @@
 Channels: every rendered pass under Blender's names (``ViewLayer.Combined.R``,
 ``ViewLayer.Depth.Z``, ...), zero where not rendered, and the mask as
 ``Mask.V`` (1 = rendered). Samples that were denoised before recovery keep
-their values as rendered under ``Undenoised.`` + the name (not recovered). Header attributes ``cvr/...``: the format tag, the
+their values as rendered under ``Undenoised.`` + the name (not recovered), and
+their albedo under ``Albedo.`` + the name; a full-resolution albedo guide
+(``cvr render --guides``) is stored under ``Guide.`` + the name. Header attributes ``cvr/...``: the format tag, the
 frame, the resolution, the camera and scene, the pixel selection (fraction,
 distribution, seed, back-end, scale, samples) and the recovery to run (method
 and its options), each value as JSON text. A farm node reads it with nothing but this library.
@@ -22,6 +24,10 @@ from . import image_io
 FORMAT = "cvr sparse render 1"
 MASK_CHANNEL = "Mask.V"
 UNDENOISED_PREFIX = "Undenoised."
+ALBEDO_PREFIX = "Albedo."
+GUIDE_PREFIX = "Guide."
+#: the parts a sparse render may carry besides its passes: (file prefix, attribute)
+EXTRAS = ((UNDENOISED_PREFIX, "undenoised"), (ALBEDO_PREFIX, "albedo"), (GUIDE_PREFIX, "guide"))
 _PREFIX = "cvr/"
 
 
@@ -38,6 +44,11 @@ class SparseFile:
     #: the samples as rendered, before they were denoised (``cvr render --denoise``), and their channels
     undenoised: np.ndarray | None = None
     undenoised_channels: list = field(default_factory=list)
+    #: the denoised samples' albedo ("<layer>.Denoising Albedo.R", ...) and a full-resolution albedo guide
+    albedo: np.ndarray | None = None
+    albedo_channels: list = field(default_factory=list)
+    guide: np.ndarray | None = None
+    guide_channels: list = field(default_factory=list)
 
     @property
     def method(self) -> str:
@@ -48,15 +59,19 @@ class SparseFile:
         return dict(self.settings.get("method_options") or {})
 
 
-def write_sparse(path, pixels: np.ndarray, channels, mask: np.ndarray, settings: dict, *,
-                 undenoised: np.ndarray | None = None, undenoised_channels=()) -> Path:
-    """Write a sparse render (atomically: a temporary name, then renamed)."""
+def write_sparse(path, pixels: np.ndarray, channels, mask: np.ndarray, settings: dict, **extras) -> Path:
+    """Write a sparse render (atomically: a temporary name, then renamed); ``extras``: ``undenoised``,
+    ``albedo``, ``guide`` (arrays) with their ``..._channels``."""
     pixels = np.asarray(pixels, dtype=np.float32)
     parts = [pixels, np.asarray(mask, dtype=np.float32)[..., None]]
     channels = [*channels, MASK_CHANNEL]
-    if undenoised is not None and len(undenoised_channels):
-        parts.append(np.asarray(undenoised, dtype=np.float32))
-        channels += [UNDENOISED_PREFIX + name for name in undenoised_channels]
+    for prefix, name in EXTRAS:
+        values, names = extras.pop(name, None), extras.pop(name + "_channels", ())
+        if values is not None and len(names):
+            parts.append(np.asarray(values, dtype=np.float32))
+            channels += [prefix + channel for channel in names]
+    if extras:
+        raise TypeError(f"write_sparse() got unexpected parts {', '.join(sorted(extras))}")
     stacked = np.concatenate(parts, axis=-1)
     attributes = {_PREFIX + "format": FORMAT}
     for key, value in settings.items():
@@ -78,8 +93,9 @@ def read_sparse(path) -> SparseFile:
     if MASK_CHANNEL not in channels:
         raise SparseFileError(f"{path}: the sparse render has no {MASK_CHANNEL} channel")
     k = channels.index(MASK_CHANNEL)
-    undenoised = [i for i, name in enumerate(channels) if name.startswith(UNDENOISED_PREFIX)]
-    keep = [i for i in range(len(channels)) if i != k and i not in undenoised]
+    parts = {name: [i for i, channel in enumerate(channels) if channel.startswith(prefix)] for prefix, name in EXTRAS}
+    extra = {i for part in parts.values() for i in part}
+    keep = [i for i in range(len(channels)) if i != k and i not in extra]
     settings = {}
     for key, value in attributes.items():
         if not key.startswith(_PREFIX) or key == _PREFIX + "format":
@@ -88,6 +104,9 @@ def read_sparse(path) -> SparseFile:
             settings[key[len(_PREFIX):]] = json.loads(value) if isinstance(value, str) else value
         except ValueError:
             settings[key[len(_PREFIX):]] = value
+    extras = {}
+    for prefix, name in EXTRAS:
+        extras[name] = pixels[..., parts[name]] if parts[name] else None
+        extras[name + "_channels"] = [channels[i][len(prefix):] for i in parts[name]]
     return SparseFile(pixels=pixels[..., keep], channels=[channels[i] for i in keep], mask=pixels[..., k] > 0.5,
-                      settings=settings, undenoised=pixels[..., undenoised] if undenoised else None,
-                      undenoised_channels=[channels[i][len(UNDENOISED_PREFIX):] for i in undenoised])
+                      settings=settings, **extras)

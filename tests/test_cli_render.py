@@ -73,7 +73,18 @@ def test_render_a_surface_with_the_albedo_guide(tmp_path):
     assert result.returncode == 0, result.stderr
     assert "albedo guide: on (surfaces on a denoised lattice" in result.stdout
     assert "rendering the albedo guide (4 samples" in result.stdout and "guided by the albedo: ViewLayer" in result.stdout
-    assert image_io.read_image(out)[0].shape[:2] == (28, 48)
+    frame, names, _ = image_io.read_image(out)
+    assert frame.shape[:2] == (28, 48)
+    # the farm path: the samples and the guide in a file, recovered elsewhere into the same frame
+    sparse = tmp_path / "frame.sparse.exr"
+    result = cvr("render", blend, "-o", sparse, "--denoise", "on", "--guide-samples", 4, "--sparse-only")
+    assert result.returncode == 0, result.stderr
+    recovered = tmp_path / "recovered.exr"
+    result = cvr("recover", sparse, "-o", recovered)
+    assert result.returncode == 0, result.stderr
+    again, again_names, _ = image_io.read_image(recovered)
+    combined = [names.index(f"ViewLayer.Combined.{c}") for c in "RGB"]
+    assert np.allclose(again[..., [again_names.index(names[i]) for i in combined]], frame[..., combined], atol=1e-4)
     quiet = cvr("render", blend, "-o", tmp_path / "plain.exr", "--denoise", "off")
     assert quiet.returncode == 0, quiet.stderr
     assert "albedo guide" not in quiet.stdout  # nothing to say when it is neither asked for nor on

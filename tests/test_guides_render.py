@@ -11,6 +11,7 @@ from blender_scenes import diffuse_checker_scene, diff, fingerprint  # noqa: E40
 from cvr import operators, solvers  # noqa: E402
 from cvr.operators import advice, demo_scene  # noqa: E402
 from cvr.operators.guides import render_albedo_guide  # noqa: E402
+from cvr.solvers.sparse_file import read_sparse  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +45,8 @@ def test_the_guide_puts_the_texture_back(checker):
     guided = operators.render_compressive(scene, fraction=0.25, distribution="grid", method="ss", samples=16,
                                           denoise=True, guides=True, guide_samples=16, report=lines.append)
     assert "guided by the albedo: ViewLayer" in lines
-    assert guided.render_seconds > guided.sparse.seconds  # the guide is charged to the frame
+    assert any(line.startswith("rendering the albedo guide (16 samples") for line in lines)
+    assert guided.sparse.guide.shape == (54, 96, 3) and plain.sparse.guide is None
     assert np.array_equal(guided.sparse.pixels, plain.sparse.pixels)  # the same samples
     before, after = (solvers.display_psnr(reference, solvers.combined_rgb(frame.recovered, frame.channels))
                      for frame in (plain, guided))
@@ -55,10 +57,26 @@ def test_the_guide_puts_the_texture_back(checker):
     assert np.array_equal(guided.recovered[..., alpha], plain.recovered[..., alpha])
 
 
+def test_the_sparse_file_keeps_the_guide_and_recovers_the_same_frame(checker, tmp_path):
+    scene, _ = checker
+    frame = operators.render_compressive(scene, fraction=0.25, distribution="grid", method="ss", samples=8,
+                                         denoise=True, guides=True, guide_samples=4)
+    settings = operators.sparse_settings(scene, frame.sparse, method="ss", method_options={}, distribution="grid",
+                                         denoise=True, guides=True)
+    read = read_sparse(operators.save_sparse(tmp_path / "f.sparse.exr", frame.sparse, settings))
+    assert read.settings["guides"] is True and read.channels == frame.channels
+    assert np.array_equal(read.guide, frame.sparse.guide) and read.guide_channels == frame.sparse.guide_channels
+    assert np.array_equal(read.albedo, frame.sparse.albedo) and read.albedo_channels == frame.sparse.albedo_channels
+    # a farm node recovers the file into the same frame
+    assert np.allclose(solvers.recover_sparse(read, "ss"), frame.recovered, atol=1e-5)
+
+
 def test_guides_need_denoised_samples_and_auto_says_when():
     scene = diffuse_checker_scene(width=32, height=18)
     with pytest.raises(operators.SparseRenderError, match="denoise"):
         operators.render_compressive(scene, fraction=0.25, distribution="grid", guides=True)
+    with pytest.raises(operators.SparseRenderError, match="upscale"):
+        operators.render_sparse(scene, 0.25, distribution="grid", scale=2, denoise=True, guides=True)
     assert advice.choose_guides(scene, "auto", denoise=True) == (True, advice.GUIDES_ON_SURFACES)
     assert advice.choose_guides(scene, "auto", denoise=False) == (False, "the samples are not denoised on a lattice")
     assert advice.choose_guides(scene, "off", denoise=True) == (False, "off")

@@ -20,13 +20,14 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blender_scenes import diff, emission_plane_scene, fingerprint  # noqa: E402
+from blender_scenes import diff, diffuse_checker_scene, emission_plane_scene, fingerprint  # noqa: E402
 from bpy_blender import write_wrapper  # noqa: E402
 
 import cvr  # noqa: E402
 from cvr import solvers  # noqa: E402
 from cvr.cvr_addon import operators as addon_operators, results  # noqa: E402
-from cvr.operators import demo_scene  # noqa: E402
+from cvr import operators  # noqa: E402
+from cvr.operators import advice, demo_scene  # noqa: E402
 from cvr.operators.background_task import BackgroundTask  # noqa: E402
 from cvr.solvers import image_io, masks  # noqa: E402
 
@@ -366,3 +367,24 @@ def test_blenders_sample_lines_move_the_progress_within_a_render(tmp_path):
     assert [e["event"] for e in process.events()] == ["rendering"]
     process.remove()
     assert not process.folder.exists()
+
+
+@pytest.mark.parametrize("where", ["background", "here"])
+def test_the_albedo_guide_recovers_the_panels_denoised_surface(where, monkeypatch):
+    if where == "here":
+        monkeypatch.delenv("CVR_BLENDER")
+    scene = diffuse_checker_scene(width=96, height=54, samples=16)
+    scene.cvr.denoise, scene.cvr.method, scene.cvr.guide_samples = "on", "ss", 8
+    assert scene.cvr.guides_choice() == (True, advice.GUIDES_ON_SURFACES)  # guides: auto
+    run = drive(bpy.types.CVR_OT_render_compressive)
+    assert run.state == "FINISHED", run.reports
+    assert isinstance(run.task, BackgroundTask) == (where == "background")
+    library = operators.render_compressive(scene, fraction=0.25, distribution="grid", method="ss", denoise=True,
+                                               guides=True, guide_samples=8)
+    plain = operators.render_compressive(scene, fraction=0.25, distribution="grid", method="ss", denoise=True)
+    rgb = lambda frame: solvers.combined_rgb(frame.recovered, frame.channels)  # noqa: E731
+    # the same samples and the same guide, recovered the same way, as the library's guided frame
+    assert np.abs(recovered_of(scene)[..., :3] - rgb(library)).max() < 1e-4
+    assert np.abs(rgb(library) - rgb(plain)).mean() > 0.005  # and the guide made a difference
+    scene.cvr.denoise = "off"
+    assert scene.cvr.guides_choice()[0] is False
