@@ -6,8 +6,8 @@ import math
 import warnings
 
 
-def emission_plane_scene(width=48, height=36, samples=8):
-    """A fresh scene: an emissive plane whose colour varies with x and y (and a checker), seen from above."""
+def _cycles_scene(width, height, samples):
+    """A fresh, empty Cycles scene (CPU, no denoising, no adaptive sampling) with a camera; returns both."""
     import bpy
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -17,29 +17,39 @@ def emission_plane_scene(width=48, height=36, samples=8):
     scene.cycles.samples = samples
     scene.cycles.use_denoising = False
     scene.cycles.use_adaptive_sampling = False
-    scene.cycles.pixel_filter_type = "BOX"
-    scene.cycles.filter_width = 1.0
-    scene.render.resolution_x = width
-    scene.render.resolution_y = height
+    scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
-    data = bpy.data.cameras.new("Camera")
-    camera = bpy.data.objects.new("Camera", data)
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
     scene.collection.objects.link(camera)
     scene.camera = camera
-    camera.location = (0.3, -0.2, 5.0)
-    camera.rotation_euler = (0.1, -0.05, 0.2)
+    return scene, camera
+
+
+def _plane_with_material(scene, name, size):
+    """A square plane of half-width ``size`` in the scene, with a new material of empty node tree (and its
+    output node): ``(tree, output)``."""
+    import bpy
 
     mesh = bpy.data.meshes.new("Plane")
-    s = 6.0
-    mesh.from_pydata([(-s, -s, 0), (s, -s, 0), (s, s, 0), (-s, s, 0)], [], [(0, 1, 2, 3)])
-    plane = bpy.data.objects.new("Plane", mesh)
-    scene.collection.objects.link(plane)
-    material = bpy.data.materials.new("Pattern")
+    mesh.from_pydata([(-size, -size, 0), (size, -size, 0), (size, size, 0), (-size, size, 0)], [], [(0, 1, 2, 3)])
+    scene.collection.objects.link(bpy.data.objects.new("Plane", mesh))
+    material = bpy.data.materials.new(name)
     if bpy.app.version < (5, 0, 0):
         material.use_nodes = True
+    mesh.materials.append(material)
     tree = material.node_tree
     tree.nodes.clear()
-    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    return tree, tree.nodes.new("ShaderNodeOutputMaterial")
+
+
+def emission_plane_scene(width=48, height=36, samples=8):
+    """A fresh scene: an emissive plane whose colour varies with x and y (and a checker), seen from above."""
+    scene, camera = _cycles_scene(width, height, samples)
+    scene.cycles.pixel_filter_type = "BOX"
+    scene.cycles.filter_width = 1.0
+    camera.location = (0.3, -0.2, 5.0)
+    camera.rotation_euler = (0.1, -0.05, 0.2)
+    tree, out = _plane_with_material(scene, "Pattern", 6.0)
     emission = tree.nodes.new("ShaderNodeEmission")
     coords = tree.nodes.new("ShaderNodeTexCoord")
     separate = tree.nodes.new("ShaderNodeSeparateXYZ")
@@ -53,42 +63,20 @@ def emission_plane_scene(width=48, height=36, samples=8):
     tree.links.new(checker.outputs["Fac"], combine.inputs[2])
     tree.links.new(combine.outputs[0], emission.inputs["Color"])
     tree.links.new(emission.outputs[0], out.inputs["Surface"])
-    mesh.materials.append(material)
     return scene
 
 
 def diffuse_checker_scene(width=96, height=54, samples=4):
-    """A fresh scene: a diffuse plane with a fine checker in its colour under a sun and a grey sky, seen at a
+    """A fresh scene: a diffuse plane with a checker in its colour under a sun and a grey sky, seen at a
     slant (texture in the albedo, light in the shading)."""
     import bpy
 
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = samples
-    scene.cycles.use_denoising = False
-    scene.cycles.use_adaptive_sampling = False
+    scene, camera = _cycles_scene(width, height, samples)
     scene.cycles.max_bounces = 2
-    scene.render.resolution_x, scene.render.resolution_y = width, height
-    scene.render.resolution_percentage = 100
     scene.world = bpy.data.worlds.new("World")
     scene.world.color = (0.25, 0.27, 0.3)
-    data = bpy.data.cameras.new("Camera")
-    camera = bpy.data.objects.new("Camera", data)
-    scene.collection.objects.link(camera)
-    scene.camera = camera
     camera.location, camera.rotation_euler = (0.0, -5.0, 2.2), (1.05, 0.0, 0.0)
-    mesh = bpy.data.meshes.new("Plane")
-    mesh.from_pydata([(-4, -4, 0), (4, -4, 0), (4, 4, 0), (-4, 4, 0)], [], [(0, 1, 2, 3)])
-    plane = bpy.data.objects.new("Plane", mesh)
-    scene.collection.objects.link(plane)
-    material = bpy.data.materials.new("Checker")
-    if bpy.app.version < (5, 0, 0):
-        material.use_nodes = True
-    tree = material.node_tree
-    tree.nodes.clear()
-    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    tree, out = _plane_with_material(scene, "Checker", 4.0)
     diffuse = tree.nodes.new("ShaderNodeBsdfDiffuse")
     coords = tree.nodes.new("ShaderNodeTexCoord")
     checker = tree.nodes.new("ShaderNodeTexChecker")
@@ -98,10 +86,8 @@ def diffuse_checker_scene(width=96, height=54, samples=4):
     tree.links.new(coords.outputs["Object"], checker.inputs["Vector"])
     tree.links.new(checker.outputs["Color"], diffuse.inputs["Color"])
     tree.links.new(diffuse.outputs[0], out.inputs["Surface"])
-    mesh.materials.append(material)
-    sun_data = bpy.data.lights.new("Sun", "SUN")
-    sun_data.energy = 3.0
-    sun = bpy.data.objects.new("Sun", sun_data)
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.data.energy = 3.0
     sun.rotation_euler = (0.6, 0.2, 0.7)
     scene.collection.objects.link(sun)
     return scene
