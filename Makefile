@@ -41,7 +41,7 @@ test: $(VENV)/.installed $(VENV_4_5)/.installed $(VENV_5_2)/.installed
 	$(VENV)/bin/python -m pytest -n 2 -q
 	@echo "== Blender 4.5 LTS, Python 3.11: the whole suite"
 	$(VENV_4_5)/bin/python -m pytest -n 2 -q
-	@echo "== Blender 5.2 LTS, Python 3.13: the rendering, calibration, denoise, adaptive, extension, install, cvr render and panel tests"
+	@echo "== Blender 5.2 LTS, Python 3.13: the rendering, calibration, denoise, guide, adaptive, extension, install, cvr render and panel tests"
 	$(VENV_5_2)/bin/python -m pytest -n 2 -q $(BLENDER_TESTS)
 
 bench: $(VENV)/.installed
