@@ -15,6 +15,7 @@ const DISTRIBUTIONS = ["lps", "random", "poisson", "grid"];
 const METHODS = ["auto", "ss", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"];
 const BACKENDS = ["auto", "camera", "grid", "mask"];
 const DENOISE = ["auto", "on", "off"];
+const GUIDES = ["auto", "on", "off"];
 
 // Flamenco's Blender add-on evaluates `eval` of a visible setting only when the setting has
 // evalInfo.showLinkButton (then the value follows the scene unless the user unlinks it).
@@ -50,6 +51,13 @@ const JOB_TYPE = {
         Object.assign({ key: "denoise", type: "string", required: true, choices: DENOISE, visible: "submission",
                         description: "Denoise the samples on a lattice before recovery (auto: on for volume scenes)" },
                       fromScene("C.scene.cvr.denoise", "'auto'", "The scene's Compressive Rendering panel")),
+        Object.assign({ key: "guides", type: "string", required: true, choices: GUIDES, visible: "submission",
+                        description: "With denoised samples, recover the colour guided by a full-resolution albedo " +
+                                     "render (auto: on for surfaces without emitters)" },
+                      fromScene("C.scene.cvr.guides", "'auto'", "The scene's Compressive Rendering panel")),
+        Object.assign({ key: "guide_samples", type: "int32", required: true, propargs: { min: 1 },
+                        visible: "submission", description: "Samples per pixel of the albedo guide" },
+                      fromScene("C.scene.cvr.guide_samples", "16", "The scene's Compressive Rendering panel")),
         { key: "samples", type: "int32", default: 0, propargs: { min: 0 }, visible: "submission",
           description: "Samples per pixel (0: the scene's)" },
         { key: "addon_module", type: "string", required: true, default: "bl_ext.user_default.compressive_rendering",
@@ -91,7 +99,8 @@ function compileJob(job) {
             args: cvrArguments(settings, ["render", "--sparse-only", "--progress-lines", "-o", sparsePattern,
                                           "--frames", chunk, "--fraction", shortest(settings.fraction),
                                           "--method", settings.method, "--backend", settings.backend,
-                                          "--denoise", settings.denoise]
+                                          "--denoise", settings.denoise, "--guides", settings.guides,
+                                          "--guide-samples", `${settings.guide_samples}`]
                                          .concat(distributionArguments(settings))
                                          .concat(settings.samples > 0 ? ["--samples", `${settings.samples}`] : [])),
         });
@@ -129,6 +138,12 @@ function checkedSettings(settings) {
     if (missing("denoise")) {
         settings.denoise = "auto";  // jobs from before the setting existed
     }
+    if (missing("guides")) {
+        settings.guides = "auto";
+    }
+    if (missing("guide_samples")) {
+        settings.guide_samples = 16;
+    }
     for (const key of ["frames", "chunk_size", "fraction", "distribution", "method", "backend", "addon_module",
                        "render_output_path", "blendfile"]) {
         if (missing(key)) {
@@ -143,12 +158,16 @@ function checkedSettings(settings) {
     if (!Number.isInteger(chunk) || chunk < 1) {
         throw `setting "chunk_size" must be a whole number of at least 1, got ${settings.chunk_size}`;
     }
+    const guideSamples = Number(settings.guide_samples);
+    if (!Number.isInteger(guideSamples) || guideSamples < 1) {
+        throw `setting "guide_samples" must be a whole number of at least 1, got ${settings.guide_samples}`;
+    }
     const samples = settings.samples === undefined || settings.samples === null ? 0 : Number(settings.samples);
     if (!Number.isInteger(samples) || samples < 0) {
         throw `setting "samples" must be a whole number of at least 0, got ${settings.samples}`;
     }
     for (const [key, allowed] of [["distribution", DISTRIBUTIONS], ["method", METHODS], ["backend", BACKENDS],
-                                  ["denoise", DENOISE]]) {
+                                  ["denoise", DENOISE], ["guides", GUIDES]]) {
         if (!allowed.includes(settings[key])) {
             throw `setting "${key}" must be one of ${allowed.join(", ")}, got "${settings[key]}"`;
         }
@@ -156,7 +175,8 @@ function checkedSettings(settings) {
     if (!/^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$/.test(settings.addon_module)) {
         throw `setting "addon_module" must be a Python module name, got "${settings.addon_module}"`;
     }
-    return Object.assign({}, settings, { fraction: fraction, chunk_size: chunk, samples: samples });
+    return Object.assign({}, settings, { fraction: fraction, chunk_size: chunk, samples: samples,
+                                         guide_samples: guideSamples });
 }
 
 // Blender's float properties are float32: 0.3 arrives as 0.30000001192092896. Seven significant digits

@@ -66,6 +66,8 @@ def test_job_type_refuses_bad_settings(farm, tmp_path):
                           ({"fraction": 0}, 'setting "fraction" must be in (0, 1]'),
                           ({"distribution": "spiral"}, 'setting "distribution" must be one of'),
                           ({"backend": "cuda"}, 'setting "backend" must be one of'),
+                          ({"guides": "maybe"}, 'setting "guides" must be one of'),
+                          ({"guide_samples": 0}, 'setting "guide_samples" must be a whole number'),
                           ({"chunk_size": 0}, 'setting "chunk_size"'),
                           ({"addon_module": "bl_ext.x; import os"}, 'setting "addon_module" must be a Python module')]:
         bad = {k: v for k, v in {**good, **change}.items() if v is not None}
@@ -158,13 +160,15 @@ def test_settings_follow_the_scene_panel_as_flamencos_add_on_evaluates_them(farm
     try:
         scene = bpy.context.scene
         scene.cvr.fraction, scene.cvr.distribution, scene.cvr.method, scene.cvr.backend = 0.4, "random", "tv", "grid"
-        expected = {"fraction": 0.4, "distribution": "random", "method": "tv", "backend": "grid"}
+        scene.cvr.guides, scene.cvr.guide_samples = "off", 32
+        expected = {"fraction": 0.4, "distribution": "random", "method": "tv", "backend": "grid", "guides": "off",
+                    "guide_samples": 32}
         for key, value in expected.items():
             setting = by_key[key]
             assert setting["evalInfo"]["showLinkButton"] is True, key
             got = eval(setting["eval"], {"C": bpy.context})
             assert got == pytest.approx(value) if key == "fraction" else got == value, (key, got)
-            if key != "fraction":  # every choice of the panel is one the job type accepts
+            if key not in ("fraction", "guide_samples"):  # every choice of the panel is one the job type accepts
                 panel = {i.identifier for i in properties.CompressiveSettings.bl_rna.properties[key].enum_items}
                 assert panel <= set(setting["choices"]), (key, panel)
     finally:
