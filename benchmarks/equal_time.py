@@ -10,7 +10,9 @@ A budget of ``s`` samples per pixel of the full frame is spent five ways:
 - (c) half resolution at ``4 s`` samples, upscaled by OpenImageIO's lanczos3;
 - (d) compressive: 25% of the pixels (LPS, the sparse camera) at ``4 s`` samples, SS;
 - (e) denoise, then recover: the 2x2 lattice (25%, the grid back-end) at ``4 s`` samples, denoised by
-  Cycles at that resolution, then SS (``cvr render --denoise on``).
+  Cycles at that resolution, then SS (``cvr render --denoise on``);
+- (f) on surfaces, (e) with a full-resolution albedo guide of 16 samples, its render in the time
+  (``cvr render --denoise on --guides on``).
 
 Each is scored against a reference of many samples and no denoising (the samples are in the
 table's heading). Seconds are wall time of the render and the recovery in this
@@ -32,6 +34,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 import bpy  # noqa: E402
 
 from cvr import operators, solvers  # noqa: E402
+from cvr.operators import advice  # noqa: E402
 from paper import oiio_upscale, timed  # noqa: E402
 import paper_scenes  # noqa: E402
 
@@ -89,6 +92,12 @@ def options(scene, budget: float):
     lattice = operators.render_sparse(scene, 0.25, distribution="grid", samples=quarter, denoise=True)
     recovered, seconds = timed(solvers.recover_sparse, lattice, "ss")
     out["(e) 25% lattice, OIDN, SS"] = (solvers.combined_rgb(recovered, lattice.channels), lattice.seconds + seconds)
+    if not advice.is_volume_scene(scene):
+        guided = operators.render_sparse(scene, 0.25, distribution="grid", samples=quarter, denoise=True,
+                                         guides=True, guide_samples=16)
+        recovered, seconds = timed(solvers.recover_sparse, guided, "ss")
+        out["(f) (e) + 16-spp albedo guide"] = (solvers.combined_rgb(recovered, guided.channels),
+                                               guided.seconds + seconds)
     return out
 
 
