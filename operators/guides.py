@@ -4,8 +4,9 @@ Cycles renders the frame at every pixel with no bounces (the first hit only) and
 its denoising passes stored; the "Denoising Albedo" pass of each view layer is
 the guide of :func:`solvers.guides.guided_recover`. Its cost is charged to the
 frame. Samples: the guide is only as good as its anti-aliasing (16 spp measured
-2.3-9.5 dB better than 4 on a fine texture), and with no bounces a sample costs
-a camera ray, the first hit's shading and its light samples.
+9.2 dB better than 4 on a diffuse texture, 0.9 on hard edges), and with no
+bounces a sample still costs a camera ray, the first hit's shading and its light
+samples: 16 spp take 4-5 s at 960x540, about a denoised full render at 4 spp.
 """
 
 from __future__ import annotations

@@ -159,7 +159,7 @@ def choose_backend(scene, requested: str, lattice_factor: int | None, shape=None
 UNDENOISED_PASS = "Noisy Image"
 DENOISING_GUIDES = "Denoising "
 ALBEDO_PASS = "Denoising Albedo"
-#: samples per pixel of an albedo guide (measured: 16 gains 2.3-9.5 dB over 4 on a fine texture)
+#: samples per pixel of an albedo guide (measured: 16 gains 9.2 dB over 4 on a diffuse texture, 0.9 on hard edges)
 GUIDE_SAMPLES = 16
 
 

@@ -16,11 +16,12 @@ recovery for a linear ``R``. ``a_samples`` is
 the albedo rendered with the samples (the same pixel filter, the same samples:
 dividing by the guide's own, noisier albedo there was 0.1-2.9 dB worse).
 
-Measured (prototype, 480x270, a 25% lattice denoised at 64 spp, a 16-spp guide,
-display PSNR): a diffuse checker-and-noise texture 27.6 -> 39.2 dB, hard edges
-36.4 -> 38.4, the path-traced room 41.3 -> 41.7 (its lamp, an emitter, has its
-colour written as albedo: -9 dB in linear PSNR there). The result is only as
-good as the guide: a 4-spp guide gave 29.7 dB on the texture, a 64-spp one 45.9.
+Measured (benchmarks/guides.py, 480x270, a 25% lattice denoised at 16 spp, a
+16-spp guide, display PSNR; docs/evaluation.md, *Albedo guides*): a diffuse
+checker-and-noise texture 27.4 -> 39.0 dB, hard edges 36.2 -> 38.1, the
+path-traced room 40.9 -> 41.1 (its lamp, an emitter, has its colour written as
+albedo: -10 dB in linear PSNR there). The result is only as good as the guide:
+a 4-spp guide gave 29.7 dB on the texture, a 64-spp one 44.9 (prototype).
 """
 
 from __future__ import annotations
