@@ -74,24 +74,33 @@ def guided_recover(values, mask, sample_albedo, guide_albedo, method: str = "ss"
     return recovered * np.maximum(guide_albedo, floor)
 
 
+def guided_layers(channels, albedo_channels, guides) -> dict:
+    """``{view layer: indices of its Combined R, G, B in channels}`` for the layers that have a Combined pass,
+    the samples' albedo (named in ``albedo_channels``) and a guide (a key of ``guides``)."""
+    from .passes import combined_channels, pass_groups
+
+    sampled = {group.partition(".")[0] for group in pass_groups(albedo_channels)}
+    layers = {}
+    for layer in guides:
+        if layer in sampled:
+            try:
+                layers[layer] = combined_channels(channels, layer)[:3]
+            except KeyError:
+                continue
+    return layers
+
+
 def guide_combined(recovered, pixels, channels, mask, albedo, albedo_channels, guides: dict, method: str = "ss",
                    **options) -> list:
     """Put the guided recovery of each view layer's Combined colour into ``recovered`` (``(H, W, C)``, channels
     as ``channels``), where the layer has both the samples' albedo (``albedo``, named by ``albedo_channels``:
     ``"<layer>.Denoising Albedo.R"``, ...) and a guide (``guides[layer]``, ``(H, W, 3)``). Returns the layers
     guided."""
-    from .passes import combined_channels, pass_groups
+    from .passes import pass_groups
 
     sample_albedo = {group.partition(".")[0]: index for group, index in pass_groups(albedo_channels).items()}
-    done = []
-    for layer, guide in guides.items():
-        if layer not in sample_albedo:
-            continue
-        try:
-            colour = combined_channels(channels, layer)[:3]
-        except KeyError:
-            continue
+    layers = guided_layers(channels, albedo_channels, guides)
+    for layer, colour in layers.items():
         recovered[..., colour] = guided_recover(pixels[..., colour], mask, albedo[..., sample_albedo[layer][:3]],
-                                                guide, method, **options)
-        done.append(layer)
-    return done
+                                                guides[layer], method, **options)
+    return list(layers)

@@ -105,24 +105,32 @@ def recover_sparse(sparse, method: str = "auto", *, progress=None, report=None, 
     ``channels``, ``mask`` and ``undenoised``): samples that keep an undenoised copy were denoised. Where it
     also carries an albedo guide (``guide``, ``guide_channels``, and the samples' ``albedo``), each view
     layer's Combined colour is recovered guided by it (:func:`solvers.guides.guide_combined`)."""
-    recovered = recover_channels(sparse.pixels, sparse.channels, sparse.mask, method,
-                                 denoised=sparse.undenoised is not None, progress=progress, report=report, **options)
+    denoised = sparse.undenoised is not None
     guide = getattr(sparse, "guide", None)
-    if guide is not None and getattr(sparse, "albedo", None) is not None:
-        from .guides import guide_combined
+    if guide is None or getattr(sparse, "albedo", None) is None:
+        return recover_channels(sparse.pixels, sparse.channels, sparse.mask, method, denoised=denoised,
+                                progress=progress, report=report, **options)
+    from .guides import guide_combined, guided_layers
 
-        layers = {group.partition(".")[0]: guide[..., index] for group, index in
-                  pass_groups(sparse.guide_channels).items()}
-        # the shading of denoised samples interpolates, as their colour does (the spline for "auto")
-        shading_method = "ss" if method == "auto" else method
-        accepted = method_options(shading_method)
-        shading_options = {key: value for key, value in options.items() if key in accepted}
-        if accepted.get("lam") == "auto":
-            shading_options.setdefault("lam", noise.LAMBDA_CANDIDATES[0])
-        done = guide_combined(recovered, sparse.pixels, sparse.channels, sparse.mask, sparse.albedo,
-                              sparse.albedo_channels, layers, shading_method, **shading_options)
-        if report:
-            report(f"guided by the albedo: {', '.join(done) or 'no view layer had an albedo'}")
+    layers = {group.partition(".")[0]: guide[..., index] for group, index in pass_groups(sparse.guide_channels).items()}
+    # the guided colour is recovered once, guided; the other channels (alpha included) as always
+    guided = {i for colour in guided_layers(sparse.channels, sparse.albedo_channels, layers).values() for i in colour}
+    rest = [i for i in range(len(sparse.channels)) if i not in guided]
+    recovered = np.zeros(sparse.pixels.shape, dtype=np.float32)
+    if rest:
+        recovered[..., rest] = recover_channels(sparse.pixels[..., rest], [sparse.channels[i] for i in rest],
+                                                sparse.mask, method, denoised=denoised, progress=progress,
+                                                report=report, **options)
+    # the shading of denoised samples interpolates, as their colour does (the spline for "auto")
+    shading_method = "ss" if method == "auto" else method
+    accepted = method_options(shading_method)
+    shading_options = {key: value for key, value in options.items() if key in accepted}
+    if accepted.get("lam") == "auto":
+        shading_options.setdefault("lam", noise.LAMBDA_CANDIDATES[0])
+    done = guide_combined(recovered, sparse.pixels, sparse.channels, sparse.mask, sparse.albedo,
+                          sparse.albedo_channels, layers, shading_method, **shading_options)
+    if report:
+        report(f"guided by the albedo: {', '.join(done) or 'no view layer had an albedo'}")
     return recovered
 
 

@@ -76,3 +76,25 @@ def test_each_view_layer_is_guided_by_its_own_albedo():
     assert np.array_equal(recovered[..., 3], before[..., 3])  # alpha untouched
     error = lambda out: np.abs(out[..., :3] - colour).mean()  # noqa: E731
     assert error(recovered) < 0.5 * error(before)
+
+
+def test_recover_sparse_recovers_the_guided_colour_once(monkeypatch):
+    import types
+
+    from cvr.solvers import passes
+
+    albedo, shading = textured_ramp(30, 40)
+    colour = albedo * shading
+    mask = masks.lps_mask(colour.shape[:2], 0.25)
+    pixels = np.concatenate([np.where(mask[..., None], colour, 0), mask[..., None].astype(np.float32)], axis=-1)
+    names = [f"ViewLayer.Denoising Albedo.{c}" for c in "RGB"]
+    sparse = types.SimpleNamespace(pixels=pixels, channels=[f"ViewLayer.Combined.{c}" for c in "RGBA"], mask=mask,
+                                   undenoised=pixels[..., :4], albedo=albedo, albedo_channels=names, guide=albedo,
+                                   guide_channels=names)
+    shapes = []
+    original = passes.recover
+    monkeypatch.setattr(passes, "recover", lambda values, *a, **k: shapes.append(values.shape) or original(
+        values, *a, **k))
+    out = passes.recover_sparse(sparse, "auto")
+    assert shapes == [(30, 40, 1)]  # the alpha only: the colour is the guide's work
+    assert np.abs(out[..., :3] - colour).mean() < 0.05 and np.allclose(out[..., 3], 1)
