@@ -11,7 +11,6 @@ and the first recovery included.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -20,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from cvr import operators, solvers  # noqa: E402
 from cvr.operators.adaptive import adaptive_refine  # noqa: E402
 import paper_scenes  # noqa: E402
-from equal_time import reference  # noqa: E402
+from equal_time import psnr_cells, quick_run, reference  # noqa: E402
 from paper import timed  # noqa: E402
 
 FULL = [("hard-edged", 480, 270, 16, 512), ("path traced", 480, 270, 64, 1024),
@@ -30,16 +29,11 @@ TOTAL = 0.25
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true")
-    args = parser.parse_args(argv)
-    cache = Path("bench_out/renders")
-    cache.mkdir(parents=True, exist_ok=True)
+    args, cache = quick_run(__doc__, argv)
     lines = ["| scene | pixels | display PSNR | PSNR | seconds |", "|---|---|---|---|---|"]
     for name, width, height, samples, reference_samples in (QUICK if args.quick else FULL):
         scene, ref = reference(paper_scenes.SCENES[name], name, width, height, reference_samples, cache, print)
         scene.cycles.samples = samples
-        peak = float(ref.max())
         for first_fraction in (TOTAL, 0.20, 0.15):
             first = operators.render_sparse(scene, first_fraction, distribution="lps")
             seconds = first.seconds
@@ -51,8 +45,8 @@ def main(argv=None):
             rgb = solvers.combined_rgb(recovered, sparse.channels)
             label = "25% LPS" if first_fraction == TOTAL else (
                 f"{first_fraction:.0%} LPS + {TOTAL - first_fraction:.0%} adaptive")
-            lines.append(f"| {name} {width}x{height}, {samples} spp | {label} | {solvers.display_psnr(ref, rgb):.2f} | "
-                         f"{solvers.psnr(ref, rgb, data_range=peak):.2f} | {seconds + recovery:.1f} |")
+            lines.append(f"| {name} {width}x{height}, {samples} spp | {label} | {psnr_cells(ref, rgb)} | "
+                         f"{seconds + recovery:.1f} |")
             print(lines[-1], flush=True)
     print("\n".join(lines))
 

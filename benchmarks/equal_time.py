@@ -69,6 +69,22 @@ def reference(build, name, width, height, samples, cache: Path, log):
     return scene, image
 
 
+def quick_run(description: str, argv=None):
+    """``(args, cache)`` of a benchmark whose one option is ``--quick``; ``cache`` holds the references."""
+    parser = argparse.ArgumentParser(description=description.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args(argv)
+    cache = Path("bench_out/renders")
+    cache.mkdir(parents=True, exist_ok=True)
+    return args, cache
+
+
+def psnr_cells(ref, image) -> str:
+    """The display and linear PSNR of ``image`` against ``ref`` (peak: its largest value) as two table cells."""
+    return (f"{solvers.display_psnr(ref, image):.2f} | "
+            f"{solvers.psnr(ref, image, data_range=float(ref.max())):.2f}")
+
+
 def options(scene, budget: float):
     """``{option: (image, seconds)}`` for one budget (samples per pixel of the full frame). Below 1 the full
     frame cannot follow: (a) and (b) render 1 sample, and cost more than the budget."""

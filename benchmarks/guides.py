@@ -12,7 +12,6 @@ against the references of benchmarks/equal_time.py (cached in bench_out/renders)
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -20,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from cvr import operators, solvers  # noqa: E402
 import paper_scenes  # noqa: E402
-from equal_time import reference, rgb  # noqa: E402
+from equal_time import psnr_cells, quick_run, reference, rgb  # noqa: E402
 
 BUILDERS = {**paper_scenes.SCENES, "diffuse texture": paper_scenes.diffuse_texture}
 #: (scene, width, height, budgets, reference samples)
@@ -31,19 +30,13 @@ GUIDE_SAMPLES = (4, 16)
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true")
-    args = parser.parse_args(argv)
-    cache = Path("bench_out/renders")
-    cache.mkdir(parents=True, exist_ok=True)
+    args, cache = quick_run(__doc__, argv)
     lines = ["| scene | budget (spp) | option | seconds | display PSNR | PSNR |", "|---|---|---|---|---|---|"]
     for name, width, height, budgets, reference_samples in (QUICK if args.quick else FULL):
         scene, ref = reference(BUILDERS[name], name, width, height, reference_samples, cache, print)
-        peak = float(ref.max())
 
         def row(budget, option, image, seconds):
-            lines.append(f"| {name} {width}x{height} | {budget} | {option} | {seconds:.1f} | "
-                         f"{solvers.display_psnr(ref, image):.2f} | {solvers.psnr(ref, image, data_range=peak):.2f} |")
+            lines.append(f"| {name} {width}x{height} | {budget} | {option} | {seconds:.1f} | {psnr_cells(ref, image)} |")
             print(lines[-1], flush=True)
 
         for budget in budgets:

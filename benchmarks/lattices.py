@@ -19,7 +19,6 @@ render(s) and the recovery.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -27,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from cvr import operators, solvers  # noqa: E402
 import paper_scenes  # noqa: E402
-from equal_time import reference  # noqa: E402
+from equal_time import psnr_cells, quick_run, reference  # noqa: E402
 from paper import timed  # noqa: E402
 
 FULL = ("smooth volume", 960, 540, (4, 16, 64), 256)
@@ -43,14 +42,9 @@ OPTIONS = [
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true")
-    args = parser.parse_args(argv)
-    cache = Path("bench_out/renders")
-    cache.mkdir(parents=True, exist_ok=True)
+    args, cache = quick_run(__doc__, argv)
     name, width, height, budgets, reference_samples = QUICK if args.quick else FULL
     scene, ref = reference(paper_scenes.SCENES[name], name, width, height, reference_samples, cache, print)
-    peak = float(ref.max())
     lines = [f"{name} {width}x{height}, reference {reference_samples} spp", "",
              "| budget (spp) | pixels | samples each | seconds | display PSNR | PSNR |", "|---|---|---|---|---|---|"]
     for budget in budgets:
@@ -61,7 +55,7 @@ def main(argv=None):
             recovered, recovery = timed(solvers.recover_sparse, sparse, method)
             rgb = solvers.combined_rgb(recovered, sparse.channels)
             lines.append(f"| {budget} | {label} | {samples} | {sparse.seconds + recovery:.1f} | "
-                         f"{solvers.display_psnr(ref, rgb):.2f} | {solvers.psnr(ref, rgb, data_range=peak):.2f} |")
+                         f"{psnr_cells(ref, rgb)} |")
             print(lines[-1], flush=True)
     print("\n".join(lines))
 

@@ -8,6 +8,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from .. import solvers
+from ..operators.sparse import GUIDE_SAMPLES
 
 DISTRIBUTION_ITEMS = [
     ("lps", "Low Discrepancy", "Anderson's linear pixel shuffle: evenly spread and progressive"),
@@ -81,7 +82,7 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         description="With denoised samples: render the surfaces' albedo at every pixel and recover the colour as "
         "that albedo times the recovered shading (measured +11.6 dB on a diffuse texture)")
     guide_samples: IntProperty(
-        name="Guide Samples", default=16, min=1, max=4096,
+        name="Guide Samples", default=GUIDE_SAMPLES, min=1, max=4096,
         description="Samples per pixel of the albedo guide (first hits only; an aliased guide costs detail)")
     adaptive: FloatProperty(
         name="Adaptive Share", default=0.0, min=0.0, max=0.9, subtype="FACTOR",

@@ -67,7 +67,7 @@ def render_compressive(scene, *, fraction: float | None = 0.25, distribution: st
         fraction, distribution = upscale_lattice(scale)
     sparse = render_samples(scene, fraction, adaptive=adaptive, method=method, options=options, report=report,
                             distribution=distribution, seed=seed, backend=backend, samples=samples, scale=scale,
-                            denoise=denoise, **({"guides": True, "guide_samples": guide_samples} if guides else {}))
+                            denoise=denoise, guides=guides, guide_samples=guide_samples)
     if report:
         report(f"recovering {len(sparse.channels)} channels with {method}")
     start = time.perf_counter()

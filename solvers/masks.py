@@ -224,18 +224,6 @@ def grid_mask(shape, factor: int) -> np.ndarray:
     return mask
 
 
-def grid_factor_for_fraction(fraction: float, *, tolerance: float = 0.02) -> int:
-    """The lattice factor ``k`` whose fraction ``1 / k^2`` is ``fraction``."""
-    fraction = float(fraction)
-    if not (0.0 < fraction <= 1.0):
-        raise ValueError(f"fraction must be in (0, 1], got {fraction}")
-    k = max(1, int(round(1.0 / np.sqrt(fraction))))
-    if abs(1.0 / k ** 2 - fraction) > tolerance * fraction:
-        options = ", ".join(f"{1 / j ** 2:.4g} (factor {j})" for j in range(1, 5))
-        raise ValueError(f"a single lattice keeps 1/k^2 of the pixels; {fraction} is none of {options}, ...")
-    return k
-
-
 class Lattice(NamedTuple):
     """``m`` of the ``factor^2`` pixel positions of every ``factor x factor`` block.
 

@@ -56,9 +56,9 @@ def test_grid_mask_is_the_lattice():
     mask = masks.grid_mask((9, 10), 3)
     assert mask.sum() == 3 * 3  # rows 1, 4, 7 and columns 1, 4, 7
     assert mask[1, 1] and mask[4, 7] and not mask[0, 0]
-    assert masks.grid_factor_for_fraction(0.25) == 2
-    with pytest.raises(ValueError, match="1/k"):
-        masks.grid_factor_for_fraction(0.2)
+    assert masks.lattice_for_fraction(0.25) == masks.Lattice(2, ((0, 0),))
+    with pytest.raises(ValueError, match="m/k"):
+        masks.lattice_for_fraction(0.2)
 
 
 @pytest.mark.parametrize("fraction, factor, count", [(1 / 4, 2, 1), (1 / 2, 2, 2), (3 / 4, 2, 3), (1 / 9, 3, 1),
