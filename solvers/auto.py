@@ -38,8 +38,14 @@ import numpy as np
 
 from . import noise
 
-#: candidates in order of cost: a later one is kept only if it predicts clearly better
-CANDIDATES = ("ss", "hybrid", "tv")
+#: candidates in order of cost, a level at a time (a tuple: alternatives scored side by side); a later
+#: one is kept only if it predicts clearly better
+CANDIDATES = (("ss", "triharmonic"), "hybrid", "tv")
+
+#: candidates that keep every rendered value as it is, noise and all: scored only on samples that SS's
+#: weight (GCV's) smooths at most by ``EXACT_UP_TO``
+EXACT_INTERPOLATORS = ("triharmonic",)
+EXACT_UP_TO = 3e-2
 
 
 def windows(shape, tile: int, tiles: int) -> list[tuple[slice, slice]]:
@@ -79,24 +85,32 @@ def held_out_error(method: str, values, mask, held, boxes, *, options: dict | No
     return total / max(counted, 1)
 
 
+def _levels(candidates) -> list[tuple[str, ...]]:
+    return [level if isinstance(level, tuple) else (level,) for level in candidates]
+
+
 def choose_method(score, candidates=CANDIDATES, tie: float = 0.05) -> tuple[str, dict[str, float]]:
     """Walk ``candidates`` cheapest first; each must beat the best so far by ``tie`` (relative) to be kept.
 
-    ``score(name)`` gives a candidate's held-out error (None to stop). The walk
-    ends at the first candidate that does not pay for its cost: on a smooth
-    frame SS is kept and TV never scored. Returns the choice and the errors
-    scored, or ``(candidates[0], errors)`` when ``score`` stopped.
+    ``score(name)`` gives a candidate's held-out error (None to stop). A level
+    of ``candidates`` is a name or a tuple of alternatives of about the same
+    cost, all scored. The walk ends at the first level none of whose
+    candidates pays for its cost: on a smooth frame SS is kept and TV never
+    scored. Returns the choice and the errors scored, or the first candidate
+    and the errors when ``score`` stopped.
     """
     errors: dict[str, float] = {}
     best = None
-    for name in candidates:
-        error = score(name)
-        if error is None:
-            return candidates[0], errors
-        errors[name] = error
-        if best is None or error < errors[best] * (1 - tie):
-            best = name
-        else:
+    for level in _levels(candidates):
+        kept = False
+        for name in level:
+            error = score(name)
+            if error is None:
+                return _levels(candidates)[0][0], errors
+            errors[name] = error
+            if best is None or error < errors[best] * (1 - tie):
+                best, kept = name, True
+        if not kept:
             break
     return best, errors
 
@@ -124,8 +138,11 @@ def auto_recover(
         Rendered values; entries outside ``mask`` are ignored.
     mask : (H, W) bool array
         True where a pixel was rendered.
-    candidates : tuple of str, optional
-        Methods to choose from, cheapest first (names of :func:`solvers.recover`).
+    candidates : tuple, optional
+        Methods to choose from, cheapest first (names of :func:`solvers.recover`;
+        a tuple of names: alternatives of about the same cost, see :func:`choose_method`).
+        Exact interpolators (``EXACT_INTERPOLATORS``) are left out where the
+        samples are noisy (SS's weight ``lam`` above ``EXACT_UP_TO``).
     lam : float or "auto", optional
         SS's spline weight (:func:`solvers.ss.ss_recover`), when SS is a candidate.
     held_fraction : float, optional
@@ -147,17 +164,24 @@ def auto_recover(
     """
     from .recover import METHODS
 
-    unknown = [name for name in candidates if name not in METHODS or name == "auto"]
-    if unknown or not candidates:
+    names = [name for level in _levels(candidates) for name in level]
+    unknown = [name for name in names if name not in METHODS or name == "auto"]
+    if unknown or not names:
         raise ValueError(f"candidates must name recovery methods other than auto, got {candidates!r}")
     if not 0 < held_fraction < 1:
         raise ValueError(f"held_fraction must be between 0 and 1, got {held_fraction}")
     values = np.asarray(values, dtype=np.float32)
     mask = np.asarray(mask, dtype=bool)
-    if lam == "auto" and "ss" in candidates:
+    if lam == "auto" and ("ss" in names or any(name in EXACT_INTERPOLATORS for name in names)):
         # chosen once from all the samples: scored on fewer, GCV could choose another weight than the final SS's
         lam = noise.gcv_lambda(values, mask, workers=workers)
-    options = {"ss": {"lam": lam, "workers": workers}, "hybrid": {"workers": workers}}
+    if lam != "auto" and lam > EXACT_UP_TO:
+        # noisy samples (the spline smooths them): an exact interpolator would keep the noise
+        smoothing = tuple(kept for kept in (tuple(name for name in level if name not in EXACT_INTERPOLATORS)
+                                            for level in _levels(candidates)) if kept)
+        candidates = smoothing or candidates
+    options = {"ss": {"lam": lam, "workers": workers}, "hybrid": {"workers": workers},
+               "triharmonic": {"workers": workers}}
 
     held = mask & (np.random.default_rng(seed).random(mask.shape) < held_fraction)
     boxes = windows(mask.shape, tile, tiles)

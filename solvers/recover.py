@@ -20,11 +20,13 @@ from .masks import grid_mask
 from .perceptual import decode, encode
 from .ss import ss_recover
 from .tgv import tgv_recover
+from .triharmonic import triharmonic_recover
 from .tv import tv_recover
 
 METHODS = {
     "ss": ss_recover,
     "auto": auto_recover,
+    "triharmonic": triharmonic_recover,
     "hybrid": hybrid_recover,
     "tv": tv_recover,
     "tgv": tgv_recover,
