@@ -50,7 +50,7 @@ try:
 except ImportError:
     cv2 = None
 
-METHODS = ["ss", "auto", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"]
+METHODS = ["ss", "auto", "triharmonic", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"]
 FRACTIONS = [0.2, 0.5, 0.8]
 DISTRIBUTIONS = ["random", "lps"]
 
@@ -150,7 +150,8 @@ def full_hd(tgv_maxiter, cycles=True):
         steps = "-" if method == "auto" else len(count)  # its callbacks count the scoring too
         return f"{score(out):.2f} | {seconds:.2f} | {steps} | {per_step}"
 
-    for method, options in (("ss", {}), ("auto", {}), ("hybrid", {}), ("tv", {}), ("tgv", {"maxiter": tgv_maxiter})):
+    for method, options in (("ss", {}), ("auto", {}), ("triharmonic", {}), ("hybrid", {}), ("tv", {}),
+                            ("tgv", {"maxiter": tgv_maxiter})):
         lines.append(f"| synthetic volume, {method} | "
                      + run(method, sparse, options, lambda out: solvers.psnr(image, out), False) + " |")
         print(lines[-1], file=sys.stderr, flush=True)
@@ -163,7 +164,7 @@ def full_hd(tgv_maxiter, cycles=True):
 
         reference = cached_render("smooth volume", SCENES["smooth volume"], 1920, 1080, 128)
         rendered = np.where(mask[..., None], reference, 0).astype(np.float32)
-        for method in ("ss", "auto", "hybrid", "tv"):
+        for method in ("ss", "auto", "triharmonic", "hybrid", "tv"):
             lines.append(f"| Cycles volume (display PSNR), {method} | " + run(
                 method, rendered, {}, lambda out: solvers.display_psnr(reference, out), True) + " |")
             print(lines[-1], file=sys.stderr, flush=True)
@@ -193,6 +194,7 @@ CYCLES_COLUMNS = [
     ("ss linear", lambda sparse, mask: solvers.recover(sparse, mask, "ss", perceptual=False)),
     ("ss lam 1e-2", lambda sparse, mask: solvers.recover(sparse, mask, "ss", lam=1e-2)),
     ("ss", lambda sparse, mask: solvers.recover(sparse, mask, "ss")),
+    ("triharmonic", lambda sparse, mask: solvers.recover(sparse, mask, "triharmonic")),
     ("hybrid", lambda sparse, mask: solvers.recover(sparse, mask, "hybrid")),
     ("tv", lambda sparse, mask: solvers.recover(sparse, mask, "tv")),
     ("auto (default)", lambda sparse, mask: solvers.recover(

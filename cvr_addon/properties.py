@@ -19,9 +19,11 @@ DISTRIBUTION_ITEMS = [
 #: TGV is left out: minutes per HD frame (373 s at 1080p) and, in benchmarks/recovery.py, never more than
 #: 0.1 dB ahead of the best of the others; it stays in the library and `cvr recover --method tgv`
 METHOD_ITEMS = [
-    ("auto", "Automatic", "Spline, Spline + TV or TV, whichever predicts held-out samples of the frame best: "
+    ("auto", "Automatic", "Spline, Triharmonic, Spline + TV or TV, whichever predicts held-out samples best: "
      "the spline on volumes (under a second more per HD frame), TV on hard edges (TV's 10-40 s per HD frame)"),
     ("ss", "Spline (SS)", "Variational spline: best on smooth images such as volumes, and fast"),
+    ("triharmonic", "Triharmonic", "Third-order smooth interpolation through every sample: best on noise-free "
+     "(converged) samples of smooth shading; keeps the noise of noisy ones"),
     ("hybrid", "Spline + TV", "The spline where the image is smooth, a total-variation fill at edges: best on "
      "surfaces and path-traced light, a few seconds per HD frame"),
     ("tv", "Total Variation (TV)", "Keeps hard edges; slower, staircases smooth gradients"),

@@ -89,28 +89,35 @@ def _levels(candidates) -> list[tuple[str, ...]]:
     return [level if isinstance(level, tuple) else (level,) for level in candidates]
 
 
+def candidate_names(candidates=CANDIDATES) -> list[str]:
+    """The methods named in ``candidates``, levels flattened, cheapest first."""
+    return [name for level in _levels(candidates) for name in level]
+
+
 def choose_method(score, candidates=CANDIDATES, tie: float = 0.05) -> tuple[str, dict[str, float]]:
     """Walk ``candidates`` cheapest first; each must beat the best so far by ``tie`` (relative) to be kept.
 
     ``score(name)`` gives a candidate's held-out error (None to stop). A level
     of ``candidates`` is a name or a tuple of alternatives of about the same
-    cost, all scored. The walk ends at the first level none of whose
-    candidates pays for its cost: on a smooth frame SS is kept and TV never
-    scored. Returns the choice and the errors scored, or the first candidate
+    cost, all scored, the lowest error the level's. The walk ends at the first
+    level that does not pay for its cost: on a smooth frame SS or the
+    triharmonic is kept and TV never scored. Returns the choice and the errors scored, or the first candidate
     and the errors when ``score`` stopped.
     """
     errors: dict[str, float] = {}
     best = None
     for level in _levels(candidates):
-        kept = False
+        level_best = None
         for name in level:
             error = score(name)
             if error is None:
                 return _levels(candidates)[0][0], errors
             errors[name] = error
-            if best is None or error < errors[best] * (1 - tie):
-                best, kept = name, True
-        if not kept:
+            if level_best is None or error < errors[level_best]:
+                level_best = name
+        if best is None or errors[level_best] < errors[best] * (1 - tie):
+            best = level_best
+        else:
             break
     return best, errors
 
@@ -164,7 +171,7 @@ def auto_recover(
     """
     from .recover import METHODS
 
-    names = [name for level in _levels(candidates) for name in level]
+    names = candidate_names(candidates)
     unknown = [name for name in names if name not in METHODS or name == "auto"]
     if unknown or not names:
         raise ValueError(f"candidates must name recovery methods other than auto, got {candidates!r}")

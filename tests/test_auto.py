@@ -1,9 +1,9 @@
-"""The default method, auto: a choice among SS, hybrid and TV by held-out samples, and its properties."""
+"""The default method, auto: a choice among SS, triharmonic, hybrid and TV by held-out samples, and its properties."""
 import numpy as np
 import pytest
 
 from cvr import solvers
-from cvr.solvers import auto, masks, synthetic
+from cvr.solvers import auto, masks, noise, perceptual, synthetic
 
 
 def choice(values, mask, **options):
@@ -29,13 +29,27 @@ def test_auto_is_the_default():
     np.testing.assert_array_equal(solvers.recover(sparse, mask), solvers.recover(sparse, mask, "auto"))
 
 
-def test_smooth_volume_keeps_the_spline_and_never_pays_for_tv():
+def test_smooth_noise_free_volume_gets_the_triharmonic_and_never_pays_for_tv():
     volume = synthetic.volume_image((160, 160), seed=1)
     mask = masks.lps_mask(volume.shape[:2], 0.25)
     sparse = np.where(mask[..., None], volume, 0)
     out, method, errors = choice(sparse, mask)
-    assert method == "ss" and "tv" not in errors
-    np.testing.assert_array_equal(out, solvers.recover(sparse, mask, "ss"))
+    assert method == "triharmonic" and "tv" not in errors
+    np.testing.assert_array_equal(out, solvers.recover(sparse, mask, "triharmonic"))
+    assert solvers.display_psnr(volume, out) > solvers.display_psnr(volume, solvers.recover(sparse, mask, "ss")) + 1
+
+
+def test_noisy_samples_keep_the_smoothing_spline():
+    """An exact interpolator keeps the noise of every sample: it is not scored where SS smooths."""
+    volume = synthetic.volume_image((160, 160), seed=1)
+    noisy = volume * (1 + 0.2 * np.random.default_rng(3).standard_normal(volume.shape)).astype(np.float32)
+    mask = masks.lps_mask(volume.shape[:2], 0.25)
+    sparse = np.where(mask[..., None], noisy, 0)
+    assert noise.gcv_lambda(perceptual.encode(np.moveaxis(sparse, -1, 0)), mask) > auto.EXACT_UP_TO
+    out, method, errors = choice(sparse, mask)
+    assert method == "ss" and "triharmonic" not in errors
+    assert solvers.display_psnr(volume, out) > solvers.display_psnr(
+        volume, solvers.recover(sparse, mask, "triharmonic")) + 1
 
 
 def test_hard_edges_get_tv_and_its_result():
@@ -49,16 +63,24 @@ def test_hard_edges_get_tv_and_its_result():
 
 
 def test_choice_loses_little_against_the_best_candidate_on_average():
-    """Held-out samples are few on small frames: a wrong choice happens, but costs little on average."""
-    losses = []
+    """Held-out samples are few on small frames: a wrong choice happens, but costs little on average.
+
+    The triharmonic is 1-6 dB ahead of the others on these noise-free volumes; where GCV (2304 samples) takes
+    two of them for noisy, it is not scored, and those two cost 1.8 and 5.7 dB of the mean loss.
+    """
+    losses, gains = [], []
     for seed in (1, 2, 3, 4, 5, 7):
         for fraction in (0.2, 0.3, 0.5):
             image = synthetic.volume_image((80, 96), seed=seed)
             mask = masks.lps_mask(image.shape[:2], fraction)
             sparse = np.where(mask[..., None], image, 0)
-            best = max(solvers.display_psnr(image, solvers.recover(sparse, mask, m)) for m in auto.CANDIDATES)
-            losses.append(best - solvers.display_psnr(image, solvers.recover(sparse, mask)))
-    assert min(losses) >= 0 and np.mean(losses) < 0.3 and np.median(losses) == 0
+            best = max(solvers.display_psnr(image, solvers.recover(sparse, mask, m))
+                       for m in auto.candidate_names())
+            chosen = solvers.display_psnr(image, solvers.recover(sparse, mask))
+            losses.append(best - chosen)
+            gains.append(chosen - solvers.display_psnr(image, solvers.recover(sparse, mask, "ss")))
+    assert min(losses) >= 0 and np.mean(losses) < 0.5 and np.median(losses) == 0
+    assert np.mean(gains) > 2 and min(gains) > -0.5
 
 
 def test_ramp_exact_constants_kept_rendered_pixels_honoured():
@@ -67,9 +89,9 @@ def test_ramp_exact_constants_kept_rendered_pixels_honoured():
     mask = masks.lps_mask(ramp.shape[:2], 0.25)
     sparse = np.where(mask[..., None], ramp, 0)
     out, method, _ = choice(sparse, mask, perceptual=False)
-    # the spline has no energy on a ramp (test_recover: exact at a tight tolerance): auto keeps it
-    assert method == "ss" and np.abs(out - ramp).max() < 2e-3
-    np.testing.assert_array_equal(out, solvers.recover(sparse, mask, "ss", perceptual=False))
+    # neither spline has energy on a ramp (test_recover: exact at a tight tolerance): auto keeps one of them
+    assert method in ("ss", "triharmonic") and np.abs(out - ramp).max() < 2e-3
+    np.testing.assert_array_equal(out, solvers.recover(sparse, mask, method, perceptual=False))
     flat = np.full((40, 50, 3), 0.37, np.float32)
     flat[..., 2] = 0.9  # channels differ, so the frame is solved, not filled as a constant
     flat_mask = masks.lps_mask(flat.shape[:2], 0.2)
@@ -99,11 +121,25 @@ def test_walk_stops_at_the_first_candidate_that_does_not_pay():
         scored.append(name)
         return {"ss": 1.0, "hybrid": 0.97, "tv": 0.1}[name]
 
-    assert auto.choose_method(score) == ("ss", {"ss": 1.0, "hybrid": 0.97})  # 3% is within the 5% margin
+    walk = ("ss", "hybrid", "tv")
+    assert auto.choose_method(score, walk) == ("ss", {"ss": 1.0, "hybrid": 0.97})  # 3% is within the 5% margin
     assert scored == ["ss", "hybrid"]
-    assert auto.choose_method(lambda n: {"ss": 1.0, "hybrid": 0.5, "tv": 0.49}[n])[0] == "hybrid"
-    assert auto.choose_method(lambda n: {"ss": 1.0, "hybrid": 0.5, "tv": 0.2}[n])[0] == "tv"
+    assert auto.choose_method(lambda n: {"ss": 1.0, "hybrid": 0.5, "tv": 0.49}[n], walk)[0] == "hybrid"
+    assert auto.choose_method(lambda n: {"ss": 1.0, "hybrid": 0.5, "tv": 0.2}[n], walk)[0] == "tv"
     assert auto.choose_method(lambda n: None) == ("ss", {})
+
+
+def test_alternatives_of_a_level_are_all_scored_and_do_not_end_the_walk():
+    errors = {"ss": 1.0, "triharmonic": 0.99, "hybrid": 0.5, "tv": 0.6}
+    scored = []
+    assert auto.choose_method(lambda n: scored.append(n) or errors[n]) == ("hybrid", errors)
+    assert scored == ["ss", "triharmonic", "hybrid", "tv"]  # 1% better than SS is no reason to stop
+    errors.update(triharmonic=0.5, hybrid=0.49)
+    assert auto.choose_method(lambda n: errors[n])[0] == "triharmonic"  # the hybrid must beat it by 5%
+    errors.update(triharmonic=0.99, hybrid=0.97)
+    assert auto.choose_method(lambda n: errors[n]) == ("triharmonic", {"ss": 1.0, "triharmonic": 0.99,
+                                                                       "hybrid": 0.97})  # no margin within a level
+    assert auto.candidate_names() == ["ss", "triharmonic", "hybrid", "tv"]
 
 
 def test_stop_while_scoring_recovers_with_the_cheapest_candidate():

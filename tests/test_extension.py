@@ -128,7 +128,7 @@ def test_installed_extension_in_blender(extension_zip, tmp_path):
     assert facts["recover_image"] == ["FINISHED"] and facts["recover_image_vs_library"] < 1e-5
     assert "choose the mask" in facts["recover_image_without_mask"]
 
-    assert facts["panel_methods"] == ["auto", "ss", "hybrid", "tv", "cs-wavelet", "cs-gradient"]  # TGV left the menu
+    assert facts["panel_methods"] == ["auto", "ss", "triharmonic", "hybrid", "tv", "cs-wavelet", "cs-gradient"]  # TGV left the menu
     assert facts["panel_states"] == 48
     assert ("prop", "perceptual") in [tuple(c) for c in facts["panel_props"]]
     assert set(facts["panel_operators"]) == {"cvr.render_compressive", "cvr.render_compressive_animation",
