@@ -115,6 +115,11 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         """The method's main parameter is the spline weight (the others take a noise tolerance)."""
         return "lam" in solvers.method_options(self.method)
 
+    @property
+    def takes_tolerance(self) -> bool:
+        """The method may deviate from the rendered values by a noise tolerance (exact interpolators may not)."""
+        return "eps" in solvers.method_options(self.method)
+
     def denoise_choice(self) -> tuple[bool, str]:
         """(denoise the samples?, why) for this scene and these settings."""
         from ..operators.advice import choose_denoise
@@ -137,8 +142,10 @@ class CompressiveSettings(bpy.types.PropertyGroup):
             options = {}
         elif self.takes_smoothing:
             options = {"lam": self.smoothing}
-        else:
+        elif self.takes_tolerance:
             options = {"eps": self.tolerance}
+        else:
+            options = {}
         if not self.perceptual:
             options["perceptual"] = False
         return options

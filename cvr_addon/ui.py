@@ -124,7 +124,7 @@ class RENDER_PT_compressive_recovery(CompressivePanel, bpy.types.Panel):
             row = layout.row()
             row.active = not (settings.smooths_automatically and settings.auto_smoothing)
             row.prop(settings, "smoothing")
-        else:
+        elif settings.takes_tolerance:
             layout.prop(settings, "tolerance")
         layout.prop(settings, "perceptual")
         if settings.method in ("cs-wavelet", "cs-gradient"):

@@ -1,8 +1,9 @@
 """Auto: the method chosen for the frame by cross-validation on its own samples.
 
 No one model wins everywhere on Cycles renders (README, Benchmark): SS on
-smooth volumes, TV on hard edges and path-traced light (2-7 dB ahead of SS),
-the spline + TV ``hybrid`` on fine texture. Which of them a frame needs can be
+smooth volumes with noisy samples, the triharmonic interpolation on noise-free
+ones, TV on hard edges and path-traced light (2-7 dB ahead of SS), the
+spline + TV ``hybrid`` on fine texture. Which of them a frame needs can be
 read from the frame: hold out a share ``h`` of the rendered pixels, recover
 the frame from the others with each candidate ``M``, and keep the one that
 predicts the held-out values best,
@@ -16,20 +17,32 @@ weight is chosen once, from all the samples, so that the spline scored is the
 one that recovers the frame. The chosen method then recovers the frame from
 all its samples.
 
+One thing the held-out error does not see: an exact interpolator keeps the
+noise of every rendered pixel, where SS smooths it. On noisy samples it still
+scored the triharmonic best (the 400x300 cloud from 32 spp: held-out error
+10% below SS's, the frame 0.5 dB worse), so exact interpolators are scored
+only where GCV's weight is at most ``EXACT_UP_TO`` (0.03: converged or nearly
+converged samples; 0.1-0.3 on 32-spp renders of the volumes and the room).
+
 Cost: the choice runs every candidate once, on the whole frame up to
 ``tiles * tile**2`` pixels and on ``tiles`` windows of ``tile x tile`` pixels
 spread over larger frames (centred in the cells of a grid: corners are often
 empty background), so it costs about one 400x300 recovery per candidate at any
-size. Candidates are scored cheapest first, and each must beat the best before
-it by ``tie`` (5%, 0.2 dB) to be kept; the first that does not ends the walk,
-so a smooth frame pays for SS and the hybrid only, never for TV.
+size. Candidates are scored a level at a time, cheapest first (SS and the
+triharmonic side by side), and each level must beat the best before it by
+``tie`` (5%, 0.2 dB) to be kept; the first that does not ends the walk, so a
+smooth frame never pays for TV.
 
 Measured (``benchmarks/recovery.py``: five 400x300 Cycles renders, 20/50/80%
 LPS of converged renders and 25% of 32-spp ones, display PSNR): within 0.3 dB
-of the better of SS and TV on 17 of 20 cases (SS alone: 11); it misses the
-path-traced room at 20% by 1.33 dB and from 32-spp samples by 0.45 dB (the
-held-out error prefers ``hybrid`` there) and the texture at 20% by 0.32 dB.
-At 1920x1080 on a Cycles volume 2.78 s (it keeps SS, 2.10 s alone).
+of the better of SS and TV on 16 of 20 cases (SS alone: 11). It takes TV on
+every hard-edged case, the triharmonic on the converged volumes at 20% and 50%
+(+0.73 and +1.46 dB over ``inpaint_biharmonic`` at 20%) and the texture at 50%
+and 80%. It misses the path-traced room at 20% by 1.33 dB and from 32-spp
+samples by 0.45 dB (the held-out error prefers ``hybrid`` there), the texture
+at 20% by 0.32 dB, and the CT volume from 32-spp samples by 0.57 dB (noise
+below GCV's floor: the triharmonic keeps it). At 1920x1080 on a Cycles volume
+2.38 s (it keeps SS, 1.89 s alone).
 """
 
 from __future__ import annotations

@@ -17,14 +17,17 @@ spline's error there on a smooth volume). Rendered pixels are kept exactly.
 Why a third order: on converged Cycles renders at 400x300 (LPS, display PSNR,
 ``benchmarks/recovery.py``) it follows smooth shading closer than the
 second-order models, which flatten between samples: the cloud volume at 20%
-56.96 dB against SS's 56.60 and ``inpaint_biharmonic``'s 56.24, the medical
-volume 66.04 against 65.10 and 64.57, the texture at 80% 40.09 against SS's
-36.09. Exact interpolation also passes noise through: on 32-spp samples SS's
-smoothing is better, so :func:`solvers.auto.auto_recover` scores it against
-the others rather than trusting it.
+56.97 dB against SS's 56.18 and ``inpaint_biharmonic``'s 56.24, the CT volume
+66.03 against 65.10 and 64.57, the texture at 80% 40.09 against SS's 36.09; on
+the paper's noise-free synthetic volumes +2.0 to +5.3 dB over SS. Exact
+interpolation also keeps the noise of every sample: from 32-spp samples it is
+0.5-3 dB below SS's smoothing spline, so :func:`solvers.auto.auto_recover`
+scores it only on samples GCV finds (nearly) noise-free. On a regular lattice
+(the denoise mode's) it gains nothing over SS (-0.2 to +0.1 dB at 960x540).
 
-Solver: conjugate gradients on the unrendered pixels, ``-Laplace^3`` applied as
-three Laplacians (never as a matrix), every channel at once with its own step
+Solver: conjugate gradients on the unrendered pixels, the normal operator
+``Laplace^T D^T D Laplace`` applied as three difference filters (never as a
+matrix), every channel at once with its own step
 sizes, in float32, started from SS's interpolating spline (lam 1e-2), which
 already has the low frequencies right: what is left is local, between
 samples, and 10-30 steps reach it. Stopping rule: ``||r_k|| <= tol * ||r_0||``

@@ -210,7 +210,12 @@ def main(zip_path, out_dir):
     states = 0
     preferences = bpy.context.preferences.addons["cycles"].preferences
     facts["panel_methods"] = [item.identifier for item in settings.bl_rna.properties["method"].enum_items]
+    facts["options_refused"] = {}
     for method in facts["panel_methods"]:
+        settings.method = method
+        refused = set(settings.method_options()) - set(solvers.method_options(method)) - {"perceptual"}
+        if refused:
+            facts["options_refused"][method] = sorted(refused)
         for backend in ("auto", "camera", "grid", "mask"):
             for upscale, distribution, enabled, device in ((1, "lps", True, "CPU"), (2, "grid", False, "GPU")):
                 settings.method, settings.backend, settings.upscale = method, backend, upscale
