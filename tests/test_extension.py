@@ -130,7 +130,7 @@ def test_installed_extension_in_blender(extension_zip, tmp_path):
 
     assert facts["panel_methods"] == ["auto", "ss", "triharmonic", "hybrid", "tv", "cs-wavelet", "cs-gradient"]  # TGV left the menu
     assert facts["options_refused"] == {}  # every method of the menu takes the options the panel gives it
-    assert facts["panel_states"] == 48
+    assert facts["panel_states"] == 7 * 4 * 2  # methods x back-ends x two settings states
     assert ("prop", "perceptual") in [tuple(c) for c in facts["panel_props"]]
     assert set(facts["panel_operators"]) == {"cvr.render_compressive", "cvr.render_compressive_animation",
                                              "cvr.recover_image", "cvr.show_result"}
