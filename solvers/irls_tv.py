@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import linops
 from .fill import push_pull_fill
 
 
@@ -59,24 +60,22 @@ def _solve_round(x, mask, wx, wy, tol, maxiter):
     diagonal[1:, :] += wy
     inverse = free / np.maximum(diagonal, np.float32(1e-20))
 
-    def dot(u, v):
-        return np.einsum("chw,chw->c", u, v, dtype=np.float64).reshape(-1, 1, 1)
 
     r = -free * weighted_laplacian(x, wx, wy)
     z = inverse * r
     p = z.copy()
-    rz = dot(r, z)
-    start = np.sqrt(dot(r, r)) + 1e-30
+    rz = linops.channel_dot(r, z)
+    start = np.sqrt(linops.channel_dot(r, r)) + 1e-30
     for step in range(1, maxiter + 1):
         ap = free * weighted_laplacian(p, wx, wy)
-        curvature = dot(p, ap)
+        curvature = linops.channel_dot(p, ap)
         alpha = np.where(curvature > 0, rz / np.where(curvature > 0, curvature, 1), 0).astype(np.float32)
         x += alpha * p
         r -= alpha * ap
-        if float((np.sqrt(dot(r, r)) / start).max()) <= tol:
+        if float((np.sqrt(linops.channel_dot(r, r)) / start).max()) <= tol:
             break
         z = inverse * r
-        rz_new = dot(r, z)
+        rz_new = linops.channel_dot(r, z)
         beta = np.where(rz > 0, rz_new / np.where(rz > 0, rz, 1), 0).astype(np.float32)
         p = z + beta * p
         rz = rz_new

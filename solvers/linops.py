@@ -80,9 +80,16 @@ def correlate_same(a: np.ndarray, taps, axis: int) -> np.ndarray:
     return out
 
 
+def channel_dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Inner product of each channel of two ``(C, H, W)`` stacks, in float64, shaped ``(C, 1, 1)``.
+
+    The step sizes of the conjugate-gradient solvers, one per channel.
+    """
+    return np.einsum("chw,chw->c", u, v, dtype=np.float64).reshape(-1, 1, 1)
+
+
 # ---------------------------------------------------------------------------
 # gradient, divergence, symmetrised gradient
-
 
 def grad(x: np.ndarray, out: np.ndarray | None = None, rows: tuple[int, int] | None = None) -> np.ndarray:
     """Forward differences with Neumann boundary: returns ``(2, *x.shape)``.

@@ -140,28 +140,26 @@ def ss_recover(
     diagonal = linops.bspline_data_diagonal(mask_f) + lam * linops.bl2_gram_diagonal(mask.shape)
     inv_diag = (1.0 / np.maximum(diagonal, 1e-12)).astype(np.float32)
 
-    def per_channel_dot(u, v):
-        return np.einsum("chw,chw->c", u, v, dtype=np.float64).reshape(-1, 1, 1)
 
     r = b - apply(c)
-    b_norm = np.sqrt(per_channel_dot(b, b)) + 1e-30
+    b_norm = np.sqrt(linops.channel_dot(b, b)) + 1e-30
     z = inv_diag * r
     p = z.copy()
-    rz = per_channel_dot(r, z)
+    rz = linops.channel_dot(r, z)
     for iteration in range(1, maxiter + 1):
         ap = apply(p)
-        curvature = per_channel_dot(p, ap)
+        curvature = linops.channel_dot(p, ap)
         alpha = np.where(curvature > 0, rz / np.where(curvature > 0, curvature, 1), 0).astype(np.float32)
         c += alpha * p
         r -= alpha * ap
-        rel = np.sqrt(per_channel_dot(r, r)) / b_norm
+        rel = np.sqrt(linops.channel_dot(r, r)) / b_norm
         worst = float(rel.max())
         if callback is not None and callback(iteration, worst):
             break
         if worst <= tol:
             break
         z = inv_diag * r
-        rz_new = per_channel_dot(r, z)
+        rz_new = linops.channel_dot(r, z)
         active = rel > tol
         # channels that already converged stop moving
         beta = np.where(active & (rz > 0), rz_new / np.where(rz > 0, rz, 1), 0).astype(np.float32)

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import linops
 from .parallel import map_row_slabs
 from .ss import ss_recover
 
@@ -132,19 +133,17 @@ def triharmonic_recover(
     x = np.where(mask, data, np.asarray(x0, dtype=np.float32))
     free = (~mask).astype(np.float32)
 
-    def per_channel_dot(u, v):
-        return np.einsum("chw,chw->c", u, v, dtype=np.float64).reshape(-1, 1, 1)
 
     r = -energy_operator(x, workers) * free
-    r0_norm = np.sqrt(per_channel_dot(r, r)) + 1e-30
+    r0_norm = np.sqrt(linops.channel_dot(r, r)) + 1e-30
     p = r.copy()
-    rr = per_channel_dot(r, r)
+    rr = linops.channel_dot(r, r)
     for k in range(1, maxiter + 1):
         q = energy_operator(p, workers) * free
-        alpha = (rr / np.maximum(per_channel_dot(p, q), 1e-30)).astype(np.float32)
+        alpha = (rr / np.maximum(linops.channel_dot(p, q), 1e-30)).astype(np.float32)
         x += alpha * p
         r -= alpha * q
-        rr_new = per_channel_dot(r, r)
+        rr_new = linops.channel_dot(r, r)
         relative = float(np.max(np.sqrt(rr_new) / r0_norm))
         if callback is not None and callback(k, relative):
             break
