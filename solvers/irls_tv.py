@@ -60,7 +60,6 @@ def _solve_round(x, mask, wx, wy, tol, maxiter):
     diagonal[1:, :] += wy
     inverse = free / np.maximum(diagonal, np.float32(1e-20))
 
-
     r = -free * weighted_laplacian(x, wx, wy)
     z = inverse * r
     p = z.copy()

@@ -140,7 +140,6 @@ def ss_recover(
     diagonal = linops.bspline_data_diagonal(mask_f) + lam * linops.bl2_gram_diagonal(mask.shape)
     inv_diag = (1.0 / np.maximum(diagonal, 1e-12)).astype(np.float32)
 
-
     r = b - apply(c)
     b_norm = np.sqrt(linops.channel_dot(b, b)) + 1e-30
     z = inv_diag * r

@@ -42,7 +42,7 @@ from . import linops
 from .parallel import map_row_slabs
 from .ss import ss_recover
 
-#: rows each side of a slab that the operator needs (three Laplacians reach 3)
+#: rows each side of a slab that the operator needs (its three difference filters reach 3)
 _HALO = 4
 
 
@@ -132,7 +132,6 @@ def triharmonic_recover(
         x0 = ss_recover(data, mask, lam=1e-2, fireflies=False, workers=workers)
     x = np.where(mask, data, np.asarray(x0, dtype=np.float32))
     free = (~mask).astype(np.float32)
-
 
     r = -energy_operator(x, workers) * free
     r0_norm = np.sqrt(linops.channel_dot(r, r)) + 1e-30
