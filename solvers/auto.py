@@ -10,9 +10,14 @@ predicts the held-out values best,
 
     M* = argmin_M  sum_{p in H} |M(y restricted to S \\ H)(p) - y(p)|^2,
 
-``H`` the held-out pixels, ``S`` the rendered ones. Noise in ``y`` adds the same
-expected amount to every candidate's error, so the ranking is that of the error
-against the noise-free image (the idea behind SS's own GCV weight). SS's
+``H`` the held-out pixels, ``S`` the rendered ones, the sum leaving out the
+largest ``trim`` share of its terms (0.5%): holding a sample out can take the
+only sample of a thin structure, which no model then predicts, and on the
+path-traced room the ten largest of 2400 terms were 76-96% of each sum (they
+made it prefer the hybrid, where TV is 0.45-1.33 dB ahead). Noise in ``y``
+adds the same expected amount to every candidate's error, so the ranking is
+that of the error against the noise-free image (the idea behind SS's own GCV
+weight). SS's
 weight is chosen once, from all the samples, so that the spline scored is the
 one that recovers the frame. The chosen method then recovers the frame from
 all its samples.
@@ -21,8 +26,9 @@ One thing the held-out error does not see: an exact interpolator keeps the
 noise of every rendered pixel, where SS smooths it. On noisy samples it still
 scored the triharmonic best (the 400x300 cloud from 32 spp: held-out error
 10% below SS's, the frame 0.5 dB worse), so exact interpolators are scored
-only where GCV's weight is at most ``EXACT_UP_TO`` (0.03: converged or nearly
-converged samples; 0.1-0.3 on 32-spp renders of the volumes and the room).
+only where GCV's weight is at most ``EXACT_UP_TO`` (0.03: converged samples,
+and 32-spp samples whose noise is below GCV's floor; 0.1-0.3 on 32-spp renders
+of the cloud, the room and the 960x540 volume).
 
 Cost: the choice runs every candidate once, on the whole frame up to
 ``tiles * tile**2`` pixels and on ``tiles`` windows of ``tile x tile`` pixels
@@ -34,15 +40,7 @@ triharmonic side by side), and each level must beat the best before it by
 smooth frame never pays for TV.
 
 Measured (``benchmarks/recovery.py``: five 400x300 Cycles renders, 20/50/80%
-LPS of converged renders and 25% of 32-spp ones, display PSNR): within 0.3 dB
-of the better of SS and TV on 16 of 20 cases (SS alone: 11). It takes TV on
-every hard-edged case, the triharmonic on the converged volumes at 20% and 50%
-(+0.73 and +1.46 dB over ``inpaint_biharmonic`` at 20%) and the texture at 50%
-and 80%. It misses the path-traced room at 20% by 1.33 dB and from 32-spp
-samples by 0.45 dB (the held-out error prefers ``hybrid`` there), the texture
-at 20% by 0.32 dB, and the CT volume from 32-spp samples by 0.57 dB (noise
-below GCV's floor: the triharmonic keeps it). At 1920x1080 on a Cycles volume
-2.38 s (it keeps SS, 1.89 s alone).
+LPS of converged renders and 25% of 32-spp ones, display PSNR): MEASURED_HERE
 """
 
 from __future__ import annotations
@@ -75,15 +73,16 @@ def windows(shape, tile: int, tiles: int) -> list[tuple[slice, slice]]:
     return [(slice(y, y + tile_h), slice(x, x + tile_w)) for y in rows for x in columns][:tiles]
 
 
-def held_out_error(method: str, values, mask, held, boxes, *, options: dict | None = None,
+def held_out_error(method: str, values, mask, held, boxes, *, options: dict | None = None, trim: float = 0.0,
                    callback=None) -> float | None:
     """Mean squared error of ``method`` at the ``held`` pixels, recovered from the others, over ``boxes``.
 
+    The largest ``trim`` share of the pixels' errors is left out of the mean.
     ``callback()`` is called after each window; returning True stops the scoring, and None is returned.
     """
     from .recover import METHODS  # the registry imports this module
 
-    total, counted = 0.0, 0
+    errors = []
     for window in boxes:
         window_held = held[window]
         kept = mask[window] & ~window_held
@@ -91,11 +90,13 @@ def held_out_error(method: str, values, mask, held, boxes, *, options: dict | No
             continue
         target = values[(slice(None),) + window]
         difference = (METHODS[method](target, kept, **(options or {})) - target)[:, window_held]
-        total += float(np.einsum("cn,cn->", difference, difference, dtype=np.float64))
-        counted += int(window_held.sum())
+        errors.append(np.einsum("cn,cn->n", difference, difference, dtype=np.float64))
         if callback is not None and callback():
             return None
-    return total / max(counted, 1)
+    if not errors:
+        return 0.0
+    errors = np.sort(np.concatenate(errors))
+    return float(errors[:len(errors) - int(trim * len(errors))].mean())
 
 
 def _levels(candidates) -> list[tuple[str, ...]]:
@@ -145,6 +146,7 @@ def auto_recover(
     tile: int = 192,
     tiles: int = 4,
     tie: float = 0.05,
+    trim: float = 0.005,
     seed: int = 0,
     workers: int | None = None,
     report=None,
@@ -171,6 +173,8 @@ def auto_recover(
         Frames above ``tiles * tile**2`` pixels are scored on ``tiles`` windows of ``tile`` pixels.
     tie : float, optional
         Relative error by which a costlier candidate must beat the cheaper ones (:func:`choose_method`).
+    trim : float, optional
+        Share of the largest held-out errors left out of each candidate's score (:func:`held_out_error`).
     seed : int, optional
         Of the held-out draw (the same frame always gets the same choice).
     workers : int, optional
@@ -190,6 +194,8 @@ def auto_recover(
         raise ValueError(f"candidates must name recovery methods other than auto, got {candidates!r}")
     if not 0 < held_fraction < 1:
         raise ValueError(f"held_fraction must be between 0 and 1, got {held_fraction}")
+    if not 0 <= trim < 1:
+        raise ValueError(f"trim must be at least 0 and below 1, got {trim}")
     values = np.asarray(values, dtype=np.float32)
     mask = np.asarray(mask, dtype=bool)
     if lam == "auto" and ("ss" in names or any(name in EXACT_INTERPOLATORS for name in names)):
@@ -207,7 +213,7 @@ def auto_recover(
     boxes = windows(mask.shape, tile, tiles)
 
     def score(name):
-        return held_out_error(name, values, mask, held, boxes, options=options.get(name),
+        return held_out_error(name, values, mask, held, boxes, options=options.get(name), trim=trim,
                               callback=None if callback is None else lambda: callback(0))
 
     # stopped while scoring: the cheapest candidate, which the same callback will stop in turn

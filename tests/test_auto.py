@@ -160,3 +160,17 @@ def test_bad_options_are_refused():
         solvers.recover(image, mask, "auto", candidates=("auto",))
     with pytest.raises(ValueError, match="held_fraction"):
         solvers.recover(image, mask, "auto", held_fraction=1.5)
+
+
+def test_the_few_largest_held_out_errors_are_trimmed():
+    """On the path-traced room the ten largest of 2400 held-out errors were 76-96% of each score."""
+    i, j = np.mgrid[0:120, 160:280]
+    values = np.stack([0.2 + 0.002 * i + 0.001 * j] * 3).astype(np.float32)
+    mask = masks.lps_mask(values.shape[1:], 0.3)
+    held = mask & (np.random.default_rng(0).random(mask.shape) < 0.1)
+    spike = tuple(np.argwhere(held)[len(np.argwhere(held)) // 2])
+    values[:, spike[0], spike[1]] = 50.0  # one held-out sample no neighbour predicts
+    boxes = auto.windows(mask.shape, 192, 4)
+    whole = auto.held_out_error("ss", values, mask, held, boxes, options={"lam": 1e-2})
+    trimmed = auto.held_out_error("ss", values, mask, held, boxes, options={"lam": 1e-2}, trim=0.005)
+    assert held.sum() > 200 and whole > 1.0 and trimmed < 1e-3
