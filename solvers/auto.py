@@ -40,7 +40,14 @@ triharmonic side by side), and each level must beat the best before it by
 smooth frame never pays for TV.
 
 Measured (``benchmarks/recovery.py``: five 400x300 Cycles renders, 20/50/80%
-LPS of converged renders and 25% of 32-spp ones, display PSNR): MEASURED_HERE
+LPS of converged renders and 25% of 32-spp ones, display PSNR): within 0.3 dB
+of the better of SS and TV on 18 of 20 cases (SS alone: 11). It takes TV on
+every hard-edged and path-traced case but one, the triharmonic on the
+converged volumes at 20% and 50% (+0.73 and +1.46 dB over
+``inpaint_biharmonic`` at 20%) and the texture at 50% and 80%. It misses the
+texture at 20% by 0.32 dB (the hybrid) and the CT volume from 32-spp samples
+by 0.57 dB (noise below GCV's floor: the triharmonic keeps it). At 1920x1080
+on a Cycles volume 2.4-2.8 s (it keeps SS, 1.8-2.1 s alone).
 """
 
 from __future__ import annotations
