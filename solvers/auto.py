@@ -42,7 +42,7 @@ smooth frame never pays for TV.
 Measured (``benchmarks/recovery.py``: five 400x300 Cycles renders, 20/50/80%
 LPS of converged renders and 25% of 32-spp ones, display PSNR): within 0.3 dB
 of the better of SS and TV on 18 of 20 cases (SS alone: 11). It takes TV on
-every hard-edged and path-traced case but one, the triharmonic on the
+every hard-edged and path-traced case, the triharmonic on the
 converged volumes at 20% and 50% (+0.73 and +1.46 dB over
 ``inpaint_biharmonic`` at 20%) and the texture at 50% and 80%. It misses the
 texture at 20% by 0.32 dB (the hybrid) and the CT volume from 32-spp samples
