@@ -17,10 +17,9 @@ path-traced room the ten largest of 2400 terms were 76-96% of each sum (they
 made it prefer the hybrid, where TV is 0.45-1.33 dB ahead). Noise in ``y``
 adds the same expected amount to every candidate's error, so the ranking is
 that of the error against the noise-free image (the idea behind SS's own GCV
-weight). SS's
-weight is chosen once, from all the samples, so that the spline scored is the
-one that recovers the frame. The chosen method then recovers the frame from
-all its samples.
+weight). SS's weight is chosen once, from all the samples, so that the spline
+scored is the one that recovers the frame. The chosen method then recovers the
+frame from all its samples.
 
 One thing the held-out error does not see: an exact interpolator keeps the
 noise of every rendered pixel, where SS smooths it. On noisy samples it still
@@ -42,9 +41,9 @@ smooth frame never pays for TV.
 Measured (``benchmarks/recovery.py``: five 400x300 Cycles renders, 20/50/80%
 LPS of converged renders and 25% of 32-spp ones, display PSNR): within 0.3 dB
 of the better of SS and TV on 18 of 20 cases (SS alone: 11). It takes TV on
-every hard-edged and path-traced case, the triharmonic on the
-converged volumes at 20% and 50% (+0.73 and +1.46 dB over
-``inpaint_biharmonic`` at 20%) and the texture at 50% and 80%. It misses the
+every hard-edged and path-traced case, the triharmonic on the converged
+volumes at 20% and 50% (+0.73 and +1.46 dB over ``inpaint_biharmonic`` at
+20%) and the texture at 50% and 80%. It misses the
 texture at 20% by 0.32 dB (the hybrid) and the CT volume from 32-spp samples
 by 0.57 dB (noise below GCV's floor: the triharmonic keeps it). At 1920x1080
 on a Cycles volume 2.4-2.8 s (it keeps SS, 1.8-2.1 s alone).
@@ -122,8 +121,8 @@ def choose_method(score, candidates=CANDIDATES, tie: float = 0.05) -> tuple[str,
     of ``candidates`` is a name or a tuple of alternatives of about the same
     cost, all scored, the lowest error the level's. The walk ends at the first
     level that does not pay for its cost: on a smooth frame SS or the
-    triharmonic is kept and TV never scored. Returns the choice and the errors scored, or the first candidate
-    and the errors when ``score`` stopped.
+    triharmonic is kept and TV never scored. Returns the choice and the errors
+    scored, or the first candidate and the errors when ``score`` stopped.
     """
     errors: dict[str, float] = {}
     best = None

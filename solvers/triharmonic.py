@@ -47,7 +47,7 @@ _HALO = 4
 
 
 def laplacian(x: np.ndarray) -> np.ndarray:
-    """The 5-point Laplacian of a ``(..., H, W)`` stack with reflecting borders: ``-D^T D``, ``D`` the forward differences."""
+    """The 5-point Laplacian of a ``(..., H, W)`` stack, reflecting borders: ``-D^T D`` (``D``: forward differences)."""
     out = np.zeros_like(x)
     for axis in (-2, -1):
         difference = np.diff(x, axis=axis)

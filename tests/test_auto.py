@@ -1,4 +1,4 @@
-"""The default method, auto: a choice among SS, triharmonic, hybrid and TV by held-out samples, and its properties."""
+"""The default method, auto: SS, triharmonic, hybrid or TV, chosen by held-out samples; its properties."""
 import numpy as np
 import pytest
 
