@@ -54,6 +54,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import noise
+from .parallel import imap_tasks
 
 #: candidates in order of cost, a level at a time (a tuple: alternatives scored side by side); a later
 #: one is kept only if it predicts clearly better
@@ -88,15 +89,24 @@ def held_out_error(method: str, values, mask, held, boxes, *, options: dict | No
     """
     from .recover import METHODS  # the registry imports this module
 
-    errors = []
-    for window in boxes:
+    options = dict(options or {})
+    workers = options.get("workers")
+    if "workers" in options:
+        options["workers"] = 1  # the windows are solved side by side, each on one thread
+
+    def window_errors(window):
         window_held = held[window]
         kept = mask[window] & ~window_held
         if not window_held.any() or not kept.any():
-            continue
+            return None
         target = values[(slice(None),) + window]
-        difference = (METHODS[method](target, kept, **(options or {})) - target)[:, window_held]
-        errors.append(np.einsum("cn,cn->n", difference, difference, dtype=np.float64))
+        difference = (METHODS[method](target, kept, **options) - target)[:, window_held]
+        return np.einsum("cn,cn->n", difference, difference, dtype=np.float64)
+
+    errors = []
+    for found in imap_tasks(window_errors, boxes, workers=workers):
+        if found is not None:
+            errors.append(found)
         if callback is not None and callback():
             return None
     if not errors:

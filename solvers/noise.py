@@ -41,6 +41,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
+from .parallel import imap_tasks
+
 #: candidate spline weights, the smallest the default of noise-free recovery
 LAMBDA_CANDIDATES = (1e-2, 3e-2, 1e-1, 3e-1, 1.0)
 
@@ -91,7 +93,7 @@ def gcv_lambda(values: np.ndarray, mask: np.ndarray, *, candidates=LAMBDA_CANDID
     tol : float, optional
         Stopping tolerance of each trial spline (:func:`solvers.ss.ss_recover`).
     workers : int, optional
-        Threads for the spline's filters.
+        Threads: the trial splines are solved side by side, each on one.
 
     Returns
     -------
@@ -115,8 +117,11 @@ def gcv_lambda(values: np.ndarray, mask: np.ndarray, *, candidates=LAMBDA_CANDID
     probe = np.where(mask_t, np.random.default_rng(seed).choice(np.float32([-1, 1]), size=mask_t.shape), 0)
     stack = np.stack([np.where(mask_t, brightness, 0), probe.astype(np.float32)])
     scores, noise_levels = [], []
-    for lam in candidates:
-        fit = ss_recover(stack, mask_t, lam=lam, weights=weights_t, tol=tol, workers=workers, fireflies=False)
+
+    def trial(lam):
+        return ss_recover(stack, mask_t, lam=lam, weights=weights_t, tol=tol, workers=1, fireflies=False)
+
+    for fit in imap_tasks(trial, candidates, workers=workers):
         residual = (fit[:-1] - stack[:-1])[:, mask_t]
         if weights_t is not None:
             residual = residual * np.sqrt(weights_t[mask_t])

@@ -31,6 +31,36 @@ def _pool(workers: int) -> ThreadPoolExecutor:
     return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="cvr-slab")
 
 
+@lru_cache(maxsize=8)
+def _task_pool(workers: int) -> ThreadPoolExecutor:
+    # apart from the slabs' pool: a task may run slabs of its own
+    return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="cvr-task")
+
+
+def imap_tasks(function, items, *, workers: int | None = None):
+    """Yield ``function(item)`` for each of ``items``, in order, computed up to ``workers`` at a time.
+
+    For independent solves (GCV's trial splines, auto's windows), each run
+    single-threaded inside: two such solves keep two cores busier than one
+    solve's slabs, whose elementwise steps run on one thread (GCV 0.47-0.55 s
+    -> 0.37-0.44 s at 1080p, the same bits). Tasks not yet started when the
+    caller stops reading are cancelled. ``function`` must not itself call
+    :func:`imap_tasks` (the tasks would wait for each other).
+    """
+    workers = default_workers() if workers is None else max(1, int(workers))
+    items = list(items)
+    if workers == 1 or len(items) < 2:
+        yield from map(function, items)
+        return
+    futures = [_task_pool(workers).submit(function, item) for item in items]
+    try:
+        for future in futures:
+            yield future.result()
+    finally:
+        for future in futures:
+            future.cancel()
+
+
 def map_row_slabs(function, arrays, *, halo: int, workers: int | None = None) -> np.ndarray:
     """``function(*arrays)`` computed slab by slab; arrays share their last two axes.
 
