@@ -15,7 +15,7 @@ it. ``delta`` (in the units of the values) rounds the corner of ``|.|`` at 0.
 
 Solver: each round is a symmetric positive definite system in the unrendered
 pixels only (the rendered ones are its boundary values), solved by conjugate
-gradients with the exact Jacobi preconditioner, all channels at once with their
+gradients (:mod:`solvers.cg`) with the exact Jacobi preconditioner, all channels at once with their
 own steps, float32. Stopping rule: a round's CG stops when the residual fell by
 ``tol`` or after ``maxiter`` steps; ``rounds`` rounds are run, started from
 ``x0`` (default a pull-push fill). Where the holes are single pixels (most
@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import linops
+from .cg import conjugate_gradients
 from .fill import push_pull_fill
 
 
@@ -61,24 +62,9 @@ def _solve_round(x, mask, wx, wy, tol, maxiter):
     inverse = free / np.maximum(diagonal, np.float32(1e-20))
 
     r = -free * weighted_laplacian(x, wx, wy)
-    z = inverse * r
-    p = z.copy()
-    rz = linops.channel_dot(r, z)
-    start = np.sqrt(linops.channel_dot(r, r)) + 1e-30
-    for step in range(1, maxiter + 1):
-        ap = free * weighted_laplacian(p, wx, wy)
-        curvature = linops.channel_dot(p, ap)
-        alpha = np.where(curvature > 0, rz / np.where(curvature > 0, curvature, 1), 0).astype(np.float32)
-        x += alpha * p
-        r -= alpha * ap
-        if float((np.sqrt(linops.channel_dot(r, r)) / start).max()) <= tol:
-            break
-        z = inverse * r
-        rz_new = linops.channel_dot(r, z)
-        beta = np.where(rz > 0, rz_new / np.where(rz > 0, rz, 1), 0).astype(np.float32)
-        p = z + beta * p
-        rz = rz_new
-    return x, step
+    return conjugate_gradients(lambda p: free * weighted_laplacian(p, wx, wy), x, r,
+                               reference=np.sqrt(linops.channel_dot(r, r)) + 1e-30, tol=tol, maxiter=maxiter,
+                               inverse_diagonal=inverse)
 
 
 def irls_tv_recover(

@@ -24,7 +24,7 @@ generalised cross-validation; ``w_m`` are firefly weights where the spline
 smooths (:mod:`solvers.noise`). A given ``lam`` (1e-2 interpolates) restores
 the paper's spline.
 
-Solver: conjugate gradients with ``H3`` and ``B`` applied as short separable
+Solver: conjugate gradients (:mod:`solvers.cg`) with ``H3`` and ``B`` applied as short separable
 filters (never as matrices), a Jacobi preconditioner (the diagonal is exact and
 cheap), every channel at once with its own step sizes, in float32, started from
 a pull-push fill of the rendered pixels. Stopping rule: the preconditioned CG
@@ -38,7 +38,8 @@ import numpy as np
 
 from . import linops, noise
 from .fill import push_pull_fill
-from .parallel import map_pieces, map_row_slabs
+from .cg import conjugate_gradients
+from .parallel import map_row_slabs
 
 
 #: rows each side of a slab that the normal operator needs (its reach is 3)
@@ -140,63 +141,8 @@ def ss_recover(
     diagonal = linops.bspline_data_diagonal(mask_f) + lam * linops.bl2_gram_diagonal(mask.shape)
     inv_diag = (1.0 / np.maximum(diagonal, 1e-12)).astype(np.float32)
 
-    r = b - apply(c)
     b_norm = np.sqrt(linops.channel_dot(b, b)) + 1e-30
-    z = inv_diag * r
-    p = z.copy()
-    rz = linops.channel_dot(r, z)
-    for iteration in range(1, maxiter + 1):
-        ap = apply(p)
-        curvature = linops.channel_dot(p, ap)
-        alpha = np.where(curvature > 0, rz / np.where(curvature > 0, curvature, 1), 0).astype(np.float32)
-        rr, rz_new = _descend(c, r, z, p, ap, inv_diag, alpha, workers)
-        rel = np.sqrt(rr) / b_norm
-        worst = float(rel.max())
-        if callback is not None and callback(iteration, worst):
-            break
-        if worst <= tol:
-            break
-        active = rel > tol
-        # channels that already converged stop moving
-        beta = np.where(active & (rz > 0), rz_new / np.where(rz > 0, rz, 1), 0).astype(np.float32)
-        _next_direction(p, z, beta, active, workers)
-        rz = rz_new
+    conjugate_gradients(apply, c, b - apply(c), reference=b_norm, tol=tol, maxiter=maxiter,
+                        inverse_diagonal=inv_diag, callback=callback, workers=workers)
     return linops.bspline_synthesis(c)
 
-
-def _descend(c, r, z, p, ap, inv_diag, alpha, workers):
-    """In place, channel by channel: ``c += alpha p``, ``r -= alpha ap``, ``z = inv_diag r``; returns the
-    channels' ``(r . r, r . z)``, shaped ``(C, 1, 1)``. One threaded pass over pieces that stay in cache
-    instead of seven over the whole stack (1080p RGB: 0.042 s -> 0.015 s a step)."""
-    sums = np.zeros((2, len(c), 1, 1))
-    for channel in range(len(c)):
-        step = alpha[channel, 0, 0]
-
-        def piece(cc, rr, zz, pp, aa, dd):
-            scaled = pp * step
-            cc += scaled
-            np.multiply(aa, step, out=scaled)
-            rr -= scaled
-            np.multiply(dd, rr, out=zz)
-            rr, zz = rr.ravel(), zz.ravel()  # views of the pieces (copies of a strided window's rows)
-            return np.einsum("i,i->", rr, rr, dtype=np.float64), np.einsum("i,i->", rr, zz, dtype=np.float64)
-
-        parts = map_pieces(piece, (c[channel], r[channel], z[channel], p[channel], ap[channel], inv_diag),
-                           workers=workers)
-        sums[:, channel, 0, 0] = np.sum(parts, axis=0)
-    return sums[0], sums[1]
-
-
-def _next_direction(p, z, beta, active, workers):
-    """``p = z + beta p`` in place, channel by channel; 0 for the channels no longer ``active``."""
-    for channel in range(len(p)):
-        weight = beta[channel, 0, 0]
-        if not active[channel, 0, 0]:
-            p[channel] = 0
-            continue
-
-        def piece(pp, zz):
-            pp *= weight
-            pp += zz
-
-        map_pieces(piece, (p[channel], z[channel]), workers=workers)

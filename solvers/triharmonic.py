@@ -25,7 +25,7 @@ interpolation also keeps the noise of every sample: from 32-spp samples it is
 scores it only on samples GCV finds (nearly) noise-free. On a regular lattice
 (the denoise mode's) it gains nothing over SS (-0.2 to +0.1 dB at 960x540).
 
-Solver: conjugate gradients on the unrendered pixels, the normal operator
+Solver: conjugate gradients (:mod:`solvers.cg`) on the unrendered pixels, the normal operator
 ``Laplace^T D^T D Laplace`` applied as three difference filters (never as a
 matrix), every channel at once with its own step
 sizes, in float32, started from SS's interpolating spline (lam 1e-2), which
@@ -39,6 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import linops
+from .cg import conjugate_gradients
 from .parallel import map_row_slabs
 from .ss import ss_recover
 
@@ -125,7 +126,7 @@ def triharmonic_recover(
     -------
     (C, H, W) float32 array
     """
-    values = np.asarray(values, dtype=np.float32)
+    values = np.ascontiguousarray(values, dtype=np.float32)  # the CG's threaded passes cut each channel's rows
     mask = np.asarray(mask, dtype=bool)
     data = np.where(mask, values, np.float32(0))
     if x0 is None:
@@ -134,20 +135,7 @@ def triharmonic_recover(
     free = (~mask).astype(np.float32)
 
     r = -energy_operator(x, workers) * free
-    r0_norm = np.sqrt(linops.channel_dot(r, r)) + 1e-30
-    p = r.copy()
-    rr = linops.channel_dot(r, r)
-    for k in range(1, maxiter + 1):
-        q = energy_operator(p, workers) * free
-        alpha = (rr / np.maximum(linops.channel_dot(p, q), 1e-30)).astype(np.float32)
-        x += alpha * p
-        r -= alpha * q
-        rr_new = linops.channel_dot(r, r)
-        relative = float(np.max(np.sqrt(rr_new) / r0_norm))
-        if callback is not None and callback(k, relative):
-            break
-        if relative <= tol:
-            break
-        p = r + (rr_new / np.maximum(rr, 1e-30)).astype(np.float32) * p
-        rr = rr_new
+    conjugate_gradients(lambda p: energy_operator(p, workers) * free, x, r,
+                        reference=np.sqrt(linops.channel_dot(r, r)) + 1e-30, tol=tol, maxiter=maxiter,
+                        callback=callback, workers=workers)
     return x
