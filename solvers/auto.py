@@ -46,7 +46,8 @@ volumes at 20% and 50% (+0.73 and +1.46 dB over ``inpaint_biharmonic`` at
 20%) and the texture at 50% and 80%. It misses the
 texture at 20% by 0.32 dB (the hybrid) and the CT volume from 32-spp samples
 by 0.57 dB (noise below GCV's floor: the triharmonic keeps it). At 1920x1080
-on a Cycles volume 2.4-2.8 s (it keeps SS, 1.8-2.1 s alone).
+on a Cycles volume 2.4 s (it keeps SS, 1.6 s alone); the candidates' windows
+are scored side by side, each on one thread.
 """
 
 from __future__ import annotations
