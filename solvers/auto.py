@@ -27,7 +27,11 @@ scored the triharmonic best (the 400x300 cloud from 32 spp: held-out error
 10% below SS's, the frame 0.5 dB worse), so exact interpolators are scored
 only where GCV's weight is at most ``EXACT_UP_TO`` (0.03: converged samples,
 and 32-spp samples whose noise is below GCV's floor; 0.1-0.3 on 32-spp renders
-of the cloud, the room and the 960x540 volume).
+of the cloud, the room and the 960x540 volume). The other way round, where
+the samples count as noise-free (the weight at most ``EXACT_UP_TO``) every
+rendered pixel keeps its value whichever method was chosen: SS's small weight
+leaves its spline off the samples, which costs there (the CT volume at 80%:
+73.51 -> 74.37 dB; the astronaut at 50% LPS +0.17 dB; no case lost).
 
 Cost: the choice runs every candidate once, on the whole frame up to
 ``tiles * tile**2`` pixels and on ``tiles`` windows of ``tile x tile`` pixels
@@ -181,7 +185,8 @@ def auto_recover(
         Methods to choose from, cheapest first (names of :func:`solvers.recover`;
         a tuple of names: alternatives of about the same cost, see :func:`choose_method`).
         Exact interpolators (``EXACT_INTERPOLATORS``) are left out where the
-        samples are noisy (SS's weight ``lam`` above ``EXACT_UP_TO``).
+        samples are noisy (SS's weight ``lam`` above ``EXACT_UP_TO``); below
+        it every rendered pixel keeps its value in the result.
     lam : float or "auto", optional
         SS's spline weight (:func:`solvers.ss.ss_recover`), when SS is a candidate.
     held_fraction : float, optional
@@ -238,4 +243,8 @@ def auto_recover(
     if report is not None:
         report(method, errors)
     extra = {"callback": callback} if callback is not None else {}
-    return METHODS[method](values, mask, **options.get(method, {}), **extra)
+    recovered = METHODS[method](values, mask, **options.get(method, {}), **extra)
+    if lam != "auto" and lam <= EXACT_UP_TO:
+        # samples judged (nearly) noise-free, as for the exact interpolators: the rendered values stand
+        recovered = np.where(mask, values, recovered)
+    return recovered

@@ -52,6 +52,25 @@ def test_noisy_samples_keep_the_smoothing_spline():
         volume, solvers.recover(sparse, mask, "triharmonic")) + 1
 
 
+def test_noise_free_samples_keep_their_values_and_noisy_ones_are_smoothed():
+    """Where GCV's weight counts the samples noise-free, the result keeps them, SS's spline included."""
+    volume = synthetic.volume_image((120, 140), seed=4)
+    mask = masks.lps_mask(volume.shape[:2], 0.5)
+    sparse = np.where(mask[..., None], volume, 0)
+    out, method, _ = choice(sparse, mask, candidates=("ss",), perceptual=False)
+    spline = solvers.recover(sparse, mask, "ss", perceptual=False)
+    assert method == "ss" and np.abs(spline[mask] - volume[mask]).max() > 1e-4  # the spline itself is off them
+    np.testing.assert_array_equal(out[mask], sparse[mask])
+    np.testing.assert_array_equal(out[~mask], spline[~mask])
+    assert solvers.psnr(volume, out) > solvers.psnr(volume, spline)
+
+    noisy = volume * (1 + 0.2 * np.random.default_rng(3).standard_normal(volume.shape)).astype(np.float32)
+    sparse = np.where(mask[..., None], noisy, 0)
+    out, _, _ = choice(sparse, mask, candidates=("ss",), perceptual=False)
+    np.testing.assert_array_equal(out, solvers.recover(sparse, mask, "ss", perceptual=False))
+    assert np.abs(out[mask] - noisy[mask]).max() > 1e-2  # smoothed, noise and all
+
+
 def test_hard_edges_get_tv_and_its_result():
     image = piecewise_constant()
     mask = masks.lps_mask(image.shape[:2], 0.25)
@@ -79,7 +98,8 @@ def test_choice_loses_little_against_the_best_candidate_on_average():
             chosen = solvers.display_psnr(image, solvers.recover(sparse, mask))
             losses.append(best - chosen)
             gains.append(chosen - solvers.display_psnr(image, solvers.recover(sparse, mask, "ss")))
-    assert min(losses) >= 0 and np.mean(losses) < 0.5 and np.median(losses) == 0
+    # below 0 by a little where SS is chosen on samples that count as noise-free: it keeps them exactly
+    assert min(losses) > -0.05 and np.mean(losses) < 0.5 and np.median(losses) == 0
     assert np.mean(gains) > 2 and min(gains) > -0.5
 
 
