@@ -15,9 +15,9 @@ for every channel ``c`` (a channel that reaches it stops moving), or after
 
 Cost: the vector updates of a step are one threaded pass over pieces of each
 channel that stay in cache (:func:`solvers.parallel.map_pieces`), instead of
-seven whole-stack passes: at 1920x1080 RGB 0.015 s a step instead of 0.042 s,
-the same values as those passes (the inner products in float64, summed piece
-by piece in a fixed order, so threads do not change them either).
+seven whole-stack passes: at 1920x1080 RGB 0.015 s a step instead of 0.042 s.
+The inner products are in float64, summed piece by piece in a fixed order, so
+the number of threads does not change them.
 """
 
 from __future__ import annotations
