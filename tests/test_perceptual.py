@@ -56,6 +56,6 @@ def test_cli_linear_flag(tmp_path, volume):
         assert result.returncode == 0, result.stderr
         outputs[bool(flags)] = image_io.read_image(out)[0]
     sparse = np.where(mask[..., None], volume, 0)
-    np.testing.assert_allclose(outputs[True], solvers.recover(sparse, mask, "ss", perceptual=False), atol=1e-6)
-    np.testing.assert_allclose(outputs[False], solvers.recover(sparse, mask, "ss"), atol=1e-6)
+    np.testing.assert_allclose(outputs[True], solvers.recover(sparse, mask, perceptual=False), atol=1e-6)
+    np.testing.assert_allclose(outputs[False], solvers.recover(sparse, mask), atol=1e-6)
     assert np.abs(outputs[True] - outputs[False]).max() > 1e-4
