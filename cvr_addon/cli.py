@@ -23,6 +23,7 @@ renamed). Only ``render`` and ``demo`` import ``bpy`` (in ``render_commands``);
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import sys
 import time
@@ -114,6 +115,43 @@ def _method_options(args) -> dict:
     return options
 
 
+class RecoveryProgress:
+    """One line on ``stream`` with what a recovery runs and its steps, at most once per ``every`` seconds.
+
+    A single frame can take long (TV at 1920x1080 runs its 600 steps in half a
+    minute) and would otherwise print nothing until it is written. Nothing is
+    printed for a recovery shorter than ``every``.
+    """
+
+    def __init__(self, method: str, stream=sys.stderr, every: float = 1.0):
+        self.label = "scoring the candidates" if method == "auto" else method
+        self.stream, self.every = stream, every
+        self.steps, self.shown, self.width = 0, False, 0
+        self.last = time.monotonic()
+
+    def step(self, *_) -> bool:
+        """The methods' callback: counts a step; never stops the recovery."""
+        self.steps += 1
+        now = time.monotonic()
+        if now - self.last >= self.every:
+            self.last = now
+            text = f"recover: {self.label}, step {self.steps}"
+            self.width = max(self.width, len(text))
+            self.stream.write("\r" + text.ljust(self.width))
+            self.stream.flush()
+            self.shown = True
+        return False
+
+    def chosen(self, method: str) -> None:
+        """``auto`` has chosen: its steps from now on are ``method``'s."""
+        self.label, self.steps = method, 0
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
 # ---------------------------------------------------------------------------
 # subcommands
 
@@ -135,20 +173,26 @@ def command_recover(args) -> None:
         raise CommandError("with --mask or --scale give one image and -o OUT")
     args.method = args.method or "auto"
     options = _method_options(args)
+    progress = RecoveryProgress(args.method)
     chosen = []
     if args.method == "auto":
-        options["report"] = lambda method, errors: chosen.append(method)
+        options["report"] = lambda method, errors: chosen.append(method) or progress.chosen(method)
+    if "callback" in inspect.signature(solvers.METHODS[args.method]).parameters:
+        options["callback"] = progress.step
     source = args.input[0]
     values, names, _ = image_io.read_image(source)
     start = time.perf_counter()
-    if args.scale is not None:
-        recovered = solvers.upscale(values, args.scale, args.method, **options)
-    else:
-        mask = image_io.read_mask(args.mask)
-        if mask.shape != values.shape[:2]:
-            raise CommandError(f"{source} is {values.shape[1]}x{values.shape[0]} but the mask "
-                               f"{args.mask} is {mask.shape[1]}x{mask.shape[0]}")
-        recovered = solvers.recover(values, mask, args.method, **options)
+    try:
+        if args.scale is not None:
+            recovered = solvers.upscale(values, args.scale, args.method, **options)
+        else:
+            mask = image_io.read_mask(args.mask)
+            if mask.shape != values.shape[:2]:
+                raise CommandError(f"{source} is {values.shape[1]}x{values.shape[0]} but the mask "
+                                   f"{args.mask} is {mask.shape[1]}x{mask.shape[0]}")
+            recovered = solvers.recover(values, mask, args.method, **options)
+    finally:
+        progress.close()
     seconds = time.perf_counter() - start
     image_io.write_image(args.output, recovered, names)
     method = f"auto ({chosen[0]})" if chosen else args.method  # a constant image is filled, nothing chosen

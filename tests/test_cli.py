@@ -109,3 +109,30 @@ def test_demo(tmp_path):
         assert (tmp_path / "d" / name).is_file()
     recovered, names, _ = image_io.read_image(tmp_path / "d" / "recovered.exr")
     assert recovered.shape[:2] == (36, 64) and "ViewLayer.Combined.R" in names
+
+
+def test_a_long_recovery_shows_its_steps_on_one_line(volume):
+    """What runs and its step count, throttled; auto's line names its choice; watching changes nothing."""
+    import io
+
+    from cvr.cvr_addon.cli import RecoveryProgress
+    from cvr.solvers import masks
+
+    mask = masks.lps_mask(volume.shape[:2], 0.3)
+    sparse = np.where(mask[..., None], volume, 0)
+    stream = io.StringIO()
+    progress = RecoveryProgress("auto", stream=stream, every=0)
+    chosen = []
+    out = solvers.recover(sparse, mask, callback=progress.step,
+                          report=lambda method, errors: chosen.append(method) or progress.chosen(method))
+    progress.close()
+    lines = stream.getvalue().split("\r")
+    assert lines[1].startswith("recover: scoring the candidates, step 1")
+    assert any(line.startswith(f"recover: {chosen[0]}, step 1") for line in lines)
+    assert stream.getvalue().endswith("\n") and stream.getvalue().count("\n") == 1
+    np.testing.assert_array_equal(out, solvers.recover(sparse, mask))
+    quiet = io.StringIO()
+    short = RecoveryProgress("tv", stream=quiet, every=3600)
+    short.step(1, None)
+    short.close()
+    assert quiet.getvalue() == ""  # a recovery shorter than the interval prints nothing
