@@ -24,7 +24,6 @@ from typing import NamedTuple
 
 import numpy as np
 from scipy import ndimage
-from scipy.spatial import cKDTree
 
 DISTRIBUTIONS = ("lps", "random", "poisson", "grid")
 
@@ -126,6 +125,8 @@ def _maximal_poisson_set(shape, radius: float, rng: np.random.Generator) -> np.n
     keeps the candidates that no earlier-ranked candidate of the round is near,
     and blocks the disk around the kept ones; rounds go on until no pixel is free.
     """
+    from scipy.spatial import cKDTree  # here: 0.03 s of every command's start-up otherwise
+
     h, w = shape
     reach = int(np.ceil(radius)) - 1
     yy, xx = np.mgrid[-reach:reach + 1, -reach:reach + 1]
@@ -153,6 +154,8 @@ def _maximal_poisson_set(shape, radius: float, rng: np.random.Generator) -> np.n
 
 
 def _poisson_exact(shape, m: int, rng: np.random.Generator) -> np.ndarray:
+    from scipy.spatial import cKDTree
+
     h, w = shape
     n = h * w
     # the densest random packing of radius r holds about 0.7 n / (pi r^2 / 4) points
