@@ -33,8 +33,8 @@ def conjugate_gradients(apply, x, r, *, reference, tol: float, maxiter: int, inv
     """Improve ``x`` (in place) towards ``A x = b`` from its residual ``r = b - A x`` (overwritten).
 
     ``apply(p)`` returns ``A p``; ``reference`` (``(C, 1, 1)``) is what each
-    channel's residual norm is measured against; ``inverse_diagonal`` (shaped
-    like one channel, or the stack) the Jacobi preconditioner, None for none.
+    channel's residual norm is measured against; ``inverse_diagonal`` (``(H, W)``,
+    the same for every channel) the Jacobi preconditioner, None for none.
     ``callback(iteration, worst)`` after each step, ``worst`` the largest
     relative residual; returning True stops. Returns ``(x, iterations)``.
     """
@@ -60,10 +60,6 @@ def conjugate_gradients(apply, x, r, *, reference, tol: float, maxiter: int, inv
     return x, iteration
 
 
-def _channel(a, channel):
-    return a if a.ndim == 2 else a[channel]
-
-
 def _descend(x, r, z, p, ap, inverse_diagonal, alpha, workers):
     """In place per channel: ``x += alpha p``, ``r -= alpha ap``, ``z = M^-1 r``; the channels'
     ``(r . r, r . z)``, each ``(C, 1, 1)``."""
@@ -83,7 +79,7 @@ def _descend(x, r, z, p, ap, inverse_diagonal, alpha, workers):
 
         arrays = (x[channel], r[channel], z[channel], p[channel], ap[channel])
         if inverse_diagonal is not None:
-            arrays += (_channel(inverse_diagonal, channel),)
+            arrays += (inverse_diagonal,)
         sums[:, channel, 0, 0] = np.sum(map_pieces(piece, arrays, workers=workers), axis=0)
     return sums[0], sums[1]
 
