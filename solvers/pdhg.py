@@ -1,16 +1,33 @@
-"""The primal-dual hybrid gradient method (Chambolle and Pock 2011) with the
-adaptive step sizes and the stopping rule of Goldstein, Li and Yuan (2015).
+"""The primal-dual hybrid gradient method (Chambolle and Pock 2011): two rules for
+its step sizes, and the stopping rule of Goldstein, Li and Yuan (2015).
 
 Solves ``min_x G(x) + F(K x)`` given ``prox_G``, the projection ``prox_F*``
 (for the norms used here the convex conjugate is an indicator), ``K`` and
 ``K^T``. TV and TGV are instances.
 
-Steps adapt to keep the primal and dual residuals
+Two rules set the step sizes, both with ``tau * sigma * ||K||^2 = 0.98``:
 
-    P = (x_k - x_{k+1}) / tau - K^T (y_k - y_{k+1})
-    D = (y_k - y_{k+1}) / sigma - K (x_k - x_{k+1})
+- ``"adaptive"`` (Goldstein, Li and Yuan; TGV): the steps adapt to keep the
+  primal and dual residuals
 
-balanced; ``tau * sigma * ||K||^2 < 1`` holds throughout.
+      P = (x_k - x_{k+1}) / tau - K^T (y_k - y_{k+1})
+      D = (y_k - y_{k+1}) / sigma - K (x_k - x_{k+1})
+
+  balanced, by a factor that shrinks with every change.
+- ``"moved"`` (TV): at every check the ratio ``tau / sigma`` moves towards
+  how far the iterates went since the last one, ``||x_k - x_{k-25}|| /
+  ||y_k - y_{k-25}||`` (a geometric mean of that and the ratio before, weight
+  ``RATIO_SMOOTHING``), from ``START_RATIO``. Why: PDHG's error bound after
+  ``N`` steps, ``(||x_0 - x*||^2 / tau + ||y_0 - y*||^2 / sigma) / N``, is
+  smallest for ``tau / sigma = ||x_0 - x*||^2 / ||y_0 - y*||^2``. For TV the
+  primal starts near its solution (a pull-push fill) and the dual far from it
+  (``y* = grad x* / |grad x*|``, of magnitude 1 wherever the image varies), so
+  the dual must take the longer steps. PDLP (Applegate et al. 2021) sets its
+  "primal weight" from the squared ratio of the distances moved; here that
+  overshot (see below), the plain ratio did not.
+
+  Measured (23 Cycles renders at 400x300 and 960x540, LPS 20-80%, converged and
+  32-spp samples, display values): RESULTS
 
 Stopping rule: every ``check_every`` steps the objective of the model is
 evaluated at the (always feasible) primal iterate; the method stops when it fell
@@ -48,6 +65,12 @@ def _like(a):
     if isinstance(a, tuple):
         return tuple(np.empty_like(v) for v in a)
     return np.empty_like(a)
+
+
+def _copy(a):
+    if isinstance(a, tuple):
+        return tuple(v.copy() for v in a)
+    return a.copy()
 
 
 def _residual_norm(old, new, op_old, op_new, step) -> float:
@@ -130,23 +153,64 @@ def adapt_steps(tau: float, sigma: float, alpha: float, primal: float, dual: flo
     return tau, sigma, alpha
 
 
+#: ``tau / sigma`` where the ``"moved"`` rule starts (the equal steps' ratio is 1)
+START_RATIO = 0.04
+#: weight of the newest measurement in the ``"moved"`` rule's ratio (the rest: the ratio before it)
+RATIO_SMOOTHING = 0.5
+
+
+def steps_for_ratio(norm_K2: float, ratio: float) -> tuple[float, float]:
+    """``(tau, sigma)`` with ``tau / sigma = ratio`` and ``tau sigma ||K||^2 = 0.98``."""
+    product = 0.98 / norm_K2
+    return float(np.sqrt(product * ratio)), float(np.sqrt(product / ratio))
+
+
+def next_ratio(ratio: float, primal_moved: float, dual_moved: float, smoothing: float = RATIO_SMOOTHING) -> float:
+    """The ``"moved"`` rule: ``tau / sigma`` towards ``primal_moved / dual_moved`` (kept where either is 0)."""
+    if not (primal_moved > 0 and dual_moved > 0):
+        return ratio
+    return float(np.exp(smoothing * np.log(primal_moved / dual_moved) + (1 - smoothing) * np.log(ratio)))
+
+
+def moved_since(now, then) -> float:
+    """``||now - then||`` (arrays or tuples of arrays), then ``then`` set to ``now``."""
+    def piece(n, t):
+        t -= n
+        moved = float(np.vdot(t, t).real)
+        t[...] = n
+        return moved
+
+    return float(np.sqrt(sum(sum(map_pieces(piece, pair)) for pair in zip(_parts(now), _parts(then)))))
+
+
 def converged(previous: float, current: float, tol: float) -> bool:
     """The stopping rule: the objective fell by at most ``tol`` (relative) since the last check."""
     return abs(previous - current) <= tol * max(abs(current), 1e-30)
 
 
+STEP_RULES = ("adaptive", "moved")
+
+
 def pdhg(x0, y0, *, K, KT, prox_g, prox_fstar, norm_K2: float, objective, tol: float,
-         maxiter: int, check_every: int = 25, callback=None):
-    """Run adaptive PDHG from ``(x0, y0)``; ``x`` and ``y`` may be arrays or tuples of arrays.
+         maxiter: int, check_every: int = 25, step_rule: str = "adaptive", callback=None):
+    """Run PDHG from ``(x0, y0)``; ``x`` and ``y`` may be arrays or tuples of arrays.
 
     ``K(x, out)`` and ``KT(y, out)`` return the operator applied to their
     argument, written into ``out`` (arrays shaped like their result, owned by
     this function) or not. ``prox_g(v, tau)`` and ``prox_fstar(v, sigma, rows)``
     are the proximal maps; they may overwrite ``v``. ``prox_fstar`` acts on each
-    dual value alone and is given row slabs: ``v`` is ``y[rows]``. ``callback(k, x)`` sees the
+    dual value alone and is given row slabs: ``v`` is ``y[rows]``. ``step_rule``
+    is one of ``STEP_RULES`` (see the module docstring). ``callback(k, x)`` sees the
     iterate only during the call. Returns ``(x, y, iterations)``.
     """
+    if step_rule not in STEP_RULES:
+        raise ValueError(f"step_rule must be one of {STEP_RULES}, got {step_rule!r}")
+    adaptive = step_rule == "adaptive"
     tau, sigma, alpha = initial_steps(norm_K2)
+    if not adaptive:
+        ratio = START_RATIO
+        tau, sigma = steps_for_ratio(norm_K2, ratio)
+        x_then, y_then = _copy(x0), _copy(y0)
     x, y = x0, y0
     kx = K(x, None)
     kty = KT(y, None)
@@ -163,7 +227,7 @@ def pdhg(x0, y0, *, K, KT, prox_g, prox_fstar, norm_K2: float, objective, tol: f
         dual = _dual_step(y, kx_new, kx, sigma, prox_fstar, y_next)
         y_new = y_next
         kty_new = KT(y_new, kty_next)
-        primal = _residual_norm(x, x_new, kty, kty_new, tau)
+        primal = _residual_norm(x, x_new, kty, kty_new, tau) if adaptive else 0.0
         # the arrays of step k become the buffers of step k + 2
         x_next, y_next, kx_next, kty_next = x, y, kx, kty
         x, y, kx, kty = x_new, y_new, kx_new, kty_new
@@ -175,5 +239,9 @@ def pdhg(x0, y0, *, K, KT, prox_g, prox_fstar, norm_K2: float, objective, tol: f
             if converged(previous, current, tol):
                 break
             previous = current
-        tau, sigma, alpha = adapt_steps(tau, sigma, alpha, primal, dual)
+            if not adaptive:
+                ratio = next_ratio(ratio, moved_since(x, x_then), moved_since(y, y_then))
+                tau, sigma = steps_for_ratio(norm_K2, ratio)
+        if adaptive:
+            tau, sigma, alpha = adapt_steps(tau, sigma, alpha, primal, dual)
     return x, y, iteration

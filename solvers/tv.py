@@ -113,6 +113,7 @@ def tv_recover(
         prox_fstar=lambda v, sigma, rows: project_dual_ball(v, norm, out=v),
         norm_K2=8.0,
         objective=lambda v: tv_norm(v, norm),
+        step_rule="moved",
         tol=tol,
         maxiter=maxiter,
         callback=callback,

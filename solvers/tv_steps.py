@@ -1,16 +1,14 @@
 """TV's PDHG, each step one pass over blocks of rows.
 
-The same adaptive PDHG as :mod:`solvers.pdhg` (same steps, step-size rule and
-stopping rule) for ``min ||x||_TV`` with the rendered pixels kept exactly
+The PDHG of :mod:`solvers.pdhg` (same steps, its ``"moved"`` step-size rule and
+its stopping rule) for ``min ||x||_TV`` with the rendered pixels kept exactly
 (``eps = 0``), where every operator is local: the data projection and the dual
 ball act pixel by pixel, the gradient and its adjoint reach one row. So a step
 
     x_{k+1} = (x_k - tau K^T y_k) (1 - m) + d          (m: the mask, d: the data, 0 off it)
     y_{k+1} = P(y_k + sigma K (2 x_{k+1} - x_k))
-    P_k = (x_k - x_{k+1}) / tau - (K^T y_k - K^T y_{k+1})
-    D_k = (w - y_{k+1}) / sigma - K x_{k+1},     w = y_k + sigma K (2 x_{k+1} - x_k)
 
-(the form of ``D_k`` avoids storing ``K x``) is computed block after block of
+is computed block after block of
 rows (16 at 1920 columns), each block from its own rows plus one on either side, in threads: every
 full-size array is read or written once per step, the rest happens in cache. The
 halo rows are computed by both neighbouring blocks, from the same inputs, so both
@@ -28,7 +26,7 @@ import numpy as np
 
 from . import linops
 from .parallel import for_row_slabs
-from .pdhg import adapt_steps, converged, initial_steps
+from .pdhg import START_RATIO, converged, moved_since, next_ratio, steps_for_ratio
 
 #: pixels per block of rows (16 rows at 1920 columns: a block's arrays stay in a core's L2 cache); on
 #: narrow frames the blocks get more rows, so that numpy's per-call cost stays small against the work
@@ -48,10 +46,12 @@ def tv_pdhg(x, data, mask, *, project_dual, gradient_norm, tol: float, maxiter: 
     y = np.zeros((2,) + x.shape, dtype=x.dtype)
     kty = np.zeros_like(x)
     x_new, y_new, kty_new = np.empty_like(x), np.empty_like(y), np.empty_like(x)
-    tau, sigma, alpha = initial_steps(8.0)
+    x_then, y_then = x.copy(), y.copy()
+    ratio = START_RATIO
+    tau, sigma = steps_for_ratio(8.0, ratio)
 
     def block(top, bottom, norm_wanted):
-        """One step on rows ``[top, bottom)``: ``(||P||^2 tau^2, ||D||^2 sigma^2, TV of x_{k+1} there)``."""
+        """One step on rows ``[top, bottom)``; returns the TV norm of ``x_{k+1}`` there (if ``norm_wanted``)."""
         first, last = max(top - 1, 0), min(bottom + 1, height)
         rows = (Ellipsis, slice(first, last), slice(None))
         step = np.multiply(kty[rows], -tau)
@@ -68,20 +68,9 @@ def tv_pdhg(x, data, mask, *, project_dual, gradient_norm, tol: float, maxiter: 
         k_bar += k_new
         k_bar *= sigma
         k_bar += y[dual_rows]
-        projected = project_dual(k_bar, y_new[dual_rows])
-        own = slice(top - first, n)
-        k_own = k_new[..., own, :]
-        d = np.multiply(k_own, -sigma)
-        d += k_bar[..., own, :]
-        d -= projected[..., own, :]
-        tv = gradient_norm(k_own) if norm_wanted else 0.0
+        project_dual(k_bar, y_new[dual_rows])
         linops.grad_adjoint(y_new, out=kty_new, rows=(top, bottom))
-        block_rows = (Ellipsis, slice(top, bottom), slice(None))
-        p = kty[block_rows] - kty_new[block_rows]
-        p *= -tau
-        p += x[block_rows]
-        p -= x_new[block_rows]
-        return float(np.vdot(p, p)), float(np.vdot(d, d)), tv
+        return gradient_norm(k_new[..., top - first:n, :]) if norm_wanted else 0.0
 
     rows_per_block = max(1, BLOCK_PIXELS // x.shape[-1])
 
@@ -93,17 +82,16 @@ def tv_pdhg(x, data, mask, *, project_dual, gradient_norm, tol: float, maxiter: 
     for iteration in range(1, maxiter + 1):
         check = iteration % check_every == 0
         parts = [r for part in for_row_slabs(lambda lo, hi: slab(lo, hi, check), height) for r in part]
-        primal = float(np.sqrt(sum(r[0] for r in parts))) / tau
-        dual = float(np.sqrt(sum(r[1] for r in parts))) / sigma
         x, x_new = x_new, x
         y, y_new = y_new, y
         kty, kty_new = kty_new, kty
         if callback is not None and callback(iteration, x):
             break
         if check:
-            current = sum(r[2] for r in parts)
+            current = sum(parts)
             if converged(previous, current, tol):
                 break
             previous = current
-        tau, sigma, alpha = adapt_steps(tau, sigma, alpha, primal, dual)
+            ratio = next_ratio(ratio, moved_since(x, x_then), moved_since(y, y_then))
+            tau, sigma = steps_for_ratio(8.0, ratio)
     return x, iteration
