@@ -102,7 +102,7 @@ def tv_recover(
     x = push_pull_fill(data, mask) if x0 is None else np.asarray(x0, dtype=np.float32).copy()
     x = project_data(x, x)
     if eps <= 0:
-        x, _ = tv_pdhg(x, data, mask, project_dual=lambda v, out: project_dual_ball(v, norm, out=out),
+        x, _ = tv_pdhg(x, mask, project_dual=lambda v, out: project_dual_ball(v, norm, out=out),
                        gradient_norm=lambda g: gradient_norm(g, norm), tol=tol, maxiter=maxiter, callback=callback)
         return x
     x, _, _ = pdhg(

@@ -5,7 +5,7 @@ its stopping rule) for ``min ||x||_TV`` with the rendered pixels kept exactly
 (``eps = 0``), where every operator is local: the data projection and the dual
 ball act pixel by pixel, the gradient and its adjoint reach one row. So a step
 
-    x_{k+1} = (x_k - tau K^T y_k) (1 - m) + d          (m: the mask, d: the data, 0 off it)
+    x_{k+1} = x_k - tau (1 - m) K^T y_k          (m: the mask; x_k is the data there throughout)
     y_{k+1} = P(y_k + sigma K (2 x_{k+1} - x_k))
 
 is computed block after block of
@@ -33,9 +33,9 @@ from .pdhg import START_RATIO, converged, moved_since, next_ratio, steps_for_rat
 BLOCK_PIXELS = 16 * 1920
 
 
-def tv_pdhg(x, data, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, check_every: int = 25,
+def tv_pdhg(x, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, check_every: int = 25,
             callback=None):
-    """Run the steps from a feasible ``x`` (``(C, H, W)``, equal to ``data`` on ``mask``).
+    """Run the steps from a feasible ``x`` (``(C, H, W)``, equal to the data on ``mask``, where it stays).
 
     ``project_dual(v, out)`` projects ``(2, C, h, W)`` dual values onto the
     dual ball of the TV norm, into ``out``; ``gradient_norm(g)`` is the TV norm of the
@@ -55,9 +55,8 @@ def tv_pdhg(x, data, mask, *, project_dual, gradient_norm, tol: float, maxiter: 
         first, last = max(top - 1, 0), min(bottom + 1, height)
         rows = (Ellipsis, slice(first, last), slice(None))
         step = np.multiply(kty[rows], -tau)
-        step += x[rows]
         step *= free[first:last]
-        step += data[rows]
+        step += x[rows]
         x_new[rows] = step
         # dual rows [first, bottom): the row above the block feeds its K^T
         dual_rows = (Ellipsis, slice(first, bottom), slice(None))
