@@ -187,6 +187,47 @@ def tv_steps_against_pdhg(data, mask, steps=50):
             f"{whole / steps:.3f} s ({blocks / whole:.2f} of its time).")
 
 
+def tv_with_step_rule(sparse, mask, step_rule):
+    """TV (display values, rendered pixels kept) by the generic PDHG with ``step_rule``: ``(image, steps)``."""
+    from cvr.solvers import linops, pdhg, tv
+    from cvr.solvers.perceptual import decode, encode
+
+    data = np.where(mask, encode(np.ascontiguousarray(np.moveaxis(sparse, -1, 0))), 0).astype(np.float32)
+    start = np.where(mask, data, fill.push_pull_fill(data, mask))
+    x, _, steps = pdhg.pdhg(
+        start, np.zeros((2,) + data.shape, np.float32),
+        K=lambda v, out: linops.grad(v, out), KT=lambda v, out: linops.grad_adjoint(v, out),
+        prox_g=lambda v, tau: np.where(mask, data, v),
+        prox_fstar=lambda v, sigma, rows: tv.project_dual_ball(v, "isotropic", out=v),
+        norm_K2=8.0, objective=tv.tv_norm, tol=1e-4, maxiter=5000, step_rule=step_rule)
+    return np.moveaxis(decode(x), 0, -1), steps
+
+
+def step_rules_table(width, height):
+    """TV's steps to its stopping rule under each PDHG step-size rule, on the Cycles renders (same code)."""
+    from cycles_renders import cycles_images
+
+    from cvr.solvers import pdhg
+
+    lines = [f"| TV, Cycles render ({width}x{height}) | samples | kept | "
+             + " | ".join(f"{rule}: steps / display PSNR / seconds" for rule in pdhg.STEP_RULES) + " |",
+             "|" + "---|" * (3 + len(pdhg.STEP_RULES))]
+    totals = dict.fromkeys(pdhg.STEP_RULES, 0)
+    for name, (reference, noisy) in cycles_images(width, height, log=lambda t: print(t, file=sys.stderr)).items():
+        for fraction, samples, source in [(f, "converged", reference) for f in (0.2, 0.5, 0.8)] + [(0.25, "32 spp", noisy)]:
+            mask = masks.lps_mask(reference.shape[:2], fraction)
+            sparse = np.where(mask[..., None], source, 0).astype(np.float32)
+            cells = []
+            for rule in pdhg.STEP_RULES:
+                (out, steps), seconds = timed(lambda: tv_with_step_rule(sparse, mask, rule))
+                totals[rule] += steps
+                cells.append(f"{steps} / {solvers.display_psnr(reference, out):.2f} / {seconds:.1f}s")
+            lines.append(f"| {name} | {samples} | {fraction:.0%} | " + " | ".join(cells) + " |")
+            print(lines[-1], file=sys.stderr, flush=True)
+    lines += ["", "TV's steps in all: " + ", ".join(f"{rule} {count}" for rule, count in totals.items()) + "."]
+    return "\n".join(lines)
+
+
 #: what auto chose, case by case (its column shows it)
 AUTO_CHOICES = []
 #: the Cycles table's columns: (name, recovery of (sparse, mask))
@@ -317,11 +358,15 @@ def main():
     parser.add_argument("--skip-cycles", action="store_true", help="no Cycles renders (needs bpy)")
     parser.add_argument("--cycles-size", default="400x300")
     parser.add_argument("--only-noise", action="store_true", help="only the noisy-samples table")
+    parser.add_argument("--only-step-rules", action="store_true", help="only the table of TV's step-size rules")
     parser.add_argument("--skip-synthetic", action="store_true", help="no synthetic-image table")
     args = parser.parse_args()
     text = []
     if args.only_noise:
         print(noise_table())
+        return
+    if args.only_step_rules:
+        print(step_rules_table(*(int(v) for v in args.cycles_size.split("x"))))
         return
     if args.only_1080p:
         print(full_hd(args.tgv_maxiter_1080p, cycles=not args.skip_cycles))
@@ -330,6 +375,8 @@ def main():
         width, height = (int(v) for v in args.cycles_size.split("x"))
         text += ["Display PSNR / linear PSNR (dB) / seconds; best display PSNR of a row in bold.", "",
                  cycles_table(width, height), "",
+                 "TV's step-size rules (solvers.pdhg), the same generic PDHG otherwise.", "",
+                 step_rules_table(width, height), "",
                  "Noisy samples: display PSNR (dB) against the converged reference.", "", noise_table(), ""]
     if not args.skip_synthetic:
         text += synthetic_text(args)

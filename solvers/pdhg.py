@@ -7,14 +7,14 @@ Solves ``min_x G(x) + F(K x)`` given ``prox_G``, the projection ``prox_F*``
 
 Two rules set the step sizes, both with ``tau * sigma * ||K||^2 = 0.98``:
 
-- ``"adaptive"`` (Goldstein, Li and Yuan; TGV): the steps adapt to keep the
+- ``"adaptive"`` (Goldstein, Li and Yuan; the comparison): the steps adapt to keep the
   primal and dual residuals
 
       P = (x_k - x_{k+1}) / tau - K^T (y_k - y_{k+1})
       D = (y_k - y_{k+1}) / sigma - K (x_k - x_{k+1})
 
   balanced, by a factor that shrinks with every change.
-- ``"moved"`` (TV): at every check the ratio ``tau / sigma`` moves towards
+- ``"moved"`` (the default; TV and TGV): at every check the ratio ``tau / sigma`` moves towards
   how far the iterates went since the last one, ``||x_k - x_{k-25}|| /
   ||y_k - y_{k-25}||`` (a geometric mean of that and the ratio before, weight
   ``RATIO_SMOOTHING``), from ``START_RATIO``. Why: PDHG's error bound after
@@ -26,8 +26,16 @@ Two rules set the step sizes, both with ``tau * sigma * ||K||^2 = 0.98``:
   "primal weight" from the squared ratio of the distances moved; here that
   overshot (see below), the plain ratio did not.
 
-  Measured (23 Cycles renders at 400x300 and 960x540, LPS 20-80%, converged and
-  32-spp samples, display values): RESULTS
+  Measured on TV (23 Cycles renders at 400x300 and 960x540, LPS 20-80% of
+  converged and 32-spp samples, display values; ``benchmarks/recovery.py``
+  prints the 400x300 ones): 5050 steps in all instead of 7375 (at most 50
+  more on any one render), the TV norm lower on every one, the display PSNR
+  -0.007 to +0.26 dB; in linear values (HDR up to 12) 1925 steps instead of
+  2575, -0.03 to +0.21 dB; the 1920x1080 Cycles volume 325 steps instead of 625.
+  What did not work: the squared ratio (PDLP's) and ratios fixed below 0.04
+  reach a lower TV norm in fewer steps still, but another of TV's minimisers,
+  which are not unique: up to 1.45 dB lower PSNR (the 960x540 room); the ratio
+  fixed at 0.04 lost 0.43 dB on the room in linear values.
 
 Stopping rule: every ``check_every`` steps the objective of the model is
 evaluated at the (always feasible) primal iterate; the method stops when it fell
@@ -192,7 +200,7 @@ STEP_RULES = ("adaptive", "moved")
 
 
 def pdhg(x0, y0, *, K, KT, prox_g, prox_fstar, norm_K2: float, objective, tol: float,
-         maxiter: int, check_every: int = 25, step_rule: str = "adaptive", callback=None):
+         maxiter: int, check_every: int = 25, step_rule: str = "moved", callback=None):
     """Run PDHG from ``(x0, y0)``; ``x`` and ``y`` may be arrays or tuples of arrays.
 
     ``K(x, out)`` and ``KT(y, out)`` return the operator applied to their

@@ -19,9 +19,11 @@ plain TGV, and 37.26 vs 37.30 dB on the hard-edged isosurface: a gain on smooth
 images at no cost on edges. The
 default ``huber=0.02`` is in units of pixel-value change per pixel squared.
 
-Solver: adaptive PDHG (:mod:`solvers.pdhg`) on ``(x, w)``, stopped by its
+Solver: PDHG (:mod:`solvers.pdhg`, its ``"moved"`` step sizes) on ``(x, w)``, stopped by its
 objective rule at ``tol`` (relative decrease over 25 steps); started from the SS solution (a convex
-problem, so the start changes the time, not the minimiser).
+problem, so the start changes the time, not the minimiser). The step rule took 675 and 650
+steps on the 400x300 Cycles cloud and hard edges at 20% (Goldstein's adaptive steps: 1200 and
+775), the display PSNR the same to 0.001 dB.
 """
 
 from __future__ import annotations

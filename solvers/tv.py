@@ -16,14 +16,22 @@ Default: ``norm="isotropic"``. Measured at 256x256 with LPS masks it scored
 on a par otherwise. The anisotropic norm favours axis-aligned edges and leaves
 blocky diagonals in large holes.
 
-Solver: adaptive primal-dual hybrid gradient (:mod:`solvers.pdhg`), run until
-the TV norm stops falling (relative decrease below ``tol`` over 25 steps: that
-rule, not an iteration budget, ends it; ``maxiter`` is a safety net), started
-from a pull-push fill. With the rendered pixels kept exactly (``eps = 0``, the
-default) its steps are taken block by block of rows (:mod:`solvers.tv_steps`):
-at 1920x1080 RGB 0.07 s per step instead of 0.55 s. The number of steps is the
-content's: 75 on the synthetic 1080p volume, 300-600 on Cycles renders (the
-start, pull-push or a TV-like fill, changes neither it nor the result).
+Solver: the primal-dual hybrid gradient method (:mod:`solvers.pdhg`), its
+step sizes in the ratio of how far the primal and dual iterates move (its
+``"moved"`` rule), run until the TV norm stops falling (relative decrease below
+``tol`` over 25 steps: that rule, not an iteration budget, ends it; ``maxiter``
+is a safety net), started from a pull-push fill. With the rendered pixels kept
+exactly (``eps = 0``, the default) its steps are taken block by block of rows
+(:mod:`solvers.tv_steps`): at 1920x1080 RGB 0.037 s per step. The number of
+steps is the content's: 75-525 on Cycles renders at 400x300 and 960x540, 325
+on the 1080p Cycles volume (12.6 s; with Goldstein's adaptive steps 100-875
+and 625 steps, 33.9 s). The dual is what takes the steps: started from the
+final image with a zero dual, PDHG again took all 675 steps on the 480x270
+room (25 with the final dual too). Starts tried there with the earlier rule: an
+IRLS TV fill with its own dual (``grad x / (|grad x|^2 + delta^2)^(1/2)``)
+saved 125-325 of the 675 steps and cost more time than it saved; solving at
+half and quarter size first and starting from the result (image and dual)
+added 125-175 steps.
 """
 
 from __future__ import annotations
@@ -113,7 +121,6 @@ def tv_recover(
         prox_fstar=lambda v, sigma, rows: project_dual_ball(v, norm, out=v),
         norm_K2=8.0,
         objective=lambda v: tv_norm(v, norm),
-        step_rule="moved",
         tol=tol,
         maxiter=maxiter,
         callback=callback,
