@@ -14,10 +14,15 @@ full-size array is read or written once per step, the rest happens in cache. The
 halo rows are computed by both neighbouring blocks, from the same inputs, so both
 write the same bits (tested).
 
-Measured at 1920x1080 RGB, 25% LPS, on this project's two-core machine: 0.07 s
-per step against 0.09 s for :func:`solvers.pdhg.pdhg` with in-place operators
-(0.55 s before that, when numpy 2 promoted the steps to float64); blocks of 16
-rows were faster than 64 or 135 (6.5 and 7.5 s for 75 steps against 5.6 s).
+Measured at 1920x1080 RGB, 25% LPS, on this project's two-core machine:
+0.037-0.042 s per step against 0.078-0.084 s for :func:`solvers.pdhg.pdhg`
+with in-place operators (``benchmarks/recovery.py`` prints both; 0.55 s
+before that, when numpy 2 promoted the steps to float64); blocks of 16 rows
+were faster than 64 or 135. What made the step cheaper: no residuals (the
+step-size rule needs none: 0.054 -> 0.039 s), and no read of the data (the
+rendered pixels already hold it; ~6%, the same bits). ``K^T y`` is computed
+from the dual rows in each block instead of being stored: the same time, two
+full-size arrays less.
 """
 
 from __future__ import annotations
@@ -44,8 +49,7 @@ def tv_pdhg(x, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, c
     height = x.shape[-2]
     free = (~mask).astype(x.dtype)
     y = np.zeros((2,) + x.shape, dtype=x.dtype)
-    kty = np.zeros_like(x)
-    x_new, y_new, kty_new = np.empty_like(x), np.empty_like(y), np.empty_like(x)
+    x_new, y_new = np.empty_like(x), np.empty_like(y)
     x_then, y_then = x.copy(), y.copy()
     ratio = START_RATIO
     tau, sigma = steps_for_ratio(8.0, ratio)
@@ -54,7 +58,10 @@ def tv_pdhg(x, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, c
         """One step on rows ``[top, bottom)``; returns the TV norm of ``x_{k+1}`` there (if ``norm_wanted``)."""
         first, last = max(top - 1, 0), min(bottom + 1, height)
         rows = (Ellipsis, slice(first, last), slice(None))
-        step = np.multiply(kty[rows], -tau)
+        # K^T y on rows [first, last) from the dual rows around them: not stored, two full-size arrays fewer
+        reach = max(first - 1, 0)
+        kty = linops.grad_adjoint(y[..., reach:min(last + 1, height), :])[..., first - reach:last - reach, :]
+        step = np.multiply(kty, -tau)
         step *= free[first:last]
         step += x[rows]
         x_new[rows] = step
@@ -68,7 +75,6 @@ def tv_pdhg(x, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, c
         k_bar *= sigma
         k_bar += y[dual_rows]
         project_dual(k_bar, y_new[dual_rows])
-        linops.grad_adjoint(y_new, out=kty_new, rows=(top, bottom))
         return gradient_norm(k_new[..., top - first:n, :]) if norm_wanted else 0.0
 
     rows_per_block = max(1, BLOCK_PIXELS // x.shape[-1])
@@ -83,7 +89,6 @@ def tv_pdhg(x, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, c
         parts = [r for part in for_row_slabs(lambda lo, hi: slab(lo, hi, check), height) for r in part]
         x, x_new = x_new, x
         y, y_new = y_new, y
-        kty, kty_new = kty_new, kty
         if callback is not None and callback(iteration, x):
             break
         if check:
