@@ -7,7 +7,7 @@ solve (Sec. 3.1.3).
    builds such masks, and a benchmark must count those pixels in the cost).
 2. Each component is recovered by ``min ||F x_k||_1  s.t.  S_k x_k = y_k``
    (``F`` the unitary 2-D DFT, a partial-Fourier system incoherent with point
-   samples), solved by adaptive PDHG (:mod:`solvers.pdhg`) until the l1
+   samples), solved by PDHG (:mod:`solvers.pdhg`, its default step rule) until the l1
    objective stops falling (relative decrease below ``tol`` over 25 steps).
 3. The image is integrated by the Poisson equation ``laplace(x) = div(x1, x2)``
    on the missing pixels with Dirichlet values at the rendered ones (Perez et

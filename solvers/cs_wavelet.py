@@ -13,8 +13,8 @@ Because ``Phi`` and ``W`` are invertible, that synthesis problem is the same
 as the analysis problem ``min_x ||W Phi x||_1  s.t.  ||S x - y||_2 <= eps``
 (substitute ``z = W Phi x``), whose operator has norm 1 instead of
 ``max 1 / Phi``; ``Phi`` is floored (``floor``) so that the problem stays well
-posed; it is solved by the same adaptive PDHG as TV
-(:mod:`solvers.pdhg`), stopped when the l1 objective stops falling (relative
+posed; it is solved by the same PDHG as TV
+(:mod:`solvers.pdhg`, its default step rule), stopped when the l1 objective stops falling (relative
 decrease below ``tol`` over 25 steps) or after ``maxiter`` steps. The image is
 reflect-padded to a multiple of ``2**level`` (padding pixels are unknowns).
 """
