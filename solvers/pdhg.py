@@ -30,8 +30,10 @@ Two rules set the step sizes, both with ``tau * sigma * ||K||^2 = 0.98``:
   converged and 32-spp samples, display values; ``benchmarks/recovery.py``
   prints the 400x300 ones): 5050 steps in all instead of 7375 (at most 50
   more on any one render), the TV norm lower on every one, the display PSNR
-  -0.007 to +0.26 dB; in linear values (HDR up to 12) 1925 steps instead of
-  2575, -0.03 to +0.21 dB; the 1920x1080 Cycles volume 325 steps instead of 625.
+  -0.007 to +0.26 dB (linear PSNR -0.48 on the room at 20%, its lamp, to
+  +0.30); recovering linear values instead (HDR up to 12; six of the renders)
+  1925 steps instead of 2575, display PSNR -0.03 to +0.21 dB; the 1920x1080
+  Cycles volume 325 steps instead of 625.
   What did not work: the squared ratio (PDLP's) and ratios fixed below 0.04
   reach a lower TV norm in fewer steps still, but another of TV's minimisers,
   which are not unique: up to 1.45 dB lower PSNR (the 960x540 room); the ratio
