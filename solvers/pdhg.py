@@ -37,7 +37,9 @@ Two rules set the step sizes, both with ``tau * sigma * ||K||^2 = 0.98``:
   What did not work: the squared ratio (PDLP's) and ratios fixed below 0.04
   reach a lower TV norm in fewer steps still, but another of TV's minimisers,
   which are not unique: up to 1.45 dB lower PSNR (the 960x540 room); the ratio
-  fixed at 0.04 lost 0.43 dB on the room in linear values.
+  fixed at 0.04 lost 0.43 dB on the room in linear values; updating the ratio
+  every 5 or 10 steps instead of at every check took more steps (4900 and 4650
+  against 4625 on 22 of the renders) and up to 0.05 dB.
 
 Stopping rule: every ``check_every`` steps the objective of the model is
 evaluated at the (always feasible) primal iterate; the method stops when it fell
