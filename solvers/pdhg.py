@@ -218,8 +218,9 @@ def pdhg(x0, y0, *, K, KT, prox_g, prox_fstar, norm_K2: float, objective, tol: f
     if step_rule not in STEP_RULES:
         raise ValueError(f"step_rule must be one of {STEP_RULES}, got {step_rule!r}")
     adaptive = step_rule == "adaptive"
-    tau, sigma, alpha = initial_steps(norm_K2)
-    if not adaptive:
+    if adaptive:
+        tau, sigma, alpha = initial_steps(norm_K2)
+    else:
         ratio = START_RATIO
         tau, sigma = steps_for_ratio(norm_K2, ratio)
         x_then, y_then = _copy(x0), _copy(y0)

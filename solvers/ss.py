@@ -145,4 +145,3 @@ def ss_recover(
     conjugate_gradients(apply, c, b - apply(c), reference=b_norm, tol=tol, maxiter=maxiter,
                         inverse_diagonal=inv_diag, callback=callback, workers=workers)
     return linops.bspline_synthesis(c)
-
