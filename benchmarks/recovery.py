@@ -171,35 +171,37 @@ def full_hd(tgv_maxiter, cycles=True):
     return "\n".join(lines)
 
 
-def tv_steps_against_pdhg(data, mask, steps=50):
-    """Seconds per step of TV's block steps against the generic PDHG on the same problem, same process."""
+def generic_tv(data, mask, *, tol, maxiter, step_rule="moved"):
+    """TV (rendered pixels kept) by the generic :func:`pdhg.pdhg` from a pull-push fill: ``(x, steps)``."""
     from cvr.solvers import linops, pdhg, tv
 
-    start = np.where(mask, data, fill.push_pull_fill(data, mask))
-    _, blocks = timed(lambda: tv.tv_recover(data, mask, tol=0.0, maxiter=steps, x0=start))
-    _, whole = timed(lambda: pdhg.pdhg(
-        start.copy(), np.zeros((2,) + data.shape, np.float32),
-        K=lambda v, out: linops.grad(v, out), KT=lambda v, out: linops.grad_adjoint(v, out),
-        prox_g=lambda v, tau: np.where(mask, data, v),
-        prox_fstar=lambda v, sigma, rows: tv.project_dual_ball(v, "isotropic", out=v),
-        norm_K2=8.0, objective=tv.tv_norm, tol=0.0, maxiter=steps))
-    return (f"TV, {steps} steps on the same data: block steps {blocks / steps:.3f} s per step, the generic PDHG "
-            f"{whole / steps:.3f} s ({blocks / whole:.2f} of its time).")
-
-
-def tv_with_step_rule(sparse, mask, step_rule):
-    """TV (display values, rendered pixels kept) by the generic PDHG with ``step_rule``: ``(image, steps)``."""
-    from cvr.solvers import linops, pdhg, tv
-    from cvr.solvers.perceptual import decode, encode
-
-    data = np.where(mask, encode(np.ascontiguousarray(np.moveaxis(sparse, -1, 0))), 0).astype(np.float32)
     start = np.where(mask, data, fill.push_pull_fill(data, mask))
     x, _, steps = pdhg.pdhg(
         start, np.zeros((2,) + data.shape, np.float32),
         K=lambda v, out: linops.grad(v, out), KT=lambda v, out: linops.grad_adjoint(v, out),
         prox_g=lambda v, tau: np.where(mask, data, v),
         prox_fstar=lambda v, sigma, rows: tv.project_dual_ball(v, "isotropic", out=v),
-        norm_K2=8.0, objective=tv.tv_norm, tol=1e-4, maxiter=5000, step_rule=step_rule)
+        norm_K2=8.0, objective=tv.tv_norm, tol=tol, maxiter=maxiter, step_rule=step_rule)
+    return x, steps
+
+
+def tv_steps_against_pdhg(data, mask, steps=50):
+    """Seconds per step of TV's block steps against the generic PDHG on the same problem, same process."""
+    from cvr.solvers import tv
+
+    start = np.where(mask, data, fill.push_pull_fill(data, mask))
+    _, blocks = timed(lambda: tv.tv_recover(data, mask, tol=0.0, maxiter=steps, x0=start))
+    _, whole = timed(lambda: generic_tv(data, mask, tol=0.0, maxiter=steps))
+    return (f"TV, {steps} steps on the same data: block steps {blocks / steps:.3f} s per step, the generic PDHG "
+            f"{whole / steps:.3f} s ({blocks / whole:.2f} of its time).")
+
+
+def tv_with_step_rule(sparse, mask, step_rule):
+    """TV (display values) by the generic PDHG with ``step_rule``: ``(image, steps)``."""
+    from cvr.solvers.perceptual import decode, encode
+
+    data = np.where(mask, encode(np.ascontiguousarray(np.moveaxis(sparse, -1, 0))), 0).astype(np.float32)
+    x, steps = generic_tv(data, mask, tol=1e-4, maxiter=5000, step_rule=step_rule)
     return np.moveaxis(decode(x), 0, -1), steps
 
 

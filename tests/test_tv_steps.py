@@ -13,23 +13,23 @@ def problem():
     return np.where(mask, image, 0).astype(np.float32), mask
 
 
-def generic_tv(data, mask, maxiter):
-    """TV by :func:`pdhg.pdhg` with whole-array operators: what the block steps must reproduce."""
+def generic_tv(data, mask, maxiter, *, tol=0.0, step_rule="moved"):
+    """TV by :func:`pdhg.pdhg` with whole-array operators (what the block steps must reproduce): ``(x, steps)``."""
     x = tv.push_pull_fill(data, mask)
     x[:, mask] = data[:, mask]
-    x, _, _ = pdhg.pdhg(
+    x, _, steps = pdhg.pdhg(
         x, np.zeros((2,) + x.shape, np.float32),
         K=lambda v, out: linops.grad(v, out), KT=lambda v, out: linops.grad_adjoint(v, out),
         prox_g=lambda v, tau: np.where(mask, data, v),
         prox_fstar=lambda v, sigma, rows: tv.project_dual_ball(v, "isotropic"),
-        norm_K2=8.0, objective=lambda v: tv.tv_norm(v), tol=0.0, maxiter=maxiter, step_rule="moved")
-    return x
+        norm_K2=8.0, objective=lambda v: tv.tv_norm(v), tol=tol, maxiter=maxiter, step_rule=step_rule)
+    return x, steps
 
 
 def test_block_steps_are_the_generic_pdhg(problem):
     data, mask = problem
     blocks = tv.tv_recover(data, mask, tol=0.0, maxiter=150)
-    whole = generic_tv(data, mask, 150)
+    whole, _ = generic_tv(data, mask, 150)
     assert np.abs(blocks - whole).max() < 1e-3
     assert tv.tv_norm(blocks) == pytest.approx(tv.tv_norm(whole), rel=1e-5)
 
@@ -90,13 +90,7 @@ def test_moved_rule_converges_in_fewer_steps_than_the_adaptive_one(problem):
     data, mask = problem
     found = {}
     for rule in pdhg.STEP_RULES:
-        x = tv.push_pull_fill(data, mask)
-        x, _, steps = pdhg.pdhg(
-            x, np.zeros((2,) + x.shape, np.float32),
-            K=lambda v, out: linops.grad(v, out), KT=lambda v, out: linops.grad_adjoint(v, out),
-            prox_g=lambda v, tau: np.where(mask, data, v),
-            prox_fstar=lambda v, sigma, rows: tv.project_dual_ball(v, "isotropic"),
-            norm_K2=8.0, objective=lambda v: tv.tv_norm(v), tol=1e-4, maxiter=5000, step_rule=rule)
+        x, steps = generic_tv(data, mask, 5000, tol=1e-4, step_rule=rule)
         found[rule] = steps, tv.tv_norm(x)
     assert found["moved"][0] < found["adaptive"][0]
     assert found["moved"][1] <= found["adaptive"][1]
