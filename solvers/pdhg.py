@@ -109,8 +109,8 @@ def _descend(x, kty, tau, out):
         map_pieces(piece, parts)
 
 
-def _dual_step(y, kx_new, kx, sigma, prox_fstar, out) -> float:
-    """``out = prox_F*(y + sigma K (2 x_{k+1} - x_k))``; returns the dual residual ``||D||``.
+def _dual_step(y, kx_new, kx, sigma, prox_fstar, out, residual: bool = True) -> float:
+    """``out = prox_F*(y + sigma K (2 x_{k+1} - x_k))``; returns the dual residual ``||D||`` (0 unless ``residual``).
 
     Done on row slabs small enough to stay in cache, in threads: the three
     passes over the dual variable (step, projection, residual) cost the memory
@@ -136,6 +136,8 @@ def _dual_step(y, kx_new, kx, sigma, prox_fstar, out) -> float:
             for a, kn, k, o, stepped, p in zip(ys, kns, ks, outs, step, projected):
                 if p is not stepped:
                     o[rows] = p
+                if not residual:
+                    continue
                 r = k[rows] - kn[rows]
                 r *= -sigma
                 r += a[rows]
@@ -237,10 +239,10 @@ def pdhg(x0, y0, *, K, KT, prox_g, prox_fstar, norm_K2: float, objective, tol: f
         x_new = prox_g(x_next, tau)
         kx_new = K(x_new, kx_next)
         # y_{k+1} = prox_F*(y_k + sigma K (2 x_{k+1} - x_k))
-        dual = _dual_step(y, kx_new, kx, sigma, prox_fstar, y_next)
+        dual = _dual_step(y, kx_new, kx, sigma, prox_fstar, y_next, residual=adaptive)
         y_new = y_next
         kty_new = KT(y_new, kty_next)
-        primal = _residual_norm(x, x_new, kty, kty_new, tau) if adaptive else 0.0
+        primal = _residual_norm(x, x_new, kty, kty_new, tau) if adaptive else 0.0  # only the adaptive rule reads them
         # the arrays of step k become the buffers of step k + 2
         x_next, y_next, kx_next, kty_next = x, y, kx, kty
         x, y, kx, kty = x_new, y_new, kx_new, kty_new
