@@ -29,21 +29,37 @@ from __future__ import annotations
 
 import numpy as np
 
+from .parallel import map_pieces
+
 _LINEAR_TOE = 0.0031308
 _ENCODED_TOE = 12.92 * _LINEAR_TOE
 
 
-def encode(x: np.ndarray) -> np.ndarray:
-    """``T(x)``: scene-linear values to display-like values (float32, same shape)."""
-    x = np.asarray(x, dtype=np.float32)
+def _encode_piece(x: np.ndarray, out: np.ndarray) -> None:
     magnitude = np.abs(x)
     curve = np.float32(1.055) * np.power(np.maximum(magnitude, _LINEAR_TOE), np.float32(1 / 2.4)) - np.float32(0.055)
-    return np.where(magnitude <= _LINEAR_TOE, np.float32(12.92) * x, np.sign(x) * curve).astype(np.float32)
+    out[...] = np.where(magnitude <= _LINEAR_TOE, np.float32(12.92) * x, np.sign(x) * curve)
+
+
+def _decode_piece(t: np.ndarray, out: np.ndarray) -> None:
+    magnitude = np.abs(t)
+    curve = np.power((np.maximum(magnitude, _ENCODED_TOE) + np.float32(0.055)) / np.float32(1.055), np.float32(2.4))
+    out[...] = np.where(magnitude <= _ENCODED_TOE, t / np.float32(12.92), np.sign(t) * curve)
+
+
+def _transfer(piece, x) -> np.ndarray:
+    # pieces in threads: the power is most of a recovery's encode and decode (0.38 s and 0.16 s at 1080p RGB)
+    x = np.asarray(x, dtype=np.float32)
+    out = np.empty_like(x, order="C")
+    map_pieces(piece, (x, out))
+    return out
+
+
+def encode(x: np.ndarray) -> np.ndarray:
+    """``T(x)``: scene-linear values to display-like values (float32, same shape)."""
+    return _transfer(_encode_piece, x)
 
 
 def decode(t: np.ndarray) -> np.ndarray:
     """``T^-1(t)``: display-like values back to scene-linear values (float32, same shape)."""
-    t = np.asarray(t, dtype=np.float32)
-    magnitude = np.abs(t)
-    curve = np.power((np.maximum(magnitude, _ENCODED_TOE) + np.float32(0.055)) / np.float32(1.055), np.float32(2.4))
-    return np.where(magnitude <= _ENCODED_TOE, t / np.float32(12.92), np.sign(t) * curve).astype(np.float32)
+    return _transfer(_decode_piece, t)

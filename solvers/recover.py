@@ -129,12 +129,13 @@ def recover(values, mask, method: str = "auto", *, channel_axis: int | None = -1
         # every channel constant where rendered (the alpha of an opaque film): every model keeps constants
         constant = np.broadcast_to(rendered[:, :1, None].astype(out_dtype), stack.shape)
         return np.ascontiguousarray(restore(constant))
+    samples = rendered.astype(np.float32)  # finite: the mask holds no NaN or Inf
+    if perceptual:
+        samples = encode(samples)  # only the rendered pixels: the others are ignored
     # channels first in memory too (``stack`` is a view of an (H, W, C) image): the solvers' threaded passes
     # go over each channel's contiguous rows
-    clean = np.ascontiguousarray(np.where(mask, np.nan_to_num(stack, nan=0.0, posinf=0.0, neginf=0.0), 0),
-                                 dtype=np.float32)
-    if perceptual:
-        clean = encode(clean)
+    clean = np.zeros(stack.shape, dtype=np.float32)
+    clean[:, mask] = samples
     recovered = np.asarray(function(clean, mask, **options), dtype=np.float32)
     if perceptual:
         recovered = decode(recovered)

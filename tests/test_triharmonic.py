@@ -8,7 +8,10 @@ from cvr.solvers import masks, synthetic, triharmonic
 def test_energy_operator_is_symmetric_and_has_no_energy_on_ramps():
     rng = np.random.default_rng(0)
     u, v = rng.standard_normal((2, 2, 40, 50)).astype(np.float32)
-    assert abs(np.vdot(triharmonic.energy_operator(u), v) - np.vdot(u, triharmonic.energy_operator(v))) < 1e-3
+    # dots in float64: a float32 sum's rounding depends on the CPU's vector width (failed on an AMD EPYC)
+    forward = np.vdot(triharmonic.energy_operator(u).astype(np.float64), v.astype(np.float64))
+    backward = np.vdot(u.astype(np.float64), triharmonic.energy_operator(v).astype(np.float64))
+    assert abs(forward - backward) <= 1e-6 * abs(forward)  # the float32 operator's rounding: 8e-8
     assert np.vdot(u, triharmonic.energy_operator(u)) > 0
     i, j = np.mgrid[0:40, 0:50].astype(np.float32)
     ramp = np.stack([0.3 + 0.01 * i - 0.02 * j, np.full_like(i, 0.7)])
