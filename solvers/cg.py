@@ -60,9 +60,22 @@ def conjugate_gradients(apply, x, r, *, reference, tol: float, maxiter: int, inv
     return x, iteration
 
 
+#: channels up to this many pixels are updated whole: their pieces would be too few to share out, and the
+#: calls per piece cost more than the work (auto's 192x192 windows)
+WHOLE_UP_TO = 1 << 16
+
+
 def _descend(x, r, z, p, ap, inverse_diagonal, alpha, workers):
     """In place per channel: ``x += alpha p``, ``r -= alpha ap``, ``z = M^-1 r``; the channels'
     ``(r . r, r . z)``, each ``(C, 1, 1)``."""
+    if x[0].size <= WHOLE_UP_TO:
+        scaled = p * alpha
+        x += scaled
+        np.multiply(ap, alpha, out=scaled)
+        r -= scaled
+        if inverse_diagonal is not None:
+            np.multiply(inverse_diagonal, r, out=z)
+        return linops.channel_dot(r, r), linops.channel_dot(r, z)
     sums = np.zeros((2, len(x), 1, 1))
     for channel in range(len(x)):
         step = alpha[channel, 0, 0]
@@ -86,6 +99,10 @@ def _descend(x, r, z, p, ap, inverse_diagonal, alpha, workers):
 
 def _next_direction(p, z, beta, active, workers):
     """``p = z + beta p`` in place per channel; 0 for the channels no longer ``active``."""
+    if p[0].size <= WHOLE_UP_TO:
+        p *= np.where(active, beta, np.float32(0))
+        p += np.where(active, z, np.float32(0))
+        return
     for channel in range(len(p)):
         if not active[channel, 0, 0]:
             p[channel] = 0

@@ -46,10 +46,13 @@ def push_pull_fill(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
         level_weights.append(_downsample_sum(level_weights[-1]))
     v, wgt = level_values[-1], level_weights[-1]
     coarse = np.where(wgt > 0, v / np.maximum(wgt, 1e-12), v.sum(axis=(-2, -1), keepdims=True) / max(wgt.sum(), 1e-12))
-    for v, wgt in zip(reversed(level_values[:-1]), reversed(level_weights[:-1])):
+    for v, wgt in zip(reversed(level_values[1:-1]), reversed(level_weights[1:-1])):
         up = _upsample(coarse, wgt.shape)
         confidence = np.minimum(wgt, 1.0)
         coarse = np.where(wgt > 0, v / np.maximum(wgt, 1e-12), 0) * confidence + (1 - confidence) * up
+    if len(level_values) > 1:
+        # the finest level's weights are the mask itself: the blend above is the rendered value or ``up``
+        coarse = _upsample(coarse, mask.shape)
     return np.where(mask, values, coarse).astype(values.dtype, copy=False)
 
 

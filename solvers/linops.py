@@ -83,9 +83,18 @@ def correlate_same(a: np.ndarray, taps, axis: int) -> np.ndarray:
 def channel_dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Inner product of each channel of two ``(C, H, W)`` stacks, in float64, shaped ``(C, 1, 1)``.
 
-    The step sizes of the conjugate-gradient solvers, one per channel.
+    The step sizes of the conjugate-gradient solvers, one per channel. Channels
+    of at most ``SMALL_DOT`` pixels are summed pairwise in their own dtype
+    (relative error ~1e-7 in float32, at half the cost: thousands of these a
+    second on auto's windows).
     """
+    if u[0].size <= SMALL_DOT:
+        return np.multiply(u, v).reshape(len(u), -1).sum(axis=1).astype(np.float64).reshape(-1, 1, 1)
     return np.einsum("chw,chw->c", u, v, dtype=np.float64).reshape(-1, 1, 1)
+
+
+#: channel size (pixels) up to which :func:`channel_dot` sums pairwise in the arrays' dtype
+SMALL_DOT = 1 << 16
 
 
 # ---------------------------------------------------------------------------
