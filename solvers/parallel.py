@@ -78,8 +78,9 @@ def map_row_slabs(function, arrays, *, halo: int, workers: int | None = None) ->
     at most ``halo`` away (border effects of a block included). Each thread
     takes a slab of rows and goes through it in blocks of about
     ``_BLOCK_PIXELS`` pixels a channel, whose arrays stay in cache between the
-    function's passes: SS's normal operator at 1920x1080 RGB took 0.080-0.084 s
-    on two threads this way, 0.106-0.137 s on two whole slabs (the same bits).
+    function's passes: SS's normal operator at 1920x1080 RGB took 7-8% less
+    time this way than on two whole slabs (medians of 25, interleaved: 0.157
+    and 0.160 s against 0.167 and 0.174 s), with the same bits.
     """
     height, width = arrays[0].shape[-2:]
     rows_per_block = max(_MIN_ROWS_PER_SLAB, _BLOCK_PIXELS // max(1, width))
