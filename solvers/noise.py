@@ -55,7 +55,16 @@ _TILE = 128
 
 
 def _tiles(*images: np.ndarray, pixels: int = _GCV_PIXELS, tile: int = _TILE) -> list:
-    """The same mosaic of tiles spread over the frame of each ``(H, W)`` image: the images if they are small."""
+    """The same mosaic of tiles spread over the frame of each ``(H, W)`` image: the images if they are small.
+
+    The seams between tiles are misfit the spline cannot follow, which GCV
+    reads as noise: on the converged 1080p Cycles volume (25% LPS, display
+    values) the noise estimate was 0.016 on the mosaic against 0.0004-0.0007
+    on single 384-px windows, and it took 0.1 where tiles fitted apart (their
+    residuals and traces summed) took 1e-2. Kept: there the smoothing scored
+    better against the 128-spp render (SS 58.27 against 57.90 dB), and with
+    1e-2 ``auto`` went on to score the hybrid and TV (9.1 s instead of 3.2 s).
+    """
     h, w = images[0].shape
     if h * w <= pixels or h < tile or w < tile:
         return list(images)
