@@ -66,7 +66,7 @@ def imap_tasks(function, items, *, workers: int | None = None):
             future.cancel()
 
 
-#: pixels per row of a block of :func:`map_row_slabs` (96 rows at 1920 columns)
+#: pixels a channel in a block of :func:`map_row_slabs` (96 rows at 1920 columns)
 _BLOCK_PIXELS = 96 * 1920
 
 

@@ -72,3 +72,35 @@ def test_threads_give_the_same_bits():
                             maxiter=60, inverse_diagonal=inverse, workers=workers)
         results.append(x)
     np.testing.assert_array_equal(results[0], results[1])
+
+
+@pytest.mark.parametrize("preconditioned", [False, True])
+def test_small_channels_updated_whole_reach_the_same_solution(monkeypatch, preconditioned):
+    """Channels of up to WHOLE_UP_TO pixels take whole-stack updates with float32 pairwise dots; the
+    piece-by-piece path (float64 sums) is what they replaced."""
+    from cvr.solvers import cg
+
+    apply, b, inverse = _system((3, 40, 300))
+    assert b[0].size <= cg.WHOLE_UP_TO
+    results = {}
+    for whole in (cg.WHOLE_UP_TO, 0):
+        monkeypatch.setattr(cg, "WHOLE_UP_TO", whole)
+        monkeypatch.setattr(linops, "SMALL_DOT", whole)
+        x = np.zeros_like(b)
+        _, steps = conjugate_gradients(apply, x, b.copy(), reference=np.sqrt(linops.channel_dot(b, b)), tol=1e-6,
+                                       maxiter=500, inverse_diagonal=inverse if preconditioned else None)
+        results[whole > 0] = (x, steps)
+    (whole, whole_steps), (pieces, piece_steps) = results[True], results[False]
+    assert abs(whole_steps - piece_steps) <= 2
+    scale = np.abs(pieces).max(axis=(1, 2), keepdims=True)
+    assert (np.abs(whole - pieces) / scale).max() < 1e-5
+
+
+def test_small_channel_dots_are_accurate():
+    rng = np.random.default_rng(2)
+    u, v = rng.normal(size=(2, 3, 192, 192)).astype(np.float32) * np.float32([[[1]], [[1e4]], [[1e-4]]])
+    assert u[0].size <= linops.SMALL_DOT
+    exact = np.einsum("chw,chw->c", u.astype(np.float64), v.astype(np.float64)).reshape(-1, 1, 1)
+    np.testing.assert_allclose(linops.channel_dot(u, v), exact, rtol=1e-5)
+    np.testing.assert_allclose(linops.channel_dot(u, u), np.einsum("chw,chw->c", u.astype(np.float64),
+                                                                   u.astype(np.float64)).reshape(-1, 1, 1), rtol=1e-6)

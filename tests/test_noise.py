@@ -115,3 +115,18 @@ def test_passes_choose_the_weight_for_noisy_colour_only(volume):
                                   interpolating)
     # and with the spline where the method is auto, the default (the denoise mode's lattice is not scored)
     np.testing.assert_array_equal(solvers.recover_channels(pixels, channels, mask, denoised=True), interpolating)
+
+
+@pytest.mark.parametrize("shape", [(60, 70), (7, 5), (1, 6), (4, 1), (2, 2)])
+@pytest.mark.parametrize("radius", [1, 2, 3])
+def test_ring_maximum_is_the_footprint_filter(shape, radius):
+    """The neighbours' maximum by separable passes equals scipy's footprint filter without the centre."""
+    from scipy import ndimage
+
+    rng = np.random.default_rng(radius)
+    image = rng.random(shape).astype(np.float32)
+    image[rng.random(shape) < 0.6] = -np.inf  # unrendered pixels
+    around = np.ones((2 * radius + 1,) * 2, dtype=bool)
+    around[radius, radius] = False
+    expected = ndimage.maximum_filter(image, footprint=around, mode="constant", cval=-np.inf)
+    np.testing.assert_array_equal(noise.ring_maximum(image, radius), expected)

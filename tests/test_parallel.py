@@ -58,3 +58,18 @@ def test_gcv_and_held_out_scores_do_not_depend_on_the_threads():
         scores = [auto.held_out_error(method, values, mask, held, boxes, options={**options, "workers": workers})
                   for workers in (1, 2)]
         assert scores[0] == scores[1] > 0
+
+
+def test_row_blocks_give_the_function_s_own_result():
+    """Wide frames are cut into blocks of 64 rows (3000 columns); each block sees ``halo`` rows around it."""
+    from cvr.solvers import ss
+
+    rng = np.random.default_rng(4)
+    c = rng.normal(size=(2, 300, 3000)).astype(np.float32)
+    weights = (rng.random((300, 3000)) < 0.3).astype(np.float32)
+    operator = lambda cc, ww: ss._normal_operator_local(cc, ww, np.float32(0.1))  # noqa: E731 (reach 3)
+    whole = operator(c, weights)
+    for workers in (1, 2):
+        np.testing.assert_array_equal(parallel.map_row_slabs(operator, (c, weights), halo=8, workers=workers), whole)
+    # a halo shorter than the reach is wrong at the blocks' seams: the test can fail
+    assert not np.array_equal(parallel.map_row_slabs(operator, (c, weights), halo=1, workers=1), whole)

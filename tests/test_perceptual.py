@@ -59,3 +59,13 @@ def test_cli_linear_flag(tmp_path, volume):
     np.testing.assert_allclose(outputs[True], solvers.recover(sparse, mask, perceptual=False), atol=1e-6)
     np.testing.assert_allclose(outputs[False], solvers.recover(sparse, mask), atol=1e-6)
     assert np.abs(outputs[True] - outputs[False]).max() > 1e-4
+
+
+def test_large_stacks_are_transferred_piece_by_piece_like_small_ones():
+    """Above four pieces of 65536 values the transfer runs in threads: the same values as one piece at a time."""
+    x = np.random.default_rng(3).normal(0, 2, (3, 300, 400)).astype(np.float32)
+    for transfer in (perceptual.encode, perceptual.decode):
+        whole = transfer(x)
+        by_rows = np.stack([np.stack([transfer(row) for row in channel]) for channel in x])
+        np.testing.assert_array_equal(whole, by_rows)
+    np.testing.assert_allclose(perceptual.decode(perceptual.encode(x)), x, rtol=2e-6, atol=1e-9)
