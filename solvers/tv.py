@@ -51,9 +51,11 @@ def project_dual_ball(p: np.ndarray, norm: str, radius: float = 1.0, *, out: np.
     if norm == "anisotropic":
         return np.clip(p, -radius, radius, out=out)
     magnitude = np.sqrt(np.einsum("kchw,kchw->hw", p, p))
-    magnitude *= 1.0 / radius
+    if radius != 1:
+        magnitude *= 1.0 / radius
     np.maximum(magnitude, 1.0, out=magnitude)
-    return np.divide(p, magnitude, out=out)
+    np.reciprocal(magnitude, out=magnitude)  # one division a pixel, then a product per component and channel
+    return np.multiply(p, magnitude, out=out)
 
 
 def gradient_norm(g: np.ndarray, norm: str = "isotropic") -> float:

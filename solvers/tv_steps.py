@@ -9,7 +9,7 @@ ball act pixel by pixel, the gradient and its adjoint reach one row. So a step
     y_{k+1} = P(y_k + sigma K (2 x_{k+1} - x_k))
 
 is computed block after block of
-rows (16 at 1920 columns), each block from its own rows plus one on either side, in threads: every
+rows (32 at 1920 columns), each block from its own rows plus one on either side, in threads: every
 full-size array is read or written once per step, the rest happens in cache. The
 halo rows are computed by both neighbouring blocks, from the same inputs, so both
 write the same bits (tested).
@@ -22,7 +22,14 @@ were faster than 64 or 135. What made the step cheaper: no residuals (the
 step-size rule needs none: 0.054 -> 0.039 s), and no read of the data (the
 rendered pixels already hold it; ~6%, the same bits). ``K^T y`` is computed
 from the dual rows in each block instead of being stored: the same time, two
-full-size arrays less.
+full-size arrays less. On the AMD EPYC machine of a later session: 47.8 ->
+39.2 ms a step (the same 325 steps, TV norm and PSNR on the 1080p Cycles
+volume) from taking ``sigma K (2 x_{k+1} - x_k)`` as one gradient of
+``sigma (x_{k+1} + move)`` (``move = x_{k+1} - x_k``, the image half the dual's
+size) instead of two gradients combined, the TV norm's gradient only at the
+checks, and the dual ball's division as one reciprocal a pixel; then 40.2 ->
+34.1 ms with blocks of 32 rows instead of 16 (medians of six, interleaved; 24
+rows 37.1, 48 rows 35.6).
 """
 
 from __future__ import annotations
@@ -33,9 +40,9 @@ from . import linops
 from .parallel import for_row_slabs
 from .pdhg import START_RATIO, converged, moved_since, next_ratio, steps_for_ratio
 
-#: pixels per block of rows (16 rows at 1920 columns: a block's arrays stay in a core's L2 cache); on
+#: pixels per block of rows (32 rows at 1920 columns: a block's arrays stay in a core's cache); on
 #: narrow frames the blocks get more rows, so that numpy's per-call cost stays small against the work
-BLOCK_PIXELS = 16 * 1920
+BLOCK_PIXELS = 32 * 1920
 
 
 def tv_pdhg(x, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, check_every: int = 25,
@@ -61,21 +68,22 @@ def tv_pdhg(x, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, c
         # K^T y on rows [first, last) from the dual rows around them: not stored, two full-size arrays fewer
         reach = max(first - 1, 0)
         kty = linops.grad_adjoint(y[..., reach:min(last + 1, height), :])[..., first - reach:last - reach, :]
-        step = np.multiply(kty, -tau)
-        step *= free[first:last]
-        step += x[rows]
+        move = np.multiply(kty, -tau)
+        move *= free[first:last]
+        step = np.add(x[rows], move)
         x_new[rows] = step
         # dual rows [first, bottom): the row above the block feeds its K^T
         dual_rows = (Ellipsis, slice(first, bottom), slice(None))
         n = bottom - first
-        k_new = linops.grad(step)[..., :n, :]
-        k_bar = linops.grad(x[rows])[..., :n, :]
-        np.subtract(k_new, k_bar, out=k_bar)
-        k_bar += k_new
-        k_bar *= sigma
+        norm = gradient_norm(linops.grad(step)[..., top - first:n, :]) if norm_wanted else 0.0
+        # sigma K (2 x_{k+1} - x_k) as one gradient of the image, which is half the dual's size:
+        # 2 x_{k+1} - x_k = x_{k+1} + move
+        step += move
+        step *= sigma
+        k_bar = linops.grad(step)[..., :n, :]
         k_bar += y[dual_rows]
         project_dual(k_bar, y_new[dual_rows])
-        return gradient_norm(k_new[..., top - first:n, :]) if norm_wanted else 0.0
+        return norm
 
     rows_per_block = max(1, BLOCK_PIXELS // x.shape[-1])
 
