@@ -22,7 +22,7 @@ step sizes in the ratio of how far the primal and dual iterates move (its
 ``tol`` over 25 steps: that rule, not an iteration budget, ends it; ``maxiter``
 is a safety net), started from a pull-push fill. With the rendered pixels kept
 exactly (``eps = 0``, the default) its steps are taken block by block of rows
-(:mod:`solvers.tv_steps`): at 1920x1080 RGB 0.037 s per step. The number of
+(:mod:`solvers.tv_steps`): at 1920x1080 RGB 0.031-0.037 s per step. The number of
 steps is the content's: 75-525 on Cycles renders at 400x300 and 960x540, 325
 on the 1080p Cycles volume (12.6 s; with Goldstein's adaptive steps 100-875
 and 625 steps, 33.9 s). The dual is what takes the steps: started from the
