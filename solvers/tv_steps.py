@@ -29,7 +29,8 @@ volume) from taking ``sigma K (2 x_{k+1} - x_k)`` as one gradient of
 size) instead of two gradients combined, the TV norm's gradient only at the
 checks, and the dual ball's division as one reciprocal a pixel; then 40.2 ->
 34.1 ms with blocks of 32 rows instead of 16 (medians of six, interleaved; 24
-rows 37.1, 48 rows 35.6).
+rows 37.1, 48 rows 35.6); then 30.7 -> 27.8 ms from ``-tau (1 - m)`` as one
+array remade at each check and the step written straight into ``x_{k+1}``.
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ def tv_pdhg(x, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, c
     x_then, y_then = x.copy(), y.copy()
     ratio = START_RATIO
     tau, sigma = steps_for_ratio(8.0, ratio)
+    descent = free * np.float32(-tau)  # -tau (1 - m): one product a pixel in the step, remade when tau changes
 
     def block(top, bottom, norm_wanted):
         """One step on rows ``[top, bottom)``; returns the TV norm of ``x_{k+1}`` there (if ``norm_wanted``)."""
@@ -68,19 +70,17 @@ def tv_pdhg(x, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, c
         # K^T y on rows [first, last) from the dual rows around them: not stored, two full-size arrays fewer
         reach = max(first - 1, 0)
         kty = linops.grad_adjoint(y[..., reach:min(last + 1, height), :])[..., first - reach:last - reach, :]
-        move = np.multiply(kty, -tau)
-        move *= free[first:last]
-        step = np.add(x[rows], move)
-        x_new[rows] = step
+        move = np.multiply(kty, descent[first:last], out=kty)
+        step = np.add(x[rows], move, out=x_new[rows])  # the halo rows: both blocks write the same bits
         # dual rows [first, bottom): the row above the block feeds its K^T
         dual_rows = (Ellipsis, slice(first, bottom), slice(None))
         n = bottom - first
         norm = gradient_norm(linops.grad(step)[..., top - first:n, :]) if norm_wanted else 0.0
         # sigma K (2 x_{k+1} - x_k) as one gradient of the image, which is half the dual's size:
         # 2 x_{k+1} - x_k = x_{k+1} + move
-        step += move
-        step *= sigma
-        k_bar = linops.grad(step)[..., :n, :]
+        move += step
+        move *= sigma
+        k_bar = linops.grad(move)[..., :n, :]
         k_bar += y[dual_rows]
         project_dual(k_bar, y_new[dual_rows])
         return norm
@@ -106,4 +106,5 @@ def tv_pdhg(x, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, c
             previous = current
             ratio = next_ratio(ratio, moved_since(x, x_then), moved_since(y, y_then))
             tau, sigma = steps_for_ratio(8.0, ratio)
+            descent = free * np.float32(-tau)
     return x, iteration
