@@ -195,7 +195,7 @@ def ring_maximum(a: np.ndarray, radius: int) -> np.ndarray:
     height, width = a.shape
     rows = ndimage.maximum_filter1d(a, 2 * radius + 1, axis=-1, mode="constant", cval=-np.inf)
     out = np.full_like(a, -np.inf)
-    for shift in range(1, min(radius, max(height, width) - 1) + 1):
+    for shift in range(1, radius + 1):
         if shift < height:
             np.maximum(out[shift:], rows[:-shift], out=out[shift:])
             np.maximum(out[:-shift], rows[shift:], out=out[:-shift])
