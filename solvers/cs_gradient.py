@@ -18,7 +18,6 @@ solve (Sec. 3.1.3).
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 from . import linops
 from .fill import push_pull_fill
@@ -27,6 +26,8 @@ from .pdhg import pdhg
 
 def gradient_sampling_mask(locations: np.ndarray) -> np.ndarray:
     """Each sample location plus its right and lower neighbours (what the method renders)."""
+    from scipy import ndimage  # not at the top: solvers.filters says why
+
     locations = np.asarray(locations, dtype=bool)
     structure = np.zeros((3, 3), dtype=bool)
     structure[1, 1] = structure[1, 0] = structure[0, 1] = True

@@ -12,7 +12,8 @@ and the "nearest neighbour" baseline.
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
+
+from .filters import blur_121
 
 
 def _downsample_sum(a: np.ndarray) -> np.ndarray:
@@ -29,7 +30,7 @@ def _upsample(a: np.ndarray, shape) -> np.ndarray:
     """Double the last two axes (bilinear-like: repeat, then a [1, 2, 1] / 4 blur)."""
     up = np.repeat(np.repeat(a, 2, axis=-2), 2, axis=-1)[..., : shape[0], : shape[1]]
     for axis in (-1, -2):
-        up = ndimage.correlate1d(up, np.array([0.25, 0.5, 0.25], dtype=up.dtype), axis=axis, mode="nearest")
+        up = blur_121(up, axis)
     return up
 
 
@@ -58,5 +59,7 @@ def push_pull_fill(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 def nearest_fill(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Each missing pixel copies its nearest rendered pixel (``(C, H, W)`` stack)."""
+    from scipy import ndimage  # here: solvers.filters says why
+
     _, (iy, ix) = ndimage.distance_transform_edt(~mask, return_indices=True)
     return values[..., iy, ix]

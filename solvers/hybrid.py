@@ -20,8 +20,8 @@ Stopping rules: those of the two solvers (SS's CG tolerance, the IRLS rounds).
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
+from .filters import square_maximum
 from .irls_tv import irls_tv_recover
 from .ss import ss_recover
 
@@ -70,7 +70,7 @@ def hybrid_recover(
     if callback is not None and callback(0):
         return smooth
     residual = np.where(mask, np.sqrt(np.einsum("chw,chw->hw", smooth - data, smooth - data)), np.float32(0))
-    share = np.clip(ndimage.maximum_filter(residual, size=2 * radius + 1) / np.float32(residual_scale), 0, 1)
+    share = np.clip(square_maximum(residual, radius) / np.float32(residual_scale), 0, 1)
     if not share.any():
         return smooth
     sharp = irls_tv_recover(data, mask, delta=delta, rounds=rounds, tol=tol, maxiter=maxiter, x0=smooth,

@@ -20,7 +20,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from scipy import ndimage
 
 # ---------------------------------------------------------------------------
 # helpers along one axis
@@ -329,10 +328,10 @@ def bspline_data_diagonal(weights: np.ndarray) -> np.ndarray:
 # fast separable application
 #
 # Each 1-D factor above is a Toeplitz (convolution) matrix except in a 3 x 3
-# block at either end. The fast path applies the convolution in one pass
-# (scipy.ndimage along rows, shifted slices down columns) and then adds the
-# small corner corrections. The references above define the operators; the
-# tests check the fast path against them.
+# block at either end. The fast path applies the convolution by shifted slices
+# (of the flat array along rows, of row blocks down columns) and then puts the
+# ends right. The references above define the operators; the tests check the
+# fast path against them.
 
 _CORNER = 3
 _SMALL = 4 * _CORNER
@@ -353,10 +352,16 @@ _REFERENCE_1D = {
 
 @lru_cache(maxsize=64)
 def _axis_operator(name: str, n: int, transpose: bool):
-    """``(taps, top, bottom, dense)`` of a 1-D factor on a length-``n`` axis."""
+    """``(taps, top, bottom, dense, first, last)`` of a 1-D factor on a length-``n`` axis.
+
+    ``dense`` (short axes only) is the whole matrix; otherwise ``taps`` its
+    band, ``top`` and ``bottom`` the corrections of its corners (for columns),
+    and ``first`` and ``last`` map the first and last few inputs to the same
+    number of outputs, exactly (for rows).
+    """
     if n <= _SMALL:
         dense = _dense_1d(_REFERENCE_1D[name], n)
-        return None, None, None, (dense.T if transpose else dense).astype(np.float32)
+        return None, None, None, (dense.T if transpose else dense).astype(np.float32), None, None
     size = _SMALL + 4
     dense = _dense_1d(_REFERENCE_1D[name], size)
     if transpose:
@@ -366,12 +371,44 @@ def _axis_operator(name: str, n: int, transpose: bool):
     band = np.flatnonzero(np.abs(row) > 0)
     reach = int(max(abs(band - half)))
     taps = row[half - reach: half + reach + 1]
+    assert np.allclose(taps, taps[::-1])  # the row and column passes add mirrored taps' inputs first
     toeplitz = sum(t * np.eye(size, k=k - reach) for k, t in enumerate(taps))
     correction = dense - toeplitz
     top = correction[:_CORNER, :_CORNER].astype(np.float32)
     bottom = correction[-_CORNER:, -_CORNER:].astype(np.float32)
     assert np.allclose(correction[_CORNER:-_CORNER], 0) and np.allclose(correction[:, _CORNER:-_CORNER], 0)
-    return taps.astype(np.float32), top, bottom, None
+    # rows: the first and last ``ends`` outputs, exactly (Toeplitz part and corner), from ``ends + reach`` inputs
+    ends = max(_CORNER, reach)
+    first = dense[:ends, : ends + reach].T.astype(np.float32)
+    last = dense[-ends:, -(ends + reach):].T.astype(np.float32)
+    return taps.astype(np.float32), top, bottom, None, first, last
+
+
+def _correlate_rows(a: np.ndarray, taps: np.ndarray) -> np.ndarray:
+    """Correlation along axis -1 with symmetric ``taps``, right except in the first and last
+    ``len(taps) // 2`` columns.
+
+    The flat array is filtered as one long row: contiguous passes, pairs of
+    taps added before they are weighted (every factor here is symmetric:
+    :func:`_axis_operator` checks). A row's ends then hold its
+    neighbours' values; :func:`apply_axis` overwrites them. Against
+    ``scipy.ndimage.correlate1d`` (which filters row by row, in float64) at
+    1920 columns: 1.3x faster on 112-row blocks, 2-3x on auto's 192-px windows.
+    """
+    half = len(taps) // 2
+    flat = np.ascontiguousarray(a).reshape(-1)
+    size = flat.size
+    out = flat * taps[half]
+    pair = np.empty(max(0, size - 2), dtype=a.dtype)
+    for s in range(1, half + 1):
+        tap = taps[half + s]
+        if tap == 0 or 2 * s >= size:
+            continue
+        inner = pair[: size - 2 * s]
+        np.add(flat[2 * s:], flat[: size - 2 * s], out=inner)
+        inner *= tap
+        out[s: size - s] += inner
+    return out.reshape(a.shape)
 
 
 def _correlate_columns(a: np.ndarray, taps: np.ndarray) -> np.ndarray:
@@ -421,14 +458,15 @@ def _correlate_columns_symmetric(a: np.ndarray, taps: np.ndarray) -> np.ndarray:
 def apply_axis(name: str, a: np.ndarray, axis: int, *, transpose: bool = False) -> np.ndarray:
     """Apply the 1-D factor ``name`` (``B``, ``A0``, ``A1``, ``A2``) along ``axis`` (-1 or -2)."""
     n = a.shape[axis]
-    taps, top, bottom, dense = _axis_operator(name, n, transpose)
+    taps, top, bottom, dense, first, last = _axis_operator(name, n, transpose)
     if dense is not None:
         moved = np.moveaxis(a, axis, -1)
         return np.moveaxis(moved @ dense.astype(a.dtype).T, -1, axis)
     if axis == -1:
-        out = ndimage.correlate1d(a, taps.astype(a.dtype), axis=-1, mode="constant")
-        out[..., :_CORNER] += a[..., :_CORNER] @ top.T.astype(a.dtype)
-        out[..., -_CORNER:] += a[..., -_CORNER:] @ bottom.T.astype(a.dtype)
+        out = _correlate_rows(a, taps.astype(a.dtype))
+        ends, inputs = first.shape[1], first.shape[0]
+        out[..., :ends] = a[..., :inputs] @ first.astype(a.dtype)
+        out[..., -ends:] = a[..., -inputs:] @ last.astype(a.dtype)
     else:
         out = _correlate_columns(a, taps.astype(a.dtype))
         out[..., :_CORNER, :] += np.einsum("ij,...jw->...iw", top.astype(a.dtype), a[..., :_CORNER, :])

@@ -7,8 +7,6 @@ colour measures use the first three channels as linear Rec. 709 / sRGB RGB.
 from __future__ import annotations
 
 import numpy as np
-from skimage.color import xyz2luv
-from skimage.metrics import structural_similarity
 
 #: linear Rec. 709 RGB -> CIE XYZ (D65)
 _RGB_TO_XYZ = np.array([
@@ -47,6 +45,8 @@ def psnr(reference, candidate, *, data_range: float = 1.0) -> float:
 
 def ssim(reference, candidate, *, data_range: float = 1.0) -> float:
     """Mean structural similarity (scikit-image), over channels for colour images."""
+    from skimage.metrics import structural_similarity  # here: it imports scipy.ndimage (solvers.filters)
+
     reference, candidate = _pair(reference, candidate)
     channel_axis = -1 if reference.ndim == 3 else None
     return float(structural_similarity(reference, candidate, data_range=data_range, channel_axis=channel_axis))
@@ -54,6 +54,8 @@ def ssim(reference, candidate, *, data_range: float = 1.0) -> float:
 
 def linear_rgb_to_luv(rgb) -> np.ndarray:
     """CIE L*u*v* of linear RGB (white = 1); greyscale is taken as R = G = B."""
+    from skimage.color import xyz2luv  # here, as structural_similarity
+
     rgb = np.asarray(rgb, dtype=np.float64)
     if rgb.ndim == 2:
         rgb = np.repeat(rgb[..., None], 3, axis=-1)

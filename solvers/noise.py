@@ -39,8 +39,8 @@ edges -0.26 dB, the fine texture unchanged; on converged samples 0 to -0.42 dB.
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
+from .filters import sliding_maximum
 from .parallel import imap_tasks
 
 #: candidate spline weights, the smallest the default of noise-free recovery
@@ -193,7 +193,7 @@ def ring_maximum(a: np.ndarray, radius: int) -> np.ndarray:
     (exactly ``ndimage.maximum_filter`` with that footprint: 0.10 -> 0.04 s at 1080p).
     """
     height, width = a.shape
-    rows = ndimage.maximum_filter1d(a, 2 * radius + 1, axis=-1, mode="constant", cval=-np.inf)
+    rows = sliding_maximum(a, radius, axis=-1)
     out = np.full_like(a, -np.inf)
     for shift in range(1, radius + 1):
         if shift < height:

@@ -23,8 +23,10 @@ def test_adjoint_pairs(rng, shape):
     assert dot(weighted, e) == pytest.approx(dot(w, linops.sym_grad_adjoint(e)), abs=1e-9)
 
 
-@pytest.mark.parametrize("shape", [(2, 5, 7), (1, 13, 17), (3, 40, 33), (1, 1, 9), (2, 30, 3)])
+@pytest.mark.parametrize("shape", [(2, 5, 7), (1, 13, 17), (3, 40, 33), (1, 1, 9), (2, 30, 3),
+                                   (2, 14, 13), (1, 3, 14), (3, 20, 250)])
 def test_fast_filters_match_definitions(rng, shape):
+    """Rows at least 13 wide take the flat-row path (whose row ends are recomputed), shorter ones a dense matrix."""
     c = rng.standard_normal(shape).astype(np.float32)
     c64 = c.astype(np.float64)
     np.testing.assert_allclose(linops.bspline_synthesis(c), linops.bspline_synthesis_reference(c64), atol=1e-5)

@@ -1,0 +1,57 @@
+"""The numpy neighbourhood filters of the default recovery equal scipy.ndimage's, which recovery no longer imports."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from cvr.solvers import filters
+
+SHAPES = [(60, 70), (7, 5), (1, 6), (4, 1), (2, 2), (3, 9, 11)]
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+@pytest.mark.parametrize("radius", [1, 2, 3])
+def test_sliding_maximum_is_scipys(shape, radius):
+    image = np.random.default_rng(radius).standard_normal(shape).astype(np.float32)
+    for axis in (-1, -2):
+        expected = ndimage.maximum_filter1d(image, 2 * radius + 1, axis=axis, mode="constant", cval=-np.inf)
+        np.testing.assert_array_equal(filters.sliding_maximum(image, radius, axis), expected)
+
+
+@pytest.mark.parametrize("shape", SHAPES[:5])
+@pytest.mark.parametrize("radius", [1, 2, 4])
+def test_square_maximum_is_scipys(shape, radius):
+    image = np.random.default_rng(radius).random(shape).astype(np.float32)
+    expected = ndimage.maximum_filter(image, size=2 * radius + 1)  # hybrid's call before (mode "reflect")
+    np.testing.assert_array_equal(filters.square_maximum(image, radius), expected)
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_blur_121_is_scipys(shape):
+    image = np.random.default_rng(0).standard_normal(shape).astype(np.float32)
+    taps = np.array([0.25, 0.5, 0.25], dtype=np.float32)
+    for axis in (-1, -2):
+        expected = ndimage.correlate1d(image, taps, axis=axis, mode="nearest")
+        np.testing.assert_allclose(filters.blur_121(image, axis), expected, rtol=1e-6, atol=1e-6)
+
+
+def test_default_recovery_does_not_import_scipy_ndimage():
+    """Its 0.45 s import would come back with any top-level ``from scipy import ndimage`` on the path of ``auto``
+    (the command line, the library, and every method ``auto`` may choose)."""
+    script = """
+import sys
+import numpy as np
+import cvr.cvr_addon.cli
+from cvr import solvers
+from cvr.solvers import synthetic
+image = synthetic.isosurface_image((64, 80))
+mask = solvers.make_mask(image.shape[:2], 0.3, "lps")
+for method in ("auto", "ss", "triharmonic", "hybrid", "tv"):
+    solvers.recover(image, mask, method)
+print(sorted(m for m in sys.modules if m.startswith(("scipy.ndimage", "skimage"))))
+"""
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "[]", result.stdout
