@@ -89,6 +89,16 @@ def read_image(path) -> tuple[np.ndarray, list[str], dict]:
     A multi-part EXR (Blender writes one part per pass) is read whole: the
     channels of every part of the first part's size, in file order.
     """
+    pixels, names, attributes, display = _read_stored(path)
+    if display:
+        for k in colour_channels(names):
+            pixels[..., k] = srgb_to_linear(pixels[..., k])
+    return pixels, names, attributes
+
+
+def _read_stored(path) -> tuple[np.ndarray, list[str], dict, bool]:
+    """The file's values as stored (float32, display formats still encoded), names, attributes, and whether
+    the format is a display one."""
     path = Path(path)
     if not path.is_file():
         raise ImageIOError(f"{path}: no such file")
@@ -116,10 +126,7 @@ def read_image(path) -> tuple[np.ndarray, list[str], dict]:
     if not parts:
         raise ImageIOError(f"{path}: the file is damaged or truncated ({io.geterror().strip()})")
     pixels = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=-1)
-    if display:
-        for k in colour_channels(names):
-            pixels[..., k] = srgb_to_linear(pixels[..., k])
-    return pixels, names, attributes
+    return pixels, names, attributes, display
 
 
 def _temporary_name(path: Path) -> Path:
@@ -192,7 +199,7 @@ def frame_path(pattern, frame: int) -> Path:
 
 def read_mask(path) -> np.ndarray:
     """A mask image: True where any channel is nonzero."""
-    pixels, _, _ = read_image(path)
+    pixels = _read_stored(path)[0]  # zero whether encoded or not: the sRGB decode (0.05 s at 1080p) is not needed
     return np.any(pixels != 0, axis=-1)
 
 
