@@ -130,3 +130,16 @@ def test_ring_maximum_is_the_footprint_filter(shape, radius):
     around[radius, radius] = False
     expected = ndimage.maximum_filter(image, footprint=around, mode="constant", cval=-np.inf)
     np.testing.assert_array_equal(noise.ring_maximum(image, radius), expected)
+
+
+def test_firefly_weights_do_not_depend_on_the_threads(monkeypatch):
+    """Computed in row slabs: the slabs' seams must see the whole square around each pixel."""
+    rng = np.random.default_rng(3)
+    values = rng.random((3, 300, 90)).astype(np.float32)
+    values[:, rng.random((300, 90)) < 0.01] *= 40  # fireflies, some at the seams
+    mask = rng.random((300, 90)) < 0.4
+    monkeypatch.setenv("CVR_THREADS", "1")
+    one = noise.firefly_weights(values, mask)
+    monkeypatch.setenv("CVR_THREADS", "3")
+    assert np.array_equal(noise.firefly_weights(values, mask), one)
+    assert one[mask].min() < 0.1  # the test has fireflies to judge
