@@ -17,7 +17,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy import ndimage
 
 from ..solvers.passes import combined_channels
 from ..solvers.recover import recover
@@ -28,6 +27,8 @@ from .sparse import SparseRender, frame_shape, render_sparse
 
 def uncertainty(recovered_rgb: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """``u(p)`` above for an ``(H, W, 3)`` linear recovery; zero where ``mask`` (rendered)."""
+    from scipy import ndimage  # here: every ``cvr`` command imports this module (solvers.filters says why)
+
     display = encode(np.clip(recovered_rgb, 0.0, None)).mean(axis=-1)
     gradient = np.hypot(ndimage.sobel(display, axis=0), ndimage.sobel(display, axis=1))
     distance = ndimage.distance_transform_edt(~mask)

@@ -38,20 +38,25 @@ def test_blur_121_is_scipys(shape):
         np.testing.assert_allclose(filters.blur_121(image, axis), expected, rtol=1e-6, atol=1e-6)
 
 
-def test_default_recovery_does_not_import_scipy_ndimage():
-    """Its 0.45 s import would come back with any top-level ``from scipy import ndimage`` on the path of ``auto``
-    (the command line, the library, and every method ``auto`` may choose)."""
-    script = """
+def test_default_recovery_does_not_import_scipy_ndimage(tmp_path):
+    """Its 0.45 s import would come back with any top-level ``from scipy import ndimage`` on the path of
+    ``cvr recover`` (the command line and its parser, the library, and every method ``auto`` may choose)."""
+    script = f"""
 import sys
 import numpy as np
-import cvr.cvr_addon.cli
+from cvr.cvr_addon import cli
 from cvr import solvers
-from cvr.solvers import synthetic
+from cvr.solvers import image_io, synthetic
 image = synthetic.isosurface_image((64, 80))
 mask = solvers.make_mask(image.shape[:2], 0.3, "lps")
 for method in ("auto", "ss", "triharmonic", "hybrid", "tv"):
     solvers.recover(image, mask, method)
+folder = {str(tmp_path)!r}
+image_io.write_image(folder + "/sparse.exr", np.where(mask[..., None], image, 0))
+image_io.write_mask(folder + "/mask.png", mask)
+cli.main(["recover", folder + "/sparse.exr", "--mask", folder + "/mask.png", "-o", folder + "/out.exr"])
 print(sorted(m for m in sys.modules if m.startswith(("scipy.ndimage", "skimage"))))
 """
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
-    assert result.stdout.strip() == "[]", result.stdout
+    assert result.stdout.strip().splitlines()[-1] == "[]", result.stdout
+    assert (tmp_path / "out.exr").is_file()
