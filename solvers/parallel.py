@@ -1,7 +1,7 @@
 """Run a local image operator on horizontal slabs in threads.
 
 The recovery operators are local (each output pixel depends on a few rows
-around it), and numpy and scipy.ndimage release the GIL in their loops, so
+around it), and numpy releases the GIL in its loops, so
 splitting the rows into overlapping slabs and computing them in threads gives
 the same result, bit for bit, in about 1/workers of the time.
 """
