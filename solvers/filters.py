@@ -49,11 +49,16 @@ def blur_121(a: np.ndarray, axis: int) -> np.ndarray:
 
     ``scipy.ndimage.correlate1d(a, [0.25, 0.5, 0.25], axis, mode="nearest")``.
     """
-    pad = [(0, 0)] * a.ndim
-    pad[axis] = (1, 1)
-    padded = np.pad(a, pad, mode="edge")
+    quarter = a * a.dtype.type(0.25)
+    out = quarter + quarter
     n = a.shape[axis]
-    out = _shifted(padded, axis, 0, n) + _shifted(padded, axis, 2, n + 2)
-    out *= a.dtype.type(0.25)
-    out += a.dtype.type(0.5) * a
+    if n == 1:
+        return out + out
+    later = _shifted(out, axis, 1, None)
+    later += _shifted(quarter, axis, 0, n - 1)
+    earlier = _shifted(out, axis, 0, n - 1)
+    earlier += _shifted(quarter, axis, 1, None)
+    # past each end the end value again
+    _shifted(out, axis, 0, 1)[...] += _shifted(quarter, axis, 0, 1)
+    _shifted(out, axis, n - 1, n)[...] += _shifted(quarter, axis, n - 1, n)
     return out
