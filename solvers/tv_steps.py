@@ -30,7 +30,9 @@ size) instead of two gradients combined, the TV norm's gradient only at the
 checks, and the dual ball's division as one reciprocal a pixel; then 40.2 ->
 34.1 ms with blocks of 32 rows instead of 16 (medians of six, interleaved; 24
 rows 37.1, 48 rows 35.6); then 30.7 -> 27.8 ms from ``-tau (1 - m)`` as one
-array remade at each check and the step written straight into ``x_{k+1}``.
+array remade at each check and the step written straight into ``x_{k+1}``; in a
+third session 29.1 -> 24.7 ms (whole runs) from ``linops.grad`` and
+``grad_adjoint`` taking each image's rows as one long row.
 """
 
 from __future__ import annotations
