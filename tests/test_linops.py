@@ -69,3 +69,25 @@ def test_diagonals_are_exact(rng):
         b_cols.append(linops.bspline_synthesis_adjoint_reference(mask * linops.bspline_synthesis_reference(e)).ravel())
     np.testing.assert_allclose(np.diag(np.array(h_cols).T), linops.bl2_gram_diagonal(shape).ravel(), atol=1e-12)
     np.testing.assert_allclose(np.diag(np.array(b_cols).T), linops.bspline_data_diagonal(mask).ravel(), atol=1e-12)
+
+
+@pytest.mark.parametrize("shape", [(3, 34, 200), (1, 1, 5), (2, 7, 1), (1, 5, 2), (2, 3, 7, 9)])
+def test_gradients_over_joined_rows_are_the_row_by_row_ones(rng, shape):
+    """Contiguous rows are differenced as one long row, then the row ends put right: the same bits as the
+    row-by-row passes that non-contiguous arrays take, whole or in row ranges."""
+    def strided(a):  # the same values, every other element of a wider array
+        wide = np.zeros(a.shape[:-1] + (2 * a.shape[-1],), dtype=a.dtype)
+        wide[..., ::2] = a
+        return wide[..., ::2]
+
+    x = rng.standard_normal(shape).astype(np.float32)
+    g = rng.standard_normal((2,) + shape).astype(np.float32)
+    np.testing.assert_array_equal(linops.grad(x), linops.grad(strided(x)))
+    np.testing.assert_array_equal(linops.grad_adjoint(g), linops.grad_adjoint(strided(g)))
+    half = shape[-2] // 2
+    by_rows, adjoint_by_rows = np.empty_like(g), np.empty_like(x)
+    for rows in ((0, half), (half, shape[-2])):
+        linops.grad(x, out=by_rows, rows=rows)
+        linops.grad_adjoint(g, out=adjoint_by_rows, rows=rows)
+    np.testing.assert_array_equal(by_rows, linops.grad(x))
+    np.testing.assert_array_equal(adjoint_by_rows, linops.grad_adjoint(strided(g)))
