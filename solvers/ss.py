@@ -42,8 +42,9 @@ from .cg import conjugate_gradients
 from .parallel import map_row_slabs
 
 
-#: rows each side of a slab that the normal operator needs (its reach is 3)
-_HALO = 8
+#: rows each side of a block that the normal operator needs: its reach is 3 (the ends it computes for a block's
+#: edge rows are right 3 rows in; tested), one more for safety. 8 took 10% more time (1080p, medians of 42)
+_HALO = 4
 
 
 def _normal_operator_local(c, mask_f, lam):

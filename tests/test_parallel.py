@@ -70,6 +70,7 @@ def test_row_blocks_give_the_function_s_own_result():
     operator = lambda cc, ww: ss._normal_operator_local(cc, ww, np.float32(0.1))  # noqa: E731 (reach 3)
     whole = operator(c, weights)
     for workers in (1, 2):
-        np.testing.assert_array_equal(parallel.map_row_slabs(operator, (c, weights), halo=8, workers=workers), whole)
+        np.testing.assert_array_equal(parallel.map_row_slabs(operator, (c, weights), halo=ss._HALO, workers=workers),
+                                      whole)  # SS's own halo
     # a halo shorter than the reach is wrong at the blocks' seams: the test can fail
-    assert not np.array_equal(parallel.map_row_slabs(operator, (c, weights), halo=1, workers=1), whole)
+    assert not np.array_equal(parallel.map_row_slabs(operator, (c, weights), halo=2, workers=1), whole)
