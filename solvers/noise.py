@@ -148,7 +148,7 @@ def gcv_lambda(values: np.ndarray, mask: np.ndarray, *, candidates=LAMBDA_CANDID
 
 
 def firefly_weights(values: np.ndarray, mask: np.ndarray, *, threshold: float = 1.0, floor: float = 1e-2,
-                    radius: int = 2) -> np.ndarray:
+                    radius: int = 2, workers: int | None = None) -> np.ndarray:
     """Per-sample confidence: low for samples far brighter than their neighbourhood.
 
     Parameters
@@ -165,6 +165,8 @@ def firefly_weights(values: np.ndarray, mask: np.ndarray, *, threshold: float = 
         make every slightly brighter sample an outlier.
     radius : int, optional
         Half-size of the square neighbourhood, in pixels.
+    workers : int, optional
+        Threads (default: ``CVR_THREADS`` or the CPU count).
 
     Returns
     -------
@@ -175,7 +177,7 @@ def firefly_weights(values: np.ndarray, mask: np.ndarray, *, threshold: float = 
     mask = np.asarray(mask, dtype=bool)
     # local (the square around each pixel): row slabs in threads, the same bits (1080p: 0.08 -> 0.04 s)
     return map_row_slabs(lambda b, m: _firefly_weights(b, m, threshold, floor, radius), (brightness, mask),
-                         halo=radius)
+                         halo=radius, workers=workers)
 
 
 def _firefly_weights(brightness, mask, threshold, floor, radius):

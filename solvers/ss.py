@@ -126,7 +126,7 @@ def ss_recover(
         # a spline set to smooth noise; with noise-free samples a bright one is detail
         fireflies = lam > noise.LAMBDA_CANDIDATES[0]
     if fireflies:
-        found = noise.firefly_weights(values, mask)
+        found = noise.firefly_weights(values, mask, workers=workers)
         weights = found if weights is None else np.asarray(weights, dtype=np.float32) * found
     mask_f = mask.astype(np.float32)
     if weights is not None:

@@ -142,4 +142,5 @@ def test_firefly_weights_do_not_depend_on_the_threads(monkeypatch):
     one = noise.firefly_weights(values, mask)
     monkeypatch.setenv("CVR_THREADS", "3")
     assert np.array_equal(noise.firefly_weights(values, mask), one)
+    assert np.array_equal(noise.firefly_weights(values, mask, workers=2), one)
     assert one[mask].min() < 0.1  # the test has fireflies to judge
