@@ -13,11 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def _shifted(a: np.ndarray, axis: int, start: int, stop: int | None) -> np.ndarray:
-    index = [slice(None)] * a.ndim
-    index[axis] = slice(start, stop)
-    return a[tuple(index)]
+from .linops import _take as _shifted
 
 
 def sliding_maximum(a: np.ndarray, radius: int, axis: int = -1) -> np.ndarray:
@@ -49,11 +45,11 @@ def blur_121(a: np.ndarray, axis: int) -> np.ndarray:
 
     ``scipy.ndimage.correlate1d(a, [0.25, 0.5, 0.25], axis, mode="nearest")``.
     """
-    quarter = a * a.dtype.type(0.25)
-    out = quarter + quarter
     n = a.shape[axis]
     if n == 1:
-        return out + out
+        return a.copy()
+    quarter = a * a.dtype.type(0.25)
+    out = quarter + quarter
     later = _shifted(out, axis, 1, None)
     later += _shifted(quarter, axis, 0, n - 1)
     earlier = _shifted(out, axis, 0, n - 1)

@@ -425,10 +425,10 @@ def _correlate_rows(a: np.ndarray, taps: np.ndarray) -> np.ndarray:
     flat = np.ascontiguousarray(a).reshape(-1)
     size = flat.size
     out = flat * taps[half]
-    pair = np.empty(max(0, size - 2), dtype=a.dtype)
+    pair = np.empty(size - 2, dtype=a.dtype)
     for s in range(1, half + 1):
         tap = taps[half + s]
-        if tap == 0 or 2 * s >= size:
+        if tap == 0:
             continue
         inner = pair[: size - 2 * s]
         np.add(flat[2 * s:], flat[: size - 2 * s], out=inner)
