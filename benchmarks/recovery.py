@@ -1,8 +1,9 @@
 """Recovery benchmark: PSNR and seconds per method x distribution x fraction kept.
 
     .venv/bin/python benchmarks/recovery.py [--size 160] [--skip-1080p] [--skip-cycles] [--only-noise] [--only-1080p]
+        [--only-limits] [--only-step-rules]
 
-Three tables. (1) Cycles renders (``benchmarks/cycles_renders.py``, rendered and
+Three tables and their companions. (1) Cycles renders (``benchmarks/cycles_renders.py``, rendered and
 cached by this script, needs ``bpy``): a cloud and a CT-like volume, hard-edged
 surfaces, a path-traced room and a fine texture at 400x300, LPS masks, the
 samples taken from the converged reference (and, in the last rows, from a
@@ -14,11 +15,17 @@ the table counts the cases where it is within 0.3 dB of the better of SS and TV.
 960x540 and the surface scenes at 480x270 against their converged references:
 SS interpolating (``lam=1e-2``), with the weight chosen by cross-validation,
 and the default (that and firefly weights), beside biharmonic.
+(1c) What is left above biharmonic on the smooth renders at 20% and 50% LPS:
+the default beside a bound on any local choice between five models (the best
+per 8x8 square, chosen by the true error) and the noise ceiling (from a second
+render with another seed).
 (2) Synthetic images, linear PSNR, every method in the scene-linear domain (the
 paper's setting): two smooth volume renderings and a hard-edged isosurface
 (noise-free), and two photos from scikit-image. (3) 1920x1080 RGB at 25% LPS:
 time, iterations and seconds per iteration of each method on the synthetic
-volume, and on the 1080p Cycles volume (display PSNR against its 128-spp render).
+volume, and on the 1080p Cycles volume (display PSNR against its 128-spp render),
+then the whole ``cvr recover`` of that frame, the default against one spline
+with its weight given.
 
 Peers run in the same process on the same inputs: scikit-image's
 ``inpaint_biharmonic`` (on linear values, as a user would call it), a
@@ -168,7 +175,45 @@ def full_hd(tgv_maxiter, cycles=True):
             lines.append(f"| Cycles volume (display PSNR), {method} | " + run(
                 method, rendered, {}, lambda out: solvers.display_psnr(reference, out), True) + " |")
             print(lines[-1], file=sys.stderr, flush=True)
+        lines += ["", whole_command(reference, mask)]
     return "\n".join(lines)
+
+
+def whole_command(reference, mask, runs=5):
+    """Seconds of the whole ``cvr recover`` of a frame (EXR and mask in, EXR out), interleaved runs.
+
+    The default against one spline with GCV's weight given (``--method ss
+    --lam``): no choice made, the least that any default ending in SS's spline
+    takes on this machine.
+    """
+    import statistics
+    import subprocess
+    import tempfile
+
+    from cvr.solvers import image_io, noise
+    from cvr.solvers.perceptual import encode
+
+    samples = np.zeros((3,) + mask.shape, dtype=np.float32)
+    samples[:, mask] = encode(np.moveaxis(reference, -1, 0)[:3, mask].astype(np.float32))
+    lam = noise.gcv_lambda(samples, mask)  # auto's weight: the one its spline is solved with
+    with tempfile.TemporaryDirectory() as folder:
+        sparse, mask_file, out = (Path(folder) / name for name in ("sparse.exr", "mask.png", "out.exr"))
+        image_io.write_image(sparse, np.where(mask[..., None], reference, 0))
+        image_io.write_mask(mask_file, mask)
+        command = [sys.executable, "-c", "from cvr.cvr_addon.cli import main; main()", "recover", str(sparse),
+                   "--mask", str(mask_file), "-o", str(out), "--overwrite"]
+        variants = {"auto (default)": [], f"ss --lam {lam:g}": ["--method", "ss", "--lam", f"{lam:g}"]}
+        seconds = {name: [] for name in variants}
+        for _ in range(runs):
+            for name, extra in variants.items():
+                start = time.perf_counter()
+                subprocess.run(command + extra, check=True, capture_output=True)
+                seconds[name].append(time.perf_counter() - start)
+    medians = {name: statistics.median(times) for name, times in seconds.items()}
+    floor = medians[f"ss --lam {lam:g}"]
+    return (f"The whole `cvr recover` of the Cycles volume (EXR in and out), medians of {runs} interleaved runs: "
+            + ", ".join(f"{name} {median:.2f} s ({median / floor:.2f}x the spline alone)"
+                        for name, median in medians.items()) + ".")
 
 
 def generic_tv(data, mask, *, tol, maxiter, step_rule="moved"):
@@ -288,6 +333,68 @@ def cycles_table(width, height):
     return "\n".join(lines)
 
 
+def display_errors(reference, candidate, gamma=2.2):
+    """Per-pixel squared error of what a display shows, the channel mean (``solvers.display_psnr``'s terms)."""
+    shown = lambda v: np.clip(np.asarray(v, dtype=np.float64)[..., :3], 0, 1) ** (1 / gamma)  # noqa: E731
+    return ((shown(candidate) - shown(reference)) ** 2).mean(axis=-1)
+
+
+def best_per_block(errors, block):
+    """Display PSNR of choosing, in every ``block`` x ``block`` square, the candidate whose true error is least."""
+    count, height, width = errors.shape
+    pad = ((0, 0), (0, -height % block), (0, -width % block))
+    tiles = np.pad(errors, pad).reshape(count, -(-height // block), block, -(-width // block), block)
+    return float(10 * np.log10(errors[0].size / tiles.sum(axis=(2, 4)).min(axis=0).sum()))
+
+
+def limits_table(width, height, block=8):
+    """What is left above ``inpaint_biharmonic`` on the smooth renders (target: + 0.5 dB at 20% and 50% LPS).
+
+    Beside the default: the best of five models (SS, the triharmonic, the
+    hybrid, TV and biharmonic on display-like values) chosen in every
+    ``block`` x ``block`` square by its error against the reference, which no
+    method can know (a bound on any local choice between them); and the noise
+    ceiling, a recovery exact at the samples and perfect elsewhere, from the
+    distance to a second render of the scene with another seed (its noise is
+    the reference's, and the unrendered pixels' share of it is all such a
+    recovery gets wrong).
+    """
+    from cycles_renders import REFERENCE_SAMPLES, cached_render, cycles_images
+    from paper_scenes import RECOVERY_SCENES
+    from cvr.solvers.perceptual import decode, encode
+
+    images = cycles_images(width, height, log=lambda t: print(t, file=sys.stderr))
+    lines = [f"| smooth render ({width}x{height}), converged samples | kept | biharmonic | auto (default) "
+             f"| best single model | best of five per {block}x{block} square (oracle) | noise ceiling |",
+             "|---|---|---|---|---|---|---|"]
+    for name in ("cloud volume", "medical volume"):
+        reference = images[name][0]
+        second = cached_render(f"{name} seed 1", RECOVERY_SCENES[name], width, height, REFERENCE_SAMPLES[name],
+                               seed=1, log=lambda t: print(t, file=sys.stderr))
+        apart = solvers.display_psnr(reference, second)
+        for fraction in (0.2, 0.5):
+            mask = masks.lps_mask(reference.shape[:2], fraction)
+            sparse = np.where(mask[..., None], reference, 0).astype(np.float32)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                biharmonic = inpaint_biharmonic(sparse, ~mask, channel_axis=-1)
+                shown = np.where(mask[..., None], encode(np.clip(sparse, 0, None)), 0)
+                models = {"biharmonic (display-like values)": decode(
+                    inpaint_biharmonic(shown, ~mask, channel_axis=-1).astype(np.float32))}
+            for method in ("ss", "triharmonic", "hybrid", "tv"):
+                models[method] = solvers.recover(sparse, mask, method)
+            default = solvers.display_psnr(reference, solvers.recover(sparse, mask, "auto"))
+            base = solvers.display_psnr(reference, biharmonic)
+            single = max(models, key=lambda m: solvers.display_psnr(reference, models[m]))
+            oracle = best_per_block(np.stack([display_errors(reference, x) for x in models.values()]), block)
+            ceiling = apart + 10 * np.log10(2) + 10 * np.log10(1 / (1 - fraction))
+            lines.append(f"| {name} | {fraction:.0%} | {base:.2f} | {default:.2f} ({default - base:+.2f}) | "
+                         f"{solvers.display_psnr(reference, models[single]):.2f} ({single}) | "
+                         f"{oracle:.2f} ({oracle - base:+.2f}) | {ceiling:.2f} ({ceiling - base:+.2f}) |")
+            print(lines[-1], file=sys.stderr, flush=True)
+    return "\n".join(lines)
+
+
 #: noisy samples at the demo's count: (scene, width, height, reference samples)
 NOISE_SCENES = [("smooth volume", 960, 540, 256), ("path traced", 480, 270, 1024), ("hard-edged", 480, 270, 512),
                 ("high-frequency texture", 480, 270, 512)]
@@ -361,6 +468,8 @@ def main():
     parser.add_argument("--cycles-size", default="400x300")
     parser.add_argument("--only-noise", action="store_true", help="only the noisy-samples table")
     parser.add_argument("--only-step-rules", action="store_true", help="only the table of TV's step-size rules")
+    parser.add_argument("--only-limits", action="store_true",
+                        help="only the table of what is left above biharmonic on the smooth renders")
     parser.add_argument("--skip-synthetic", action="store_true", help="no synthetic-image table")
     args = parser.parse_args()
     text = []
@@ -369,6 +478,9 @@ def main():
         return
     if args.only_step_rules:
         print(step_rules_table(*(int(v) for v in args.cycles_size.split("x"))))
+        return
+    if args.only_limits:
+        print(limits_table(*(int(v) for v in args.cycles_size.split("x"))))
         return
     if args.only_1080p:
         print(full_hd(args.tgv_maxiter_1080p, cycles=not args.skip_cycles))
@@ -379,6 +491,8 @@ def main():
                  cycles_table(width, height), "",
                  "TV's step-size rules (solvers.pdhg), the same generic PDHG otherwise.", "",
                  step_rules_table(width, height), "",
+                 "What is left above biharmonic on the smooth renders (display PSNR, dB).", "",
+                 limits_table(width, height), "",
                  "Noisy samples: display PSNR (dB) against the converged reference.", "", noise_table(), ""]
     if not args.skip_synthetic:
         text += synthetic_text(args)
