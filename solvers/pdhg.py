@@ -17,7 +17,8 @@ Two rules set the step sizes, both with ``tau * sigma * ||K||^2 = 0.98``:
 - ``"moved"`` (the default; TV and TGV): at every check the ratio ``tau / sigma`` moves towards
   how far the iterates went since the last one, ``||x_k - x_{k-25}|| /
   ||y_k - y_{k-25}||`` (a geometric mean of that and the ratio before, weight
-  ``RATIO_SMOOTHING``), from ``START_RATIO``. Why: PDHG's error bound after
+  ``RATIO_SMOOTHING``), from a given ratio (``START_RATIO`` unless told: TV
+  starts from its fill's, :func:`solvers.tv.dual_start`). Why: PDHG's error bound after
   ``N`` steps, ``(||x_0 - x*||^2 / tau + ||y_0 - y*||^2 / sigma) / N``, is
   smallest for ``tau / sigma = ||x_0 - x*||^2 / ||y_0 - y*||^2``. For TV the
   primal starts near its solution (a pull-push fill) and the dual far from it
@@ -206,7 +207,7 @@ STEP_RULES = ("adaptive", "moved")
 
 
 def pdhg(x0, y0, *, K, KT, prox_g, prox_fstar, norm_K2: float, objective, tol: float,
-         maxiter: int, check_every: int = 25, step_rule: str = "moved", callback=None):
+         maxiter: int, check_every: int = 25, step_rule: str = "moved", ratio: float = START_RATIO, callback=None):
     """Run PDHG from ``(x0, y0)``; ``x`` and ``y`` may be arrays or tuples of arrays.
 
     ``K(x, out)`` and ``KT(y, out)`` return the operator applied to their
@@ -214,7 +215,8 @@ def pdhg(x0, y0, *, K, KT, prox_g, prox_fstar, norm_K2: float, objective, tol: f
     this function) or not. ``prox_g(v, tau)`` and ``prox_fstar(v, sigma, rows)``
     are the proximal maps; they may overwrite ``v``. ``prox_fstar`` acts on each
     dual value alone and is given row slabs: ``v`` is ``y[rows]``. ``step_rule``
-    is one of ``STEP_RULES`` (see the module docstring). ``callback(k, x)`` sees the
+    is one of ``STEP_RULES`` (see the module docstring), ``ratio`` the ``"moved"``
+    rule's first ``tau / sigma``. ``callback(k, x)`` sees the
     iterate only during the call. Returns ``(x, y, iterations)``.
     """
     if step_rule not in STEP_RULES:
@@ -223,7 +225,6 @@ def pdhg(x0, y0, *, K, KT, prox_g, prox_fstar, norm_K2: float, objective, tol: f
     if adaptive:
         tau, sigma, alpha = initial_steps(norm_K2)
     else:
-        ratio = START_RATIO
         tau, sigma = steps_for_ratio(norm_K2, ratio)
         x_then, y_then = _copy(x0), _copy(y0)
     x, y = x0, y0

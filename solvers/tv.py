@@ -20,18 +20,32 @@ Solver: the primal-dual hybrid gradient method (:mod:`solvers.pdhg`), its
 step sizes in the ratio of how far the primal and dual iterates move (its
 ``"moved"`` rule), run until the TV norm stops falling (relative decrease below
 ``tol`` over 25 steps: that rule, not an iteration budget, ends it; ``maxiter``
-is a safety net), started from a pull-push fill. With the rendered pixels kept
+is a safety net), started from a pull-push fill, its dual and its first
+``tau / sigma`` from that fill (:func:`dual_start`). With the rendered pixels kept
 exactly (``eps = 0``, the default) its steps are taken block by block of rows
-(:mod:`solvers.tv_steps`): at 1920x1080 RGB 0.031-0.037 s per step. The number of
-steps is the content's: 75-525 on Cycles renders at 400x300 and 960x540, 325
-on the 1080p Cycles volume (12.6 s; with Goldstein's adaptive steps 100-875
-and 625 steps, 33.9 s). The dual is what takes the steps: started from the
-final image with a zero dual, PDHG again took all 675 steps on the 480x270
-room (25 with the final dual too). Starts tried there with the earlier rule: an
-IRLS TV fill with its own dual (``grad x / (|grad x|^2 + delta^2)^(1/2)``)
-saved 125-325 of the 675 steps and cost more time than it saved; solving at
-half and quarter size first and starting from the result (image and dual)
-added 125-175 steps.
+(:mod:`solvers.tv_steps`): at 1920x1080 RGB about 0.025 s per step. The number of
+steps is the content's: 75-600 on Cycles renders at 400x300 and 960x540, 225
+on the 1080p Cycles volume (Goldstein's adaptive steps took 625). The dual is
+what takes the steps: started from the final image with a zero dual, PDHG
+again took all 675 steps on the 480x270 room (25 with the final dual too).
+
+The start (measured on the 20 Cycles cases at 400x300 of
+``benchmarks/recovery.py``, the room and the hard edges at 960x540 from 128
+spp at 20/50/80% LPS, and the 1080p volume at 25%; steps in all): from a zero
+dual and ``tau / sigma = 0.04``, 4050, 750 (room), 800 (hard edges) and 325;
+the ratio from the fill alone 3675, 950, 425 and 275; the dual alone 3850,
+925, 900 and 300; both 3325, 900, 400 and 225 (the 1080p volume 8.2 -> 5.7 s,
+medians of three, interleaved). The display PSNR moved by -0.07 to +0.01 dB
+(the room at 20%: 41.60 -> 41.53, where TV run to ``tol = 1e-6`` gives 41.53
+from either start) and every choice of ``auto`` stayed; with linear values
+4750 -> 3050 steps on the 20 cases; with ``eps = 2e-3`` 6175 -> 5725. The room
+at 960x540 is the one that takes more steps (425 -> 600 at 20%), yet to
+``tol = 1e-5`` it took 850 instead of 975. The mean gradient instead of the
+median took the hard edges to 900 steps. Starts tried earlier, with the earlier
+step-size rule: an IRLS TV fill with its own dual (``grad x / (|grad x|^2 +
+delta^2)^(1/2)``) saved 125-325 of 675 steps on the 480x270 room and cost more
+time than it saved; solving at half and quarter size first and starting from
+the result (image and dual) added 125-175 steps.
 """
 
 from __future__ import annotations
@@ -40,7 +54,7 @@ import numpy as np
 
 from . import data_constraint, linops
 from .fill import push_pull_fill
-from .pdhg import pdhg
+from .pdhg import START_RATIO, pdhg
 from .tv_steps import tv_pdhg
 
 NORMS = ("isotropic", "anisotropic")
@@ -56,6 +70,36 @@ def project_dual_ball(p: np.ndarray, norm: str, radius: float = 1.0, *, out: np.
     np.maximum(magnitude, 1.0, out=magnitude)
     np.reciprocal(magnitude, out=magnitude)  # one division a pixel, then a product per component and channel
     return np.multiply(p, magnitude, out=out)
+
+
+#: gradients below this (in the values' units) count as flat: their pixels start with a dual below magnitude 1
+FLAT = 1e-6
+
+
+def dual_start(x: np.ndarray, norm: str = "isotropic") -> tuple[np.ndarray, float]:
+    """Where PDHG starts from the start image ``x`` (``(C, H, W)``): its dual, and ``tau / sigma``.
+
+    The dual is a subgradient of the TV norm at ``x``: ``grad x / |grad x|``
+    at every pixel (the sign of each difference for the anisotropic norm; 0
+    where ``x`` is flat), which is what the dual is at the solution,
+    ``y* = grad x* / |grad x*|``, wherever the image varies. The ratio is the
+    median of ``|grad x|`` over the pixels that vary (of each difference's
+    magnitude, for the anisotropic norm, whose dual ball is one per
+    difference): how far a typical pixel may still move against a dual of
+    magnitude 1. It follows the values' scale
+    (display-like or HDR) and the frame's size (the same picture at twice the
+    size has half the gradient a pixel), which the fixed ``START_RATIO`` does
+    not; the median, not the mean, because on hard edges a few pixels hold most
+    of the sum of ``|grad x|`` (the module docstring says what each buys). A
+    flat ``x`` keeps ``START_RATIO``.
+    """
+    g = linops.grad(np.asarray(x, dtype=np.float32))
+    # the dual's own pieces: a pixel's whole gradient (isotropic), each difference alone (anisotropic)
+    magnitude = np.sqrt(np.einsum("kchw,kchw->hw", g, g)) if norm == "isotropic" else np.abs(g)
+    varying = magnitude[magnitude > FLAT]
+    ratio = float(np.median(varying)) if varying.size else START_RATIO
+    g *= np.float32(1 / FLAT)
+    return project_dual_ball(g, norm, out=g), ratio
 
 
 def gradient_norm(g: np.ndarray, norm: str = "isotropic") -> float:
@@ -111,18 +155,21 @@ def tv_recover(
     project_data = data_constraint.projector(data, mask, eps)
     x = push_pull_fill(data, mask) if x0 is None else np.asarray(x0, dtype=np.float32).copy()
     x = project_data(x, x)
+    y, ratio = dual_start(x, norm)
     if eps <= 0:
         x, _ = tv_pdhg(x, mask, project_dual=lambda v, out: project_dual_ball(v, norm, out=out),
-                       gradient_norm=lambda g: gradient_norm(g, norm), tol=tol, maxiter=maxiter, callback=callback)
+                       gradient_norm=lambda g: gradient_norm(g, norm), y0=y, ratio=ratio, tol=tol, maxiter=maxiter,
+                       callback=callback)
         return x
     x, _, _ = pdhg(
-        x, np.zeros((2,) + x.shape, dtype=np.float32),
+        x, y,
         K=linops.grad,
         KT=linops.grad_adjoint,
         prox_g=lambda v, tau: project_data(v, v),
         prox_fstar=lambda v, sigma, rows: project_dual_ball(v, norm, out=v),
         norm_K2=8.0,
         objective=lambda v: tv_norm(v, norm),
+        ratio=ratio,
         tol=tol,
         maxiter=maxiter,
         callback=callback,

@@ -48,20 +48,21 @@ from .pdhg import START_RATIO, converged, moved_since, next_ratio, steps_for_rat
 BLOCK_PIXELS = 32 * 1920
 
 
-def tv_pdhg(x, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, check_every: int = 25,
-            callback=None):
+def tv_pdhg(x, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, y0=None, ratio: float = START_RATIO,
+            check_every: int = 25, callback=None):
     """Run the steps from a feasible ``x`` (``(C, H, W)``, equal to the data on ``mask``, where it stays).
 
     ``project_dual(v, out)`` projects ``(2, C, h, W)`` dual values onto the
     dual ball of the TV norm, into ``out``; ``gradient_norm(g)`` is the TV norm of the
-    rows whose gradient is ``g``. Returns ``(x, iterations)``.
+    rows whose gradient is ``g``. ``y0`` (``(2, C, H, W)``, in the ball; default 0)
+    is the dual to start from, taken over as a buffer, and ``ratio`` the first
+    ``tau / sigma``. Returns ``(x, iterations)``.
     """
     height = x.shape[-2]
     free = (~mask).astype(x.dtype)
-    y = np.zeros((2,) + x.shape, dtype=x.dtype)
+    y = np.zeros((2,) + x.shape, dtype=x.dtype) if y0 is None else np.asarray(y0, dtype=x.dtype)
     x_new, y_new = np.empty_like(x), np.empty_like(y)
     x_then, y_then = x.copy(), y.copy()
-    ratio = START_RATIO
     tau, sigma = steps_for_ratio(8.0, ratio)
     descent = free * np.float32(-tau)  # -tau (1 - m): one product a pixel in the step, remade when tau changes
 

@@ -13,12 +13,16 @@ def problem():
     return np.where(mask, image, 0).astype(np.float32), mask
 
 
-def generic_tv(data, mask, maxiter, *, tol=0.0, step_rule="moved"):
-    """TV by :func:`pdhg.pdhg` with whole-array operators (what the block steps must reproduce): ``(x, steps)``."""
+def generic_tv(data, mask, maxiter, *, tol=0.0, step_rule="moved", start_from_fill=True):
+    """TV by :func:`pdhg.pdhg` with whole-array operators (what the block steps must reproduce): ``(x, steps)``.
+
+    ``start_from_fill``: the dual and ratio of :func:`tv.dual_start` (TV's), else a zero dual at ``START_RATIO``.
+    """
     x = tv.push_pull_fill(data, mask)
     x[:, mask] = data[:, mask]
+    y, ratio = tv.dual_start(x) if start_from_fill else (np.zeros((2,) + x.shape, np.float32), pdhg.START_RATIO)
     x, _, steps = pdhg.pdhg(
-        x, np.zeros((2,) + x.shape, np.float32),
+        x, y, ratio=ratio,
         K=lambda v, out: linops.grad(v, out), KT=lambda v, out: linops.grad_adjoint(v, out),
         prox_g=lambda v, tau: np.where(mask, data, v),
         prox_fstar=lambda v, sigma, rows: tv.project_dual_ball(v, "isotropic"),
@@ -90,7 +94,7 @@ def test_moved_rule_converges_in_fewer_steps_than_the_adaptive_one(problem):
     data, mask = problem
     found = {}
     for rule in pdhg.STEP_RULES:
-        x, steps = generic_tv(data, mask, 5000, tol=1e-4, step_rule=rule)
+        x, steps = generic_tv(data, mask, 5000, tol=1e-4, step_rule=rule, start_from_fill=False)
         found[rule] = steps, tv.tv_norm(x)
     assert found["moved"][0] < found["adaptive"][0]
     assert found["moved"][1] <= found["adaptive"][1]
@@ -101,3 +105,45 @@ def test_unknown_step_rule_is_refused(problem):
     with pytest.raises(ValueError, match="step_rule"):
         pdhg.pdhg(data, np.zeros((2,) + data.shape, np.float32), K=None, KT=None, prox_g=None, prox_fstar=None,
                   norm_K2=8.0, objective=None, tol=0.0, maxiter=1, step_rule="fast")
+
+
+@pytest.mark.parametrize("norm", tv.NORMS)
+def test_dual_start_is_a_subgradient_of_the_tv_norm_of_the_fill(problem, norm):
+    """In the dual ball, and ``<y, grad x> = ||x||_TV``: what the dual is at the solution, taken at the start."""
+    data, mask = problem
+    x = tv.push_pull_fill(data, mask)
+    y, _ = tv.dual_start(x, norm)
+    g = linops.grad(x)
+    magnitude = np.sqrt(np.einsum("kchw,kchw->hw", y, y)) if norm == "isotropic" else np.abs(y)
+    assert magnitude.max() <= 1 + 1e-6
+    assert float(np.sum(y.astype(np.float64) * g)) == pytest.approx(tv.tv_norm(x, norm), rel=1e-5)
+    flat = ~g.any(axis=(0, 1))
+    assert flat.any() and not y[..., flat].any()  # the isosurface's empty background: no direction there
+
+
+def test_start_ratio_follows_the_values_scale_and_the_frame_size():
+    small, large = (np.moveaxis(synthetic.volume_image(shape, seed=1), -1, 0).astype(np.float32)
+                    for shape in ((100, 80), (200, 160)))
+    ratio = tv.dual_start(small)[1]
+    assert tv.dual_start(4 * small)[1] == pytest.approx(4 * ratio, rel=1e-3)  # (4 x: a few more pixels vary)
+    assert tv.dual_start(large)[1] == pytest.approx(ratio / 2, rel=0.1)  # the same picture, twice the size
+    assert tv.dual_start(np.ones((3, 20, 30), np.float32))[1] == pdhg.START_RATIO  # flat: nothing to measure
+
+
+@pytest.mark.parametrize("image", ["volume", "isosurface"])
+def test_the_start_from_the_fill_saves_steps_for_the_same_tv_norm(image, monkeypatch):
+    picture = (synthetic.volume_image((240, 200), seed=1) if image == "volume"
+               else synthetic.isosurface_image((200, 160)))
+    x = np.moveaxis(picture, -1, 0).astype(np.float32)
+    mask = masks.lps_mask(x.shape[1:], 0.25)
+    data = np.where(mask, x, 0).astype(np.float32)
+    found = {}
+    for start in ("fill", "zero"):
+        if start == "zero":
+            monkeypatch.setattr(tv, "dual_start", lambda x, norm="isotropic": (
+                np.zeros((2,) + x.shape, np.float32), pdhg.START_RATIO))
+        steps = []
+        out = tv.tv_recover(data, mask, callback=lambda k, _x: steps.append(k) and False)
+        found[start] = len(steps), tv.tv_norm(out)
+    assert found["fill"][0] < found["zero"][0]
+    assert found["fill"][1] == pytest.approx(found["zero"][1], rel=1e-3)
