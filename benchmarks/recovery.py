@@ -251,15 +251,16 @@ def tv_with_step_rule(sparse, mask, step_rule):
 
 
 def step_rules_table(width, height):
-    """TV's steps to its stopping rule under each PDHG step-size rule, on the Cycles renders (same code)."""
+    """TV's steps to its stopping rule under each PDHG step-size rule, on the Cycles renders (same code, from
+    a zero dual), and TV as it runs (the moved rule in block steps, started from the fill: ``tv.dual_start``)."""
     from cycles_renders import cycles_images
 
     from cvr.solvers import pdhg
 
     lines = [f"| TV, Cycles render ({width}x{height}) | samples | kept | "
-             + " | ".join(f"{rule}: steps / display PSNR / seconds" for rule in pdhg.STEP_RULES) + " |",
-             "|" + "---|" * (3 + len(pdhg.STEP_RULES))]
-    totals = dict.fromkeys(pdhg.STEP_RULES, 0)
+             + " | ".join(f"{rule}: steps / display PSNR / seconds" for rule in pdhg.STEP_RULES)
+             + " | tv (started from the fill) |", "|" + "---|" * (4 + len(pdhg.STEP_RULES))]
+    totals = dict.fromkeys(pdhg.STEP_RULES + ("tv, started from the fill",), 0)
     for name, (reference, noisy) in cycles_images(width, height, log=lambda t: print(t, file=sys.stderr)).items():
         for fraction, samples, source in [(f, "converged", reference) for f in (0.2, 0.5, 0.8)] + [(0.25, "32 spp", noisy)]:
             mask = masks.lps_mask(reference.shape[:2], fraction)
@@ -269,6 +270,11 @@ def step_rules_table(width, height):
                 (out, steps), seconds = timed(lambda: tv_with_step_rule(sparse, mask, rule))
                 totals[rule] += steps
                 cells.append(f"{steps} / {solvers.display_psnr(reference, out):.2f} / {seconds:.1f}s")
+            counted = []
+            out, seconds = timed(lambda: solvers.recover(sparse, mask, "tv",
+                                                         callback=lambda k, _x: counted.append(k) and False))
+            totals["tv, started from the fill"] += len(counted)
+            cells.append(f"{len(counted)} / {solvers.display_psnr(reference, out):.2f} / {seconds:.1f}s")
             lines.append(f"| {name} | {samples} | {fraction:.0%} | " + " | ".join(cells) + " |")
             print(lines[-1], file=sys.stderr, flush=True)
     lines += ["", "TV's steps in all: " + ", ".join(f"{rule} {count}" for rule, count in totals.items()) + "."]

@@ -40,7 +40,9 @@ medians of three, interleaved). The display PSNR moved by -0.07 to +0.01 dB
 from either start) and every choice of ``auto`` stayed; with linear values
 4750 -> 3050 steps on the 20 cases; with ``eps = 2e-3`` 6175 -> 5725. The room
 at 960x540 is the one that takes more steps (425 -> 600 at 20%), yet to
-``tol = 1e-5`` it took 850 instead of 975. The mean gradient instead of the
+``tol = 1e-5`` it took 850 instead of 975; the synthetic noise-free volume at
+1080p (linear) stops after 175 steps instead of 250 at a TV norm 7e-5 higher,
+79.94 dB instead of 80.56 (80.74 and 80.77 to ``tol = 1e-5``). The mean gradient instead of the
 median took the hard edges to 900 steps. Starts tried earlier, with the earlier
 step-size rule: an IRLS TV fill with its own dual (``grad x / (|grad x|^2 +
 delta^2)^(1/2)``) saved 125-325 of 675 steps on the 480x270 room and cost more
