@@ -42,9 +42,9 @@ from either start) and every choice of ``auto`` stayed; with linear values
 at 960x540 is the one that takes more steps (425 -> 600 at 20%), yet to
 ``tol = 1e-5`` it took 850 instead of 975; the synthetic noise-free volume at
 1080p (linear) stops after 175 steps instead of 250 at a TV norm 7e-5 higher,
-79.94 dB instead of 80.56 (80.74 and 80.77 to ``tol = 1e-5``). The mean gradient instead of the
-median took the hard edges to 900 steps. Starts tried earlier, with the earlier
-step-size rule: an IRLS TV fill with its own dual (``grad x / (|grad x|^2 +
+79.94 dB instead of 80.56 (80.74 and 80.77 to ``tol = 1e-5``). The mean
+gradient instead of the median took the hard edges to 900 steps. Starts tried
+earlier, with the earlier step-size rule: an IRLS TV fill with its own dual (``grad x / (|grad x|^2 +
 delta^2)^(1/2)``) saved 125-325 of 675 steps on the 480x270 room and cost more
 time than it saved; solving at half and quarter size first and starting from
 the result (image and dual) added 125-175 steps.
@@ -88,12 +88,12 @@ def dual_start(x: np.ndarray, norm: str = "isotropic") -> tuple[np.ndarray, floa
     median of ``|grad x|`` over the pixels that vary (of each difference's
     magnitude, for the anisotropic norm, whose dual ball is one per
     difference): how far a typical pixel may still move against a dual of
-    magnitude 1. It follows the values' scale
-    (display-like or HDR) and the frame's size (the same picture at twice the
-    size has half the gradient a pixel), which the fixed ``START_RATIO`` does
-    not; the median, not the mean, because on hard edges a few pixels hold most
-    of the sum of ``|grad x|`` (the module docstring says what each buys). A
-    flat ``x`` keeps ``START_RATIO``.
+    magnitude 1. It follows the values' scale (display-like or HDR) and the
+    frame's size (the same picture at twice the size has half the gradient a
+    pixel), which the fixed ``START_RATIO`` does not; the median, not the
+    mean, because on hard edges a few pixels hold most of the sum of
+    ``|grad x|`` (the module docstring says what each buys). A flat ``x``
+    keeps ``START_RATIO``.
     """
     g = linops.grad(np.asarray(x, dtype=np.float32))
     # the dual's own pieces: a pixel's whole gradient (isotropic), each difference alone (anisotropic)
