@@ -339,9 +339,11 @@ def cycles_table(width, height):
     return "\n".join(lines)
 
 
-def display_errors(reference, candidate, gamma=2.2):
+def display_errors(reference, candidate):
     """Per-pixel squared error of what a display shows, the channel mean (``solvers.display_psnr``'s terms)."""
-    shown = lambda v: np.clip(np.asarray(v, dtype=np.float64)[..., :3], 0, 1) ** (1 / gamma)  # noqa: E731
+    from cvr.solvers.metrics import display_values
+
+    shown = lambda v: display_values(np.asarray(v, dtype=np.float64)[..., :3])  # noqa: E731
     return ((shown(candidate) - shown(reference)) ** 2).mean(axis=-1)
 
 

@@ -27,11 +27,15 @@ def _pair(reference, candidate):
     return reference, candidate
 
 
+def display_values(linear, *, gamma: float = 2.2) -> np.ndarray:
+    """What a display shows of linear values: clipped to [0, 1] and gamma-encoded."""
+    return np.clip(linear, 0.0, 1.0) ** (1.0 / gamma)
+
+
 def display_psnr(reference, candidate, *, gamma: float = 2.2) -> float:
-    """PSNR of what a display shows: linear values clipped to [0, 1] and gamma-encoded (peak 1)."""
+    """PSNR of what a display shows (:func:`display_values`, peak 1)."""
     reference, candidate = _pair(reference, candidate)
-    encode = lambda v: np.clip(v, 0.0, 1.0) ** (1.0 / gamma)  # noqa: E731
-    return psnr(encode(reference), encode(candidate))
+    return psnr(display_values(reference, gamma=gamma), display_values(candidate, gamma=gamma))
 
 
 def psnr(reference, candidate, *, data_range: float = 1.0) -> float:

@@ -44,9 +44,9 @@ at 960x540 is the one that takes more steps (425 -> 600 at 20%), yet to
 1080p (linear) stops after 175 steps instead of 250 at a TV norm 7e-5 higher,
 79.94 dB instead of 80.56 (80.74 and 80.77 to ``tol = 1e-5``). The mean
 gradient instead of the median took the hard edges to 900 steps. Starts tried
-earlier, with the earlier step-size rule: an IRLS TV fill with its own dual (``grad x / (|grad x|^2 +
-delta^2)^(1/2)``) saved 125-325 of 675 steps on the 480x270 room and cost more
-time than it saved; solving at half and quarter size first and starting from
+earlier, with the earlier step-size rule: an IRLS TV fill with its own dual
+(``grad x / (|grad x|^2 + delta^2)^(1/2)``) saved 125-325 of 675 steps on the
+480x270 room and cost more time than it saved; solving at half and quarter size first and starting from
 the result (image and dual) added 125-175 steps.
 """
 
@@ -62,11 +62,16 @@ from .tv_steps import tv_pdhg
 NORMS = ("isotropic", "anisotropic")
 
 
+def pixel_magnitude(g: np.ndarray) -> np.ndarray:
+    """``|g|`` at every pixel of ``(2, C, H, W)`` differences (or duals): over both directions and all channels."""
+    return np.sqrt(np.einsum("kchw,kchw->hw", g, g))
+
+
 def project_dual_ball(p: np.ndarray, norm: str, radius: float = 1.0, *, out: np.ndarray | None = None) -> np.ndarray:
     """Project dual variables ``(K, C, H, W)`` onto the ball of the dual norm; ``out`` may be ``p``."""
     if norm == "anisotropic":
         return np.clip(p, -radius, radius, out=out)
-    magnitude = np.sqrt(np.einsum("kchw,kchw->hw", p, p))
+    magnitude = pixel_magnitude(p)
     if radius != 1:
         magnitude *= 1.0 / radius
     np.maximum(magnitude, 1.0, out=magnitude)
@@ -97,7 +102,7 @@ def dual_start(x: np.ndarray, norm: str = "isotropic") -> tuple[np.ndarray, floa
     """
     g = linops.grad(np.asarray(x, dtype=np.float32))
     # the dual's own pieces: a pixel's whole gradient (isotropic), each difference alone (anisotropic)
-    magnitude = np.sqrt(np.einsum("kchw,kchw->hw", g, g)) if norm == "isotropic" else np.abs(g)
+    magnitude = pixel_magnitude(g) if norm == "isotropic" else np.abs(g)
     varying = magnitude[magnitude > FLAT]
     ratio = float(np.median(varying)) if varying.size else START_RATIO
     g *= np.float32(1 / FLAT)
@@ -108,7 +113,7 @@ def gradient_norm(g: np.ndarray, norm: str = "isotropic") -> float:
     """The TV norm of an image given its gradient ``g`` (``(2, C, H, W)``)."""
     if norm == "anisotropic":
         return float(np.abs(g).sum(dtype=np.float64))
-    return float(np.sqrt(np.einsum("kchw,kchw->hw", g, g)).sum(dtype=np.float64))
+    return float(pixel_magnitude(g).sum(dtype=np.float64))
 
 
 def tv_norm(x: np.ndarray, norm: str = "isotropic") -> float:
