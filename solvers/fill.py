@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .filters import blur_121
+from .linops import _take
 
 
 def _downsample_sum(a: np.ndarray) -> np.ndarray:
@@ -26,12 +26,43 @@ def _downsample_sum(a: np.ndarray) -> np.ndarray:
     return a[..., 0::2, 0::2] + a[..., 1::2, 0::2] + a[..., 0::2, 1::2] + a[..., 1::2, 1::2]
 
 
+def _double(a: np.ndarray, n: int, axis: int) -> np.ndarray:
+    """Each value of ``a`` twice along ``axis``, cut to ``n``, then ``filters.blur_121`` there, from ``a`` itself.
+
+    The blur of a repeated value ``q_i = a_i / 4`` is ``(2 q_i + q_{i-1}) + q_i``
+    at the even places and ``(2 q_i + q_i) + q_{i+1}`` at the odd ones (the
+    end values repeated past the ends), summed in ``blur_121``'s order:
+    the same bits, without the repeated array (the 1080p fill's last level 65
+    -> 52 ms).
+    """
+    if n == 1:
+        return _take(a, axis, 0, 1).copy()
+    m = a.shape[axis]
+    evens, odds = (n + 1) // 2, n // 2
+    shape = list(a.shape)
+    shape[axis] = n
+    out = np.empty(shape, dtype=a.dtype)
+    index = [slice(None)] * a.ndim
+    index[axis] = slice(0, None, 2)
+    even = out[tuple(index)]
+    index[axis] = slice(1, None, 2)
+    odd = out[tuple(index)]
+    q = a * a.dtype.type(0.25)
+    twice = q + q
+    np.add(_take(twice, axis, 0, 1), _take(q, axis, 0, 1), out=_take(even, axis, 0, 1))
+    np.add(_take(twice, axis, 1, evens), _take(q, axis, 0, evens - 1), out=_take(even, axis, 1, None))
+    even += _take(q, axis, 0, evens)
+    np.add(_take(twice, axis, 0, odds), _take(q, axis, 0, odds), out=odd)
+    inner = min(odds, m - 1)
+    _take(odd, axis, 0, inner)[...] += _take(q, axis, 1, inner + 1)
+    if odds > inner:
+        _take(odd, axis, inner, odds)[...] += _take(q, axis, m - 1, m)
+    return out
+
+
 def _upsample(a: np.ndarray, shape) -> np.ndarray:
     """Double the last two axes (bilinear-like: repeat, then a [1, 2, 1] / 4 blur)."""
-    up = np.repeat(np.repeat(a, 2, axis=-2), 2, axis=-1)[..., : shape[0], : shape[1]]
-    for axis in (-1, -2):
-        up = blur_121(up, axis)
-    return up
+    return _double(_double(a, shape[1], -1), shape[0], -2)
 
 
 def push_pull_fill(values: np.ndarray, mask: np.ndarray) -> np.ndarray:

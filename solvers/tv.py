@@ -83,8 +83,8 @@ def project_dual_ball(p: np.ndarray, norm: str, radius: float = 1.0, *, out: np.
 FLAT = 1e-6
 
 
-def dual_start(x: np.ndarray, norm: str = "isotropic") -> tuple[np.ndarray, float]:
-    """Where PDHG starts from the start image ``x`` (``(C, H, W)``): its dual, and ``tau / sigma``.
+def dual_start(x: np.ndarray, norm: str = "isotropic") -> tuple[np.ndarray, float, float]:
+    """Where PDHG starts from the start image ``x`` (``(C, H, W)``): its dual, ``tau / sigma``, and ``||x||_TV``.
 
     The dual is a subgradient of the TV norm at ``x``: ``grad x / |grad x|``
     at every pixel (the sign of each difference for the anisotropic norm; 0
@@ -98,15 +98,17 @@ def dual_start(x: np.ndarray, norm: str = "isotropic") -> tuple[np.ndarray, floa
     pixel), which the fixed ``START_RATIO`` does not; the median, not the
     mean, because on hard edges a few pixels hold most of the sum of
     ``|grad x|`` (the module docstring says what each buys). A flat ``x``
-    keeps ``START_RATIO``.
+    keeps ``START_RATIO``. The TV norm is the sum of the same magnitudes
+    (the stopping rule's first value).
     """
     g = linops.grad(np.asarray(x, dtype=np.float32))
     # the dual's own pieces: a pixel's whole gradient (isotropic), each difference alone (anisotropic)
     magnitude = pixel_magnitude(g) if norm == "isotropic" else np.abs(g)
+    start_norm = float(magnitude.sum(dtype=np.float64))
     varying = magnitude[magnitude > FLAT]
     ratio = float(np.median(varying)) if varying.size else START_RATIO
     g *= np.float32(1 / FLAT)
-    return project_dual_ball(g, norm, out=g), ratio
+    return project_dual_ball(g, norm, out=g), ratio, start_norm
 
 
 def gradient_norm(g: np.ndarray, norm: str = "isotropic") -> float:
@@ -160,13 +162,15 @@ def tv_recover(
     mask = np.asarray(mask, dtype=bool)
     data = np.where(mask, values, np.float32(0))
     project_data = data_constraint.projector(data, mask, eps)
-    x = push_pull_fill(data, mask) if x0 is None else np.asarray(x0, dtype=np.float32).copy()
-    x = project_data(x, x)
-    y, ratio = dual_start(x, norm)
+    if x0 is None:
+        x = push_pull_fill(data, mask)  # feasible already: the rendered pixels keep their values
+    else:
+        x = project_data(np.asarray(x0, dtype=np.float32), None)  # a new array: x0 stays the caller's
+    y, ratio, start_norm = dual_start(x, norm)
     if eps <= 0:
         x, _ = tv_pdhg(x, mask, project_dual=lambda v, out: project_dual_ball(v, norm, out=out),
-                       gradient_norm=lambda g: gradient_norm(g, norm), y0=y, ratio=ratio, tol=tol, maxiter=maxiter,
-                       callback=callback)
+                       gradient_norm=lambda g: gradient_norm(g, norm), y0=y, ratio=ratio, start_norm=start_norm,
+                       tol=tol, maxiter=maxiter, callback=callback)
         return x
     x, _, _ = pdhg(
         x, y,

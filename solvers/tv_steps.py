@@ -37,11 +37,13 @@ third session 29.1 -> 24.7 ms (whole runs) from ``linops.grad`` and
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from . import linops
 from .parallel import for_row_slabs
-from .pdhg import START_RATIO, converged, moved_since, next_ratio, steps_for_ratio
+from .pdhg import START_RATIO, converged, distance, next_ratio, steps_for_ratio
 
 #: pixels per block of rows (32 rows at 1920 columns: a block's arrays stay in a core's cache); on
 #: narrow frames the blocks get more rows, so that numpy's per-call cost stays small against the work
@@ -49,30 +51,37 @@ BLOCK_PIXELS = 32 * 1920
 
 
 def tv_pdhg(x, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, y0=None, ratio: float = START_RATIO,
-            check_every: int = 25, callback=None):
+            start_norm: float | None = None, check_every: int = 25, callback=None):
     """Run the steps from a feasible ``x`` (``(C, H, W)``, equal to the data on ``mask``, where it stays).
 
     ``project_dual(v, out)`` projects ``(2, C, h, W)`` dual values onto the
     dual ball of the TV norm, into ``out``; ``gradient_norm(g)`` is the TV norm of the
     rows whose gradient is ``g``. ``y0`` (``(2, C, H, W)``, in the ball; default 0)
-    is the dual to start from, taken over as a buffer, and ``ratio`` the first
-    ``tau / sigma``. Returns ``(x, iterations)``.
+    is the dual to start from and ``ratio`` the first ``tau / sigma``;
+    ``start_norm`` is the TV norm of ``x``, if known. ``x`` and ``y0`` are taken
+    over as buffers. Returns ``(x, iterations)``.
     """
-    height = x.shape[-2]
+    channels, height, width = x.shape
     free = (~mask).astype(x.dtype)
     y = np.zeros((2,) + x.shape, dtype=x.dtype) if y0 is None else np.asarray(y0, dtype=x.dtype)
-    x_new, y_new = np.empty_like(x), np.empty_like(y)
-    x_then, y_then = x.copy(), y.copy()
+    # three buffers each, for the iterate, the next one, and the one at the last check (the step-size rule
+    # measures from it): a step writes into one that holds neither the iterate nor the last check's
+    x_then, y_then = x, y
+    buffers_x, buffers_y = [x, np.empty_like(x), np.empty_like(x)], [y, np.empty_like(y), np.empty_like(y)]
     tau, sigma = steps_for_ratio(8.0, ratio)
     descent = free * np.float32(-tau)  # -tau (1 - m): one product a pixel in the step, remade when tau changes
+    rows_per_block = max(1, BLOCK_PIXELS // width)
+    scratch = threading.local()  # each thread's block-sized arrays, made once
 
-    def block(top, bottom, norm_wanted):
+    def block(x, y, x_new, y_new, top, bottom, norm_wanted):
         """One step on rows ``[top, bottom)``; returns the TV norm of ``x_{k+1}`` there (if ``norm_wanted``)."""
+        if not hasattr(scratch, "dual"):
+            scratch.image = np.empty((channels, rows_per_block + 2, width), x.dtype)
+            scratch.dual = np.empty((2, channels, rows_per_block + 2, width), x.dtype)
         first, last = max(top - 1, 0), min(bottom + 1, height)
         rows = (Ellipsis, slice(first, last), slice(None))
         # K^T y on rows [first, last) from the dual rows around them: not stored, two full-size arrays fewer
-        reach = max(first - 1, 0)
-        kty = linops.grad_adjoint(y[..., reach:min(last + 1, height), :])[..., first - reach:last - reach, :]
+        kty = linops.grad_adjoint_rows(y, first, last, scratch.image[:, :last - first], work=scratch.dual)
         move = np.multiply(kty, descent[first:last], out=kty)
         step = np.add(x[rows], move, out=x_new[rows])  # the halo rows: both blocks write the same bits
         # dual rows [first, bottom): the row above the block feeds its K^T
@@ -83,31 +92,34 @@ def tv_pdhg(x, mask, *, project_dual, gradient_norm, tol: float, maxiter: int, y
         # 2 x_{k+1} - x_k = x_{k+1} + move
         move += step
         move *= sigma
-        k_bar = linops.grad(move)[..., :n, :]
+        k_bar = linops.grad(move, out=scratch.dual[:, :, :last - first])[..., :n, :]
         k_bar += y[dual_rows]
         project_dual(k_bar, y_new[dual_rows])
         return norm
 
-    rows_per_block = max(1, BLOCK_PIXELS // x.shape[-1])
+    def step(x, y, x_new, y_new, norm_wanted):
+        def slab(lo, hi):
+            return [block(x, y, x_new, y_new, top, min(top + rows_per_block, hi), norm_wanted)
+                    for top in range(lo, hi, rows_per_block)]
 
-    def slab(lo, hi, norm_wanted):
-        return [block(top, min(top + rows_per_block, hi), norm_wanted) for top in range(lo, hi, rows_per_block)]
+        return sum(r for part in for_row_slabs(slab, height) for r in part)
 
-    previous = gradient_norm(linops.grad(x))
+    previous = gradient_norm(linops.grad(x)) if start_norm is None else start_norm
     iteration = 0
     for iteration in range(1, maxiter + 1):
         check = iteration % check_every == 0
-        parts = [r for part in for_row_slabs(lambda lo, hi: slab(lo, hi, check), height) for r in part]
-        x, x_new = x_new, x
-        y, y_new = y_new, y
+        x_new = next(b for b in buffers_x if b is not x and b is not x_then)
+        y_new = next(b for b in buffers_y if b is not y and b is not y_then)
+        current = step(x, y, x_new, y_new, check)
+        x, y = x_new, y_new
         if callback is not None and callback(iteration, x):
             break
         if check:
-            current = sum(parts)
             if converged(previous, current, tol):
                 break
             previous = current
-            ratio = next_ratio(ratio, moved_since(x, x_then), moved_since(y, y_then))
+            ratio = next_ratio(ratio, distance(x, x_then), distance(y, y_then))
             tau, sigma = steps_for_ratio(8.0, ratio)
             descent = free * np.float32(-tau)
+            x_then, y_then = x, y
     return x, iteration

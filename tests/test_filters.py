@@ -38,6 +38,18 @@ def test_blur_121_is_scipys(shape):
         np.testing.assert_allclose(filters.blur_121(image, axis), expected, rtol=1e-6, atol=1e-6)
 
 
+@pytest.mark.parametrize("small, shape", [((5, 7), (9, 13)), ((5, 7), (10, 14)), ((1, 3), (1, 6)), ((2, 1), (3, 1)),
+                                          ((1, 1), (1, 1)), ((1, 1), (2, 2)), ((30, 40), (60, 79))])
+def test_the_fills_upsampling_is_repeat_then_blur_bit_for_bit(small, shape):
+    """The pull-push fill doubles each level from the level itself: the same bits as repeating it and blurring."""
+    from cvr.solvers import fill
+
+    coarse = np.random.default_rng(1).random((3,) + small, dtype=np.float32)
+    up = np.repeat(np.repeat(coarse, 2, axis=-2), 2, axis=-1)[..., :shape[0], :shape[1]]
+    expected = filters.blur_121(filters.blur_121(up, -1), -2)
+    np.testing.assert_array_equal(fill._upsample(coarse, shape), expected)
+
+
 def test_default_recovery_does_not_import_scipy_ndimage(tmp_path):
     """Its 0.45 s import would come back with any top-level ``from scipy import ndimage`` on the path of
     ``cvr recover`` (the command line and its parser, the library, and every method ``auto`` may choose)."""

@@ -20,7 +20,7 @@ def generic_tv(data, mask, maxiter, *, tol=0.0, step_rule="moved", start_from_fi
     """
     x = tv.push_pull_fill(data, mask)
     x[:, mask] = data[:, mask]
-    y, ratio = tv.dual_start(x) if start_from_fill else (np.zeros((2,) + x.shape, np.float32), pdhg.START_RATIO)
+    y, ratio, _ = tv.dual_start(x) if start_from_fill else (np.zeros((2,) + x.shape, np.float32), pdhg.START_RATIO, 0)
     x, _, steps = pdhg.pdhg(
         x, y, ratio=ratio,
         K=lambda v, out: linops.grad(v, out), KT=lambda v, out: linops.grad_adjoint(v, out),
@@ -112,7 +112,8 @@ def test_dual_start_is_a_subgradient_of_the_tv_norm_of_the_fill(problem, norm):
     """In the dual ball, and ``<y, grad x> = ||x||_TV``: what the dual is at the solution, taken at the start."""
     data, mask = problem
     x = tv.push_pull_fill(data, mask)
-    y, _ = tv.dual_start(x, norm)
+    y, _, start_norm = tv.dual_start(x, norm)
+    assert start_norm == tv.tv_norm(x, norm)  # the stopping rule's first value, the same bits
     g = linops.grad(x)
     magnitude = np.sqrt(np.einsum("kchw,kchw->hw", y, y)) if norm == "isotropic" else np.abs(y)
     assert magnitude.max() <= 1 + 1e-6
@@ -141,7 +142,7 @@ def test_the_start_from_the_fill_saves_steps_for_the_same_tv_norm(image, monkeyp
     for start in ("fill", "zero"):
         if start == "zero":
             monkeypatch.setattr(tv, "dual_start", lambda x, norm="isotropic": (
-                np.zeros((2,) + x.shape, np.float32), pdhg.START_RATIO))
+                np.zeros((2,) + x.shape, np.float32), pdhg.START_RATIO, tv.tv_norm(x, norm)))
         steps = []
         out = tv.tv_recover(data, mask, callback=lambda k, _x: steps.append(k) and False)
         found[start] = len(steps), tv.tv_norm(out)
