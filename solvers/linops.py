@@ -17,6 +17,7 @@ Contents
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
@@ -175,7 +176,7 @@ def grad_adjoint_rows(g: np.ndarray, lo: int, hi: int, out: np.ndarray, work: np
         if work is None:
             between = np.subtract(gy[..., top - 1:bottom - 1, :], gy[..., top:bottom, :])
         else:
-            between = work.reshape(-1)[:int(np.prod(shape))].reshape(shape)
+            between = work.reshape(-1)[:math.prod(shape)].reshape(shape)  # math.prod: np.prod costs 8 us a call
             np.subtract(gy[..., top - 1:bottom - 1, :], gy[..., top:bottom, :], out=between)
         out[..., top - lo:bottom - lo, :] += between
     if lo == 0 and height > 1:

@@ -148,3 +148,16 @@ def test_the_start_from_the_fill_saves_steps_for_the_same_tv_norm(image, monkeyp
         found[start] = len(steps), tv.tv_norm(out)
     assert found["fill"][0] < found["zero"][0]
     assert found["fill"][1] == pytest.approx(found["zero"][1], rel=1e-3)
+
+
+@pytest.mark.parametrize("shape", [(1, 9), (9, 1), (2, 5), (3, 4), (17, 2), (40, 13)])
+def test_block_steps_are_the_generic_pdhg_on_small_and_thin_frames(shape, monkeypatch):
+    """One row, one column, frames thinner than a block's halo: every edge case of the blocks' views."""
+    monkeypatch.setattr(tv_steps, "BLOCK_PIXELS", 3 * shape[1])  # blocks of 3 rows
+    image = np.random.default_rng(sum(shape)).random((3,) + shape, dtype=np.float32)
+    mask = np.random.default_rng(1).random(shape) < 0.4
+    mask.flat[0] = True
+    data = np.where(mask, image, 0).astype(np.float32)
+    blocks = tv.tv_recover(data, mask, tol=0.0, maxiter=60)
+    whole, _ = generic_tv(data, mask, 60)
+    np.testing.assert_allclose(blocks, whole, atol=1e-5)
