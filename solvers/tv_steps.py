@@ -32,7 +32,16 @@ checks, and the dual ball's division as one reciprocal a pixel; then 40.2 ->
 rows 37.1, 48 rows 35.6); then 30.7 -> 27.8 ms from ``-tau (1 - m)`` as one
 array remade at each check and the step written straight into ``x_{k+1}``; in a
 third session 29.1 -> 24.7 ms (whole runs) from ``linops.grad`` and
-``grad_adjoint`` taking each image's rows as one long row.
+``grad_adjoint`` taking each image's rows as one long row. A fourth took the
+Python time out of the step, which two threads cannot share (the GIL: one
+thread took 37 ms a step, two 24 ms, two processes of one thread each ran at
+one thread's speed each): each block's views made once (:class:`BlockViews`,
+146 -> 80 us of Python a block), ``K^T y`` in three passes instead of four, and
+a third buffer for the iterates at the last check instead of copies of them.
+The 1080p volume 6.47 -> 5.74 s (medians of 6, interleaved: 0.89), the same
+225 steps. Pipelining the steps over the two threads (step k + 1 two blocks
+behind step k, reading its rows from cache) gave the same bits and no speed:
+memory is not what limits a step.
 """
 
 from __future__ import annotations
