@@ -153,7 +153,7 @@ def grad_adjoint_rows(g: np.ndarray, lo: int, hi: int, out: np.ndarray, work: np
     image's edges and ``grad``'s zero last column and row left out: three
     passes over the rows (the horizontal differences, the vertical ones into
     ``work``, their sum), where adding the four terms one by one took four
-    (TV's block step 121 -> 95 us on 34 rows of 1920 RGB). ``work``, if given,
+    (``K^T y`` on 34 rows of 1920 RGB: 121 -> 95 us). ``work``, if given,
     is scratch of at least ``out``'s size.
     """
     gx, gy = g[0], g[1]

@@ -46,8 +46,6 @@ memory is not what limits a step.
 
 from __future__ import annotations
 
-import threading
-
 import numpy as np
 
 from . import linops

@@ -161,3 +161,24 @@ def test_block_steps_are_the_generic_pdhg_on_small_and_thin_frames(shape, monkey
     blocks = tv.tv_recover(data, mask, tol=0.0, maxiter=60)
     whole, _ = generic_tv(data, mask, 60)
     np.testing.assert_allclose(blocks, whole, atol=1e-5)
+
+
+def test_block_steps_are_the_whole_array_steps_bit_for_bit(problem, monkeypatch):
+    """The blocks' views spell out ``linops.grad_adjoint`` and ``linops.grad`` in their order: the same bits."""
+    data, mask = problem
+    monkeypatch.setattr(tv_steps, "BLOCK_PIXELS", 9 * data.shape[-1])  # blocks of 9 rows, the last one shorter
+    x = tv.push_pull_fill(data, mask)
+    y, ratio, _ = tv.dual_start(x)
+    tau, sigma = pdhg.steps_for_ratio(8.0, ratio)
+    descent = (~mask).astype(np.float32) * np.float32(-tau)
+    x_ref, y_ref = x.copy(), y.copy()
+    for _ in range(3):
+        move = linops.grad_adjoint(y_ref) * descent
+        x_next = x_ref + move
+        move = (move + x_next) * np.float32(sigma)
+        y_ref = tv.project_dual_ball(linops.grad(move) + y_ref, "isotropic")
+        x_ref = x_next
+    blocks, _ = tv_steps.tv_pdhg(x.copy(), mask, project_dual=lambda v, out: tv.project_dual_ball(v, "isotropic", out=out),
+                                 gradient_norm=tv.gradient_norm, tol=0.0, maxiter=3, y0=y.copy(), ratio=ratio,
+                                 check_every=1000)
+    np.testing.assert_array_equal(blocks, x_ref)
