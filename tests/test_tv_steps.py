@@ -182,3 +182,13 @@ def test_block_steps_are_the_whole_array_steps_bit_for_bit(problem, monkeypatch)
                                  gradient_norm=tv.gradient_norm, tol=0.0, maxiter=3, y0=y.copy(), ratio=ratio,
                                  check_every=1000)
     np.testing.assert_array_equal(blocks, x_ref)
+
+
+def test_a_given_start_is_made_feasible_and_left_as_the_caller_had_it(problem):
+    data, mask = problem
+    start = np.random.default_rng(3).random(data.shape, dtype=np.float32)
+    kept = start.copy()
+    out = tv.tv_recover(data, mask, x0=start)
+    np.testing.assert_array_equal(start, kept)
+    np.testing.assert_array_equal(out[:, mask], data[:, mask])  # the rendered pixels exactly, from any start
+    assert tv.tv_norm(out) == pytest.approx(tv.tv_norm(tv.tv_recover(data, mask)), rel=2e-2)
