@@ -17,7 +17,6 @@ Contents
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 
 import numpy as np
@@ -138,51 +137,39 @@ def grad(x: np.ndarray, out: np.ndarray | None = None, rows: tuple[int, int] | N
 
 
 def grad_adjoint(g: np.ndarray, out: np.ndarray | None = None, rows: tuple[int, int] | None = None) -> np.ndarray:
-    """Adjoint of :func:`grad` (minus the discrete divergence); ``out`` and ``rows`` as there."""
-    if out is None:
-        out = np.empty(g.shape[1:], dtype=g.dtype)
-    lo, hi = (0, g.shape[-2]) if rows is None else rows
-    grad_adjoint_rows(g, lo, hi, out[..., lo:hi, :])
-    return out
-
-
-def grad_adjoint_rows(g: np.ndarray, lo: int, hi: int, out: np.ndarray, work: np.ndarray | None = None) -> np.ndarray:
-    """Rows ``[lo, hi)`` of :func:`grad_adjoint` of the whole ``g``, into ``out`` (``(..., hi - lo, W)``).
+    """Adjoint of :func:`grad` (minus the discrete divergence); ``out`` and ``rows`` as there.
 
     Each value is ``(gx[j-1] - gx[j]) + (gy[i-1] - gy[i])``, the terms past the
     image's edges and ``grad``'s zero last column and row left out: three
-    passes over the rows (the horizontal differences, the vertical ones into
-    ``work``, their sum), where adding the four terms one by one took four
-    (``K^T y`` on 34 rows of 1920 RGB: 121 -> 95 us). ``work``, if given,
-    is scratch of at least ``out``'s size.
+    passes over the rows (the horizontal differences, the vertical ones, their
+    sum), where adding the four terms one by one took four (34 rows of 1920
+    RGB: 121 -> 95 us).
     """
     gx, gy = g[0], g[1]
+    if out is None:
+        out = np.empty(gx.shape, dtype=g.dtype)
     height, width = gx.shape[-2:]
-    flat_o, flat_g = _rows_joined(out), _rows_joined(gx[..., lo:hi, :])
+    lo, hi = (0, height) if rows is None else rows
+    o = out[..., lo:hi, :]
+    flat_o, flat_g = _rows_joined(o), _rows_joined(gx[..., lo:hi, :])
     if flat_o is not None and flat_g is not None and width > 1:
         # the rows as one long row; then the two columns where a row's neighbour came in put right:
         # the first has no left neighbour, and ``gx``'s last column is no input (``grad`` makes it zero)
         np.subtract(flat_g[..., :-1], flat_g[..., 1:], out=flat_o[..., 1:])
-        np.negative(gx[..., lo:hi, 0], out=out[..., :, 0])
-        out[..., :, -1] = gx[..., lo:hi, -2]
+        np.negative(gx[..., lo:hi, 0], out=o[..., :, 0])
+        o[..., :, -1] = gx[..., lo:hi, -2]
     else:
-        np.negative(gx[..., lo:hi, :], out=out)
-        out[..., :, -1] = 0
-        out[..., :, 1:] += gx[..., lo:hi, :-1]
+        np.negative(gx[..., lo:hi, :], out=o)
+        o[..., :, -1] = 0
+        o[..., :, 1:] += gx[..., lo:hi, :-1]
     # rows with both vertical terms, then the first and last rows of the image, which have one
     top, bottom = max(lo, 1), min(hi, height - 1)
     if bottom > top:
-        shape = out[..., top - lo:bottom - lo, :].shape
-        if work is None:
-            between = np.subtract(gy[..., top - 1:bottom - 1, :], gy[..., top:bottom, :])
-        else:
-            between = work.reshape(-1)[:math.prod(shape)].reshape(shape)  # math.prod: np.prod costs 8 us a call
-            np.subtract(gy[..., top - 1:bottom - 1, :], gy[..., top:bottom, :], out=between)
-        out[..., top - lo:bottom - lo, :] += between
+        o[..., top - lo:bottom - lo, :] += np.subtract(gy[..., top - 1:bottom - 1, :], gy[..., top:bottom, :])
     if lo == 0 and height > 1:
-        out[..., 0, :] -= gy[..., 0, :]
+        o[..., 0, :] -= gy[..., 0, :]
     if hi == height and height > 1:
-        out[..., -1, :] += gy[..., height - 2, :]
+        o[..., -1, :] += gy[..., height - 2, :]
     return out
 
 

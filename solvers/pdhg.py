@@ -187,21 +187,21 @@ def next_ratio(ratio: float, primal_moved: float, dual_moved: float, smoothing: 
     return float(np.exp(smoothing * np.log(primal_moved / dual_moved) + (1 - smoothing) * np.log(ratio)))
 
 
+def _squared_distance(p, q) -> float:
+    difference = p - q
+    return float(np.vdot(difference, difference).real)
+
+
 def distance(a, b) -> float:
     """``||a - b||`` of arrays or tuples of arrays, in threaded pieces, neither written."""
-    def piece(p, q):
-        difference = p - q
-        return float(np.vdot(difference, difference).real)
-
-    return float(np.sqrt(sum(sum(map_pieces(piece, pair)) for pair in zip(_parts(a), _parts(b)))))
+    return float(np.sqrt(sum(sum(map_pieces(_squared_distance, pair)) for pair in zip(_parts(a), _parts(b)))))
 
 
 def moved_since(now, then) -> float:
     """``||now - then||`` (arrays or tuples of arrays), then ``then`` set to ``now``."""
     def piece(n, t):
-        t -= n
-        moved = float(np.vdot(t, t).real)
-        t[...] = n
+        moved = _squared_distance(n, t)
+        t[...] = n  # while the piece is in cache
         return moved
 
     return float(np.sqrt(sum(sum(map_pieces(piece, pair)) for pair in zip(_parts(now), _parts(then)))))

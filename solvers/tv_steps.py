@@ -170,7 +170,7 @@ class BlockViews:
     cost as much Python time as the calls themselves, which two threads cannot
     share (the GIL). Rows: the block is ``[top, bottom)``, its image rows
     ``[first, last)`` (one halo row each side), its dual rows ``[first, bottom)``.
-    The operations are :func:`linops.grad_adjoint_rows` and :func:`linops.grad`
+    The operations are :func:`linops.grad_adjoint` and :func:`linops.grad`
     spelt out on these views, in the same order: the same bits.
     """
 

@@ -91,7 +91,3 @@ def test_gradients_over_joined_rows_are_the_row_by_row_ones(rng, shape):
         linops.grad_adjoint(g, out=adjoint_by_rows, rows=rows)
     np.testing.assert_array_equal(by_rows, linops.grad(x))
     np.testing.assert_array_equal(adjoint_by_rows, linops.grad_adjoint(strided(g)))
-    work = np.full(x.size, np.nan, dtype=np.float32)  # scratch: what it held before must not matter
-    for lo, hi in ((0, 1), (0, half), (half, shape[-2]), (max(shape[-2] - 1, 0), shape[-2])):
-        rows = linops.grad_adjoint_rows(g, lo, hi, np.empty(shape[:-2] + (hi - lo, shape[-1]), np.float32), work)
-        np.testing.assert_array_equal(rows, linops.grad_adjoint(g)[..., lo:hi, :])
