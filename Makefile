@@ -6,9 +6,6 @@ PYTHON_3_11 ?= python3.11
 VENV := .venv
 VENV_4_5 := .venv-4.5
 VENV_5_2 := .venv-5.2
-#: what runs on 5.2 LTS besides the whole suite on 5.3 and 4.5
-BLENDER_TESTS := tests/test_render.py tests/test_calibration.py tests/test_denoise.py tests/test_extension.py \
-	tests/test_install.py tests/test_cli_render.py tests/test_panel_render.py tests/test_denoise_mode.py tests/test_adaptive.py tests/test_guides_render.py
 
 .PHONY: setup demo test bench bench-render clean
 
@@ -41,8 +38,8 @@ test: $(VENV)/.installed $(VENV_4_5)/.installed $(VENV_5_2)/.installed
 	$(VENV)/bin/python -m pytest -n 2 -q
 	@echo "== Blender 4.5 LTS, Python 3.11: the whole suite"
 	$(VENV_4_5)/bin/python -m pytest -n 2 -q
-	@echo "== Blender 5.2 LTS, Python 3.13: the rendering, calibration, denoise, guide, adaptive, extension, install, cvr render and panel tests"
-	$(VENV_5_2)/bin/python -m pytest -n 2 -q $(BLENDER_TESTS)
+	@echo "== Blender 5.2 LTS, Python 3.13: the Blender floor (tests/blender)"
+	$(VENV_5_2)/bin/python -m pytest -n 2 -q -m blender
 
 bench: $(VENV)/.installed
 	$(VENV)/bin/python benchmarks/recovery.py

@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/adaptive.py --quick   # the hard-edged scene at 240x136
 
 For each scene, 25% of the pixels at the scene's samples: all LPS in one render, against a first LPS pass
-of 15% or 20% and the rest placed by ``operators.adaptive.adaptive_refine``; SS recovers each; display PSNR
+of 15% or 20% and the rest placed by ``operators.render.adaptive.adaptive_refine``; SS recovers each; display PSNR
 against the reference of benchmarks/equal_time.py (cached in bench_out/renders), seconds of both renders
 and the first recovery included.
 """
@@ -17,7 +17,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 
 from cvr import operators, solvers  # noqa: E402
-from cvr.operators.adaptive import adaptive_refine  # noqa: E402
+from cvr.operators.render.adaptive import adaptive_refine  # noqa: E402
 import paper_scenes  # noqa: E402
 from equal_time import psnr_cells, quick_run, reference  # noqa: E402
 from paper import timed  # noqa: E402

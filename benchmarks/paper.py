@@ -46,7 +46,7 @@ from recovery import mask_for  # noqa: E402
 
 from cvr import operators, solvers  # noqa: E402
 from cvr.operators.denoise import denoise  # noqa: E402
-from cvr.solvers import image_io  # noqa: E402
+from cvr.solvers.io import image_io  # noqa: E402
 
 METHODS = ["cs-wavelet", "cs-gradient", "tv", "ss"]
 DISTRIBUTIONS = ["random", "lps"]

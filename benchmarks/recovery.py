@@ -48,7 +48,9 @@ from skimage import data, transform
 from skimage.restoration import inpaint_biharmonic
 
 from cvr import solvers
-from cvr.solvers import cs_gradient, fill, masks, synthetic
+from cvr.solvers.methods import cs_gradient
+from cvr.solvers._numerics import fill
+from cvr.solvers import masks, synthetic
 
 sys.path.insert(0, str(Path(__file__).parent))  # cycles_renders, paper_scenes
 
@@ -57,7 +59,7 @@ try:
 except ImportError:
     cv2 = None
 
-METHODS = ["ss", "auto", "triharmonic", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"]
+METHODS = ["ss", "auto", "triharmonic", "hybrid", "tv", "cs-wavelet", "cs-gradient"]
 FRACTIONS = [0.2, 0.5, 0.8]
 DISTRIBUTIONS = ["random", "lps"]
 
@@ -138,7 +140,7 @@ def markdown(columns, rows, size):
     return "\n".join(lines)
 
 
-def full_hd(tgv_maxiter, cycles=True):
+def full_hd(cycles=True):
     """Time and quality at 1920x1080 RGB, 25% LPS: the synthetic volume (linear values, every method), and
     the Cycles volume (display PSNR against its 128-spp render, the default perceptual domain)."""
     shape = (1080, 1920)
@@ -153,12 +155,11 @@ def full_hd(tgv_maxiter, cycles=True):
         callback = (lambda k, *_: count.append(k) and False)
         out, seconds = timed(lambda: solvers.recover(values, mask, method, callback=callback, perceptual=perceptual,
                                                      **options))
-        per_step = f"{seconds / len(count):.3f}" if method in ("tv", "tgv") else "-"
+        per_step = f"{seconds / len(count):.3f}" if method == "tv" else "-"
         steps = "-" if method == "auto" else len(count)  # its callbacks count the scoring too
         return f"{score(out):.2f} | {seconds:.2f} | {steps} | {per_step}"
 
-    for method, options in (("ss", {}), ("auto", {}), ("triharmonic", {}), ("hybrid", {}), ("tv", {}),
-                            ("tgv", {"maxiter": tgv_maxiter})):
+    for method, options in (("ss", {}), ("auto", {}), ("triharmonic", {}), ("hybrid", {}), ("tv", {})):
         lines.append(f"| synthetic volume, {method} | "
                      + run(method, sparse, options, lambda out: solvers.psnr(image, out), False) + " |")
         print(lines[-1], file=sys.stderr, flush=True)
@@ -190,7 +191,8 @@ def whole_command(reference, mask, runs=5):
     import subprocess
     import tempfile
 
-    from cvr.solvers import image_io, noise
+    from cvr.solvers.io import image_io
+    from cvr.solvers import noise
     from cvr.solvers.perceptual import encode
 
     samples = np.zeros((3,) + mask.shape, dtype=np.float32)
@@ -218,7 +220,8 @@ def whole_command(reference, mask, runs=5):
 
 def generic_tv(data, mask, *, tol, maxiter, step_rule="moved"):
     """TV (rendered pixels kept) by the generic :func:`pdhg.pdhg` from a pull-push fill: ``(x, steps)``."""
-    from cvr.solvers import linops, pdhg, tv
+    from cvr.solvers._numerics import linops, pdhg
+    from cvr.solvers.methods import tv
 
     start = np.where(mask, data, fill.push_pull_fill(data, mask))
     x, _, steps = pdhg.pdhg(
@@ -232,7 +235,7 @@ def generic_tv(data, mask, *, tol, maxiter, step_rule="moved"):
 
 def tv_steps_against_pdhg(data, mask, steps=50):
     """Seconds per step of TV's block steps against the generic PDHG on the same problem, same process."""
-    from cvr.solvers import tv
+    from cvr.solvers.methods import tv
 
     start = np.where(mask, data, fill.push_pull_fill(data, mask))
     _, blocks = timed(lambda: tv.tv_recover(data, mask, tol=0.0, maxiter=steps, x0=start))
@@ -255,7 +258,7 @@ def step_rules_table(width, height):
     a zero dual), and TV as it runs (the moved rule in block steps, started from the fill: ``tv.dual_start``)."""
     from cycles_renders import cycles_images
 
-    from cvr.solvers import pdhg
+    from cvr.solvers._numerics import pdhg
 
     lines = [f"| TV, Cycles render ({width}x{height}) | samples | kept | "
              + " | ".join(f"{rule}: steps / display PSNR / seconds" for rule in pdhg.STEP_RULES)
@@ -469,7 +472,6 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--size", type=int, default=160)
     parser.add_argument("--cs-maxiter", type=int, default=400)
-    parser.add_argument("--tgv-maxiter-1080p", type=int, default=400)
     parser.add_argument("--skip-1080p", action="store_true")
     parser.add_argument("--only-1080p", action="store_true", help="only the 1920x1080 table")
     parser.add_argument("--skip-cycles", action="store_true", help="no Cycles renders (needs bpy)")
@@ -491,13 +493,13 @@ def main():
         print(limits_table(*(int(v) for v in args.cycles_size.split("x"))))
         return
     if args.only_1080p:
-        print(full_hd(args.tgv_maxiter_1080p, cycles=not args.skip_cycles))
+        print(full_hd(cycles=not args.skip_cycles))
         return
     if not args.skip_cycles:
         width, height = (int(v) for v in args.cycles_size.split("x"))
         text += ["Display PSNR / linear PSNR (dB) / seconds; best display PSNR of a row in bold.", "",
                  cycles_table(width, height), "",
-                 "TV's step-size rules (solvers.pdhg), the same generic PDHG otherwise.", "",
+                 "TV's step-size rules (solvers._numerics.pdhg), the same generic PDHG otherwise.", "",
                  step_rules_table(width, height), "",
                  "What is left above biharmonic on the smooth renders (display PSNR, dB).", "",
                  limits_table(width, height), "",
@@ -505,7 +507,7 @@ def main():
     if not args.skip_synthetic:
         text += synthetic_text(args)
     if not args.skip_1080p:
-        text += ["", full_hd(args.tgv_maxiter_1080p, cycles=not args.skip_cycles)]
+        text += ["", full_hd(cycles=not args.skip_cycles)]
     text += ["", peak_memory_4k()]
     report = "\n".join(text)
     print(report)

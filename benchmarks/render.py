@@ -24,8 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from cvr import operators, solvers
-from cvr.operators import calibration, camera_backend, demo_scene, grid_backend
-from cvr.operators.scene_state import render_copy
+from cvr.operators.render import calibration, camera_backend, grid_backend
+from cvr.operators import demo_scene
+from cvr.operators.render.scene_state import render_copy
 from cvr.solvers import masks
 
 FRACTIONS = (0.10, 0.25, 0.50)
@@ -78,7 +79,7 @@ def main(argv=None):
         sparse = operators.render_sparse(scene, fraction, distribution="lps", backend="camera")
         scores = {}
         for method in ("ss", "tv"):
-            recovered = operators.recover_channels(sparse.pixels, sparse.channels, sparse.mask, method)
+            recovered = solvers.recover_channels(sparse.pixels, sparse.channels, sparse.mask, method)
             rgb = solvers.combined_rgb(recovered, sparse.channels)
             scores[method] = solvers.psnr(reference, rgb, data_range=peak)
         rows.append((f"LPS {fraction:.0%}", fraction, sparse.seconds, sparse.seconds / full.seconds,

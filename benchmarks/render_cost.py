@@ -14,7 +14,8 @@ from __future__ import annotations
 import argparse
 
 from cvr import operators
-from cvr.operators import calibration, demo_scene
+from cvr.operators.render import calibration
+from cvr.operators import demo_scene
 
 #: (label, render_sparse arguments)
 RENDERS = [("full frame", dict(fraction=1.0, backend="mask")),

@@ -30,7 +30,7 @@ import time
 from pathlib import Path
 
 from .. import solvers
-from ..solvers import image_io
+from ..solvers.io import image_io
 from ..solvers.masks import DISTRIBUTIONS
 from .render_commands import RenderCommandError, add_progress_lines_flag, add_render_parsers, blender_time
 
@@ -49,11 +49,10 @@ METHOD_FLAGS = {
     "lam": ("--lam", _spline_weight,
             "SS, hybrid: weight of the BL2 spline energy, or 'auto' (SS's default: chosen from the samples' "
             "noise by cross-validation; hybrid's default 1e-2)"),
-    "eps": ("--eps", float, "TV/TGV/CS: allowed RMS deviation from each rendered value (default 0)"),
+    "eps": ("--eps", float, "TV/CS: allowed RMS deviation from each rendered value (default 0)"),
     "tol": ("--tol", float, "stopping tolerance of the method's solver (see its docstring)"),
     "maxiter": ("--maxiter", int, "safety limit on the solver's iterations"),
     "norm": ("--tv-norm", str, "TV: isotropic (default) or anisotropic"),
-    "huber": ("--huber", float, "TGV: Huber threshold of the second-order term (default 0.02)"),
     "blur": ("--blur", float, "CS-Wavelet: Fourier-domain blur std (default 20)"),
     "workers": ("--threads", int, "SS: worker threads (default: CVR_THREADS or the CPU count)"),
 }

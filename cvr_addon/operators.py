@@ -3,7 +3,7 @@
 They stay thin: gather the scene's settings, hand them to ``operators``
 (the library floor), report. The render operators run modally where there is
 a window: a background Blender renders the pixels of a saved copy of the open
-file (``operators.background_task``; or, by preference, this Blender's main
+file (``operators.jobs.background_job``; or, by preference, this Blender's main
 thread), recoveries run in worker threads polled by a timer, a still shows
 live previews, progress shows in the status bar, Esc cancels at once. Without
 a window (``blender --background``) they run to the end in ``execute``.
@@ -17,10 +17,10 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, StringProperty
 
 from .. import operators as library
-from ..operators.background_task import BackgroundTask, preview_stages
-from ..operators.tasks import RUNNING, CompressiveTask
+from ..operators.jobs.background_job import BackgroundJob, preview_stages
+from ..operators.jobs.frame_jobs import RUNNING, CompressiveJob
 from .. import solvers
-from ..solvers import image_io
+from ..solvers.io import image_io
 from . import preferences, results
 from .properties import METHOD_ITEMS
 
@@ -50,7 +50,7 @@ def recovery_options(context, settings) -> dict:
 
 
 class _CompressiveRender:
-    """Shared by the still and the animation operator: a task (background or in-process), stepped by a timer."""
+    """Shared by the still and the animation operator: a job (background or in-process), stepped by a timer."""
 
     bl_options = {"REGISTER"}
 
@@ -86,13 +86,13 @@ class _CompressiveRender:
             show(images["recovered"])
 
         def on_reference(frame, reference, seconds):
-            full = reference.pixels[..., library.combined_channels(reference.channels)]
+            full = reference.pixels[..., solvers.combined_channels(reference.channels)]
             self._summary = results.show_comparison(scene, frame, full, seconds)
 
         return {"on_frame": on_frame, "on_preview": on_preview, "on_reference": on_reference}
 
-    def make_task(self, context):
-        """The in-process task: renders on this Blender's main thread (scripts, or the preference)."""
+    def make_job(self, context):
+        """The in-process job: renders on this Blender's main thread (scripts, or the preference)."""
         scene = context.scene
         settings = scene.cvr
         callbacks = self._callbacks(context)
@@ -104,13 +104,13 @@ class _CompressiveRender:
             if full is not None:
                 callbacks["on_reference"](frame, full, full.seconds)
 
-        return CompressiveTask(
+        return CompressiveJob(
             scene, render_options=render_options(settings), method=settings.method,
             options=recovery_options(context, settings), frames=self.frames(scene), output=self.output(context),
             keep_sparse=settings.keep_sparse, on_frame=on_frame)
 
-    def make_background_task(self, context, executable: str):
-        """The task whose pixels a background Blender renders from a copy of the open file."""
+    def make_background_job(self, context, executable: str):
+        """The job whose pixels a background Blender renders from a copy of the open file."""
         scene = context.scene
         settings = scene.cvr
         options = render_options(settings)
@@ -120,7 +120,7 @@ class _CompressiveRender:
         def save_copy(path):
             bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True, check_existing=False)
 
-        return BackgroundTask(
+        return BackgroundJob(
             scene, executable=executable, save_copy=save_copy,
             blend_name=os.path.basename(bpy.data.filepath) or "untitled.blend", render_options=options,
             method=settings.method, options=recovery_options(context, settings), frames=self.frames(scene),
@@ -130,12 +130,12 @@ class _CompressiveRender:
     def execute(self, context):
         self._started = time.perf_counter()
         try:
-            task = self.make_task(context)
-            task.run()
+            job = self.make_job(context)
+            job.run()
         except (library.SparseRenderError, library.RenderCancelled, OSError, ValueError) as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        self.report({"INFO"}, self.summary(context, task))
+        self.report({"INFO"}, self.summary(context, job))
         return {"FINISHED"}
 
     def invoke(self, context, event):
@@ -147,7 +147,7 @@ class _CompressiveRender:
         return {"RUNNING_MODAL"}
 
     def begin(self, context) -> bool:
-        """Start the task (and its timer where there is a window); False after reporting an error.
+        """Start the job (and its timer where there is a window); False after reporting an error.
 
         The pixels render in a background Blender unless the preferences say otherwise or there is no
         Blender executable to start (``bpy`` as a Python module)."""
@@ -158,7 +158,7 @@ class _CompressiveRender:
             if executable is None:
                 self.report({"INFO"}, "No Blender executable to render in the background: rendering here")
         try:
-            self._task = self.make_background_task(context, executable) if executable else self.make_task(context)
+            self._job = self.make_background_job(context, executable) if executable else self.make_job(context)
         except (library.SparseRenderError, OSError, ValueError, RuntimeError) as error:
             self.report({"ERROR"}, str(error))
             return False
@@ -179,32 +179,32 @@ class _CompressiveRender:
             context.workspace.status_text_set(None)
 
     def modal(self, context, event):
-        task = self._task
+        job = self._job
         if event.type == "ESC":
-            task.cancel()
+            job.cancel()
             self.end(context)
             self.report({"WARNING"}, "Compressive render cancelled")
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
         try:
-            state = task.step()
+            state = job.step()
         except Exception as error:  # a render or recovery failure: report it, leave nothing half-done
             self.end(context)
             self.report({"ERROR"}, f"Compressive render failed: {' '.join(str(error).split())}")
             return {"CANCELLED"}
-        context.window_manager.progress_update(int(100 * task.progress))
+        context.window_manager.progress_update(int(100 * job.progress))
         if context.workspace is not None:
-            context.workspace.status_text_set(f"Compressive render: {task.status} ({task.progress:.0%}), Esc to cancel")
+            context.workspace.status_text_set(f"Compressive render: {job.status} ({job.progress:.0%}), Esc to cancel")
         if state == RUNNING:
             return {"RUNNING_MODAL"}
         self.end(context)
-        self.report({"INFO"}, self.summary(context, task))
+        self.report({"INFO"}, self.summary(context, job))
         return {"FINISHED"}
 
-    def summary(self, context, task) -> str:
-        if task.written:
-            return f"Compressive render: wrote {len(task.written)} file(s), last {task.written[-1]}"
+    def summary(self, context, job) -> str:
+        if job.written:
+            return f"Compressive render: wrote {len(job.written)} file(s), last {job.written[-1]}"
         return f"Compressive render: {self._summary} (image '{results.image_name(context.scene)}')"
 
 

@@ -8,7 +8,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from .. import solvers
-from ..operators.sparse import GUIDE_SAMPLES
+from ..operators.render.sparse import GUIDE_SAMPLES
 
 DISTRIBUTION_ITEMS = [
     ("lps", "Low Discrepancy", "Anderson's linear pixel shuffle: evenly spread and progressive"),
@@ -16,8 +16,6 @@ DISTRIBUTION_ITEMS = [
     ("poisson", "Poisson Disk", "Blue-noise pixels, no two close together"),
     ("grid", "Grid", "Regular lattices: m pixels of every k x k block (fraction m/k^2: 1/4, 1/2, 3/4, 1/9, ...)"),
 ]
-#: TGV is left out: minutes per HD frame (373 s at 1080p) and, in benchmarks/recovery.py, never more than
-#: 0.1 dB ahead of the best of the others; it stays in the library and `cvr recover --method tgv`
 METHOD_ITEMS = [
     ("auto", "Automatic", "Spline, Triharmonic, Spline + TV or TV, whichever predicts held-out samples best: "
      "the spline on volumes (under a second more per HD frame), TV on hard edges (TV's 10-40 s per HD frame)"),
@@ -69,7 +67,7 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         description="SS: weight of the spline energy (more: smoother, less faithful to the rendered pixels)")
     tolerance: FloatProperty(
         name="Noise Tolerance", default=0.0, min=0.0, max=1.0, precision=4,
-        description="TV, TGV, CS: allowed RMS deviation from each rendered value (0: keep them exactly)")
+        description="TV, CS: allowed RMS deviation from each rendered value (0: keep them exactly)")
     perceptual: BoolProperty(
         name="Perceptual Domain", default=True,
         description="Recover colour passes in display-like values (errors weighted as they are seen); off: in "

@@ -1,6 +1,6 @@
 """``cvr recover`` on sparse-render files: one frame, a list, or a ``#`` pattern, in parallel.
 
-Each frame is read (``solvers.sparse_file``), recovered pass by pass with the
+Each frame is read (``solvers.io.sparse_file``), recovered pass by pass with the
 method its file names (or the one given), and written under a temporary name
 then renamed, so a crash never leaves a partial frame. Frames whose output
 exists already are skipped unless ``overwrite``: re-running after a crash
@@ -19,9 +19,9 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..solvers import image_io
+from ..solvers.io import image_io
 from ..solvers.passes import combined_channels, recover_sparse
-from ..solvers.sparse_file import read_sparse
+from ..solvers.io.sparse_file import read_sparse
 
 
 @dataclass

@@ -6,7 +6,7 @@ import re
 from pathlib import Path
 
 from .. import solvers
-from ..solvers import image_io
+from ..solvers.io import image_io
 
 
 class RenderCommandError(ValueError):
@@ -102,7 +102,7 @@ def command_render(args, method_options: dict) -> None:
         print(f"albedo guide: {'on' if guides else 'off'} ({why})", flush=True)
     args.distribution = distribution
     for number in frames:
-        path = operators.frame_path(args.output, number)
+        path = solvers.io.image_io.frame_path(args.output, number)
         path.parent.mkdir(parents=True, exist_ok=True)  # as Blender does for its render output
         if path.exists() and not args.overwrite:
             print(f"frame {number}: {path} exists, skipped (--overwrite to render it again)", flush=True)
@@ -192,7 +192,7 @@ def add_progress_lines_flag(parser) -> None:
 
 def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, methods) -> None:
     from ..operators.advice import DENOISE_MODES, GUIDE_MODES
-    from ..operators.guides import GUIDE_SAMPLES
+    from ..operators.render.guides import GUIDE_SAMPLES
     from ..solvers.masks import DISTRIBUTIONS
 
     render = sub.add_parser(

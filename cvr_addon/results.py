@@ -13,7 +13,7 @@ import bpy
 import numpy as np
 
 from .. import solvers
-from ..operators import combined_channels
+from ..solvers.passes import combined_channels
 
 VIEWS = ("recovered", "sparse", "error")
 SUMMARY = "cvr_summary"

@@ -12,7 +12,7 @@
 // Tested with Flamenco 3.9-beta1.
 
 const DISTRIBUTIONS = ["lps", "random", "poisson", "grid"];
-const METHODS = ["auto", "ss", "triharmonic", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"];
+const METHODS = ["auto", "ss", "triharmonic", "hybrid", "tv", "cs-wavelet", "cs-gradient"];
 const BACKENDS = ["auto", "camera", "grid", "mask"];
 const DENOISE = ["auto", "on", "off"];
 const GUIDES = ["auto", "on", "off"];

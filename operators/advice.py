@@ -17,7 +17,7 @@ rendered (docs/evaluation.md, *Unions of shifted lattices*).
 from __future__ import annotations
 
 from ..solvers.masks import lattice_for_fraction
-from .sparse import frame_shape
+from .render.sparse import frame_shape
 
 DENOISE_MODES = ("auto", "on", "off")
 

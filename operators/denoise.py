@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..solvers import image_io
+from ..solvers.io import image_io
 
 
 def _image(bpy, name, pixels):

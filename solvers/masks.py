@@ -124,7 +124,7 @@ def _maximal_poisson_set(shape, radius: float, rng: np.random.Generator) -> np.n
     keeps the candidates that no earlier-ranked candidate of the round is near,
     and blocks the disk around the kept ones; rounds go on until no pixel is free.
     """
-    from scipy import ndimage  # here, as cKDTree: solvers.filters says why
+    from scipy import ndimage  # here, as cKDTree: solvers._numerics.filters says why
     from scipy.spatial import cKDTree  # here: 0.03 s of every command's start-up otherwise
 
     h, w = shape
@@ -154,7 +154,7 @@ def _maximal_poisson_set(shape, radius: float, rng: np.random.Generator) -> np.n
 
 
 def _poisson_exact(shape, m: int, rng: np.random.Generator) -> np.ndarray:
-    from scipy import ndimage  # here: solvers.filters says why
+    from scipy import ndimage  # here: solvers._numerics.filters says why
     from scipy.spatial import cKDTree
 
     h, w = shape

@@ -49,7 +49,7 @@ def psnr(reference, candidate, *, data_range: float = 1.0) -> float:
 
 def ssim(reference, candidate, *, data_range: float = 1.0) -> float:
     """Mean structural similarity (scikit-image), over channels for colour images."""
-    from skimage.metrics import structural_similarity  # here: it imports scipy.ndimage (solvers.filters)
+    from skimage.metrics import structural_similarity  # here: it imports scipy.ndimage (solvers._numerics.filters)
 
     reference, candidate = _pair(reference, candidate)
     channel_axis = -1 if reference.ndim == 3 else None

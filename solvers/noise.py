@@ -40,8 +40,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .filters import sliding_maximum
-from .parallel import imap_tasks, map_row_slabs
+from ._numerics.filters import sliding_maximum
+from ._numerics.parallel import imap_tasks, map_row_slabs
 
 #: candidate spline weights, the smallest the default of noise-free recovery
 LAMBDA_CANDIDATES = (1e-2, 3e-2, 1e-1, 3e-1, 1.0)
@@ -96,11 +96,11 @@ def gcv_lambda(values: np.ndarray, mask: np.ndarray, *, candidates=LAMBDA_CANDID
         the smallest weight is taken. The level is the square root of GCV's estimate
         ``||(I - A) y||^2 / (n - tr A)`` at the chosen weight.
     weights : (H, W) float array, optional
-        Per-sample confidence, as in :func:`solvers.ss.ss_recover`.
+        Per-sample confidence, as in :func:`solvers.methods.ss.ss_recover`.
     seed : int, optional
         Of the trace probe.
     tol : float, optional
-        Stopping tolerance of each trial spline (:func:`solvers.ss.ss_recover`).
+        Stopping tolerance of each trial spline (:func:`solvers.methods.ss.ss_recover`).
     workers : int, optional
         Threads: the trial splines are solved side by side, each on one.
 
@@ -110,7 +110,7 @@ def gcv_lambda(values: np.ndarray, mask: np.ndarray, *, candidates=LAMBDA_CANDID
         One of ``candidates``; the first where there are fewer than
         ``MIN_SAMPLES`` samples (too few to tell noise from detail).
     """
-    from .ss import ss_recover
+    from .methods.ss import ss_recover
 
     mask = np.asarray(mask, dtype=bool)
     # the weight is chosen on the brightness: one channel, like the image's noise

@@ -16,7 +16,8 @@ import inspect
 
 import numpy as np
 
-from . import fill, noise
+from ._numerics import fill
+from . import noise
 from .recover import METHODS, method_options, recover
 
 NEAREST_PASSES = ("Depth", "Z", "IndexOB", "IndexMA", "CryptoObject", "CryptoMaterial", "CryptoAsset")
@@ -104,13 +105,13 @@ def recover_sparse(sparse, method: str = "auto", *, progress=None, report=None, 
     """:func:`recover_channels` of a sparse render or a sparse-render file (anything with ``pixels``,
     ``channels``, ``mask`` and ``undenoised``): samples that keep an undenoised copy were denoised. Where it
     also carries an albedo guide (``guide``, ``guide_channels``, and the samples' ``albedo``), each view
-    layer's Combined colour is recovered guided by it (:func:`solvers.guides.guide_combined`)."""
+    layer's Combined colour is recovered guided by it (:func:`solvers.methods.guides.guide_combined`)."""
     denoised = sparse.undenoised is not None
     guide = getattr(sparse, "guide", None)
     if guide is None or getattr(sparse, "albedo", None) is None:
         return recover_channels(sparse.pixels, sparse.channels, sparse.mask, method, denoised=denoised,
                                 progress=progress, report=report, **options)
-    from .guides import guide_combined, guided_layers
+    from .methods.guides import guide_combined, guided_layers
 
     layers = {group.partition(".")[0]: guide[..., index] for group, index in pass_groups(sparse.guide_channels).items()}
     # the guided colour is recovered once, guided; the other channels (alpha included) as always

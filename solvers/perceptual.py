@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .parallel import map_pieces
+from ._numerics.parallel import map_pieces
 
 _LINEAR_TOE = 0.0031308
 _ENCODED_TOE = 12.92 * _LINEAR_TOE

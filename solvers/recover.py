@@ -12,16 +12,15 @@ import warnings
 
 import numpy as np
 
-from .auto import auto_recover
-from .cs_gradient import cs_gradient_recover
-from .cs_wavelet import cs_wavelet_recover
-from .hybrid import hybrid_recover
+from .methods.auto import auto_recover
+from .methods.cs_gradient import cs_gradient_recover
+from .methods.cs_wavelet import cs_wavelet_recover
+from .methods.hybrid import hybrid_recover
 from .masks import grid_mask
 from .perceptual import decode, encode
-from .ss import ss_recover
-from .tgv import tgv_recover
-from .triharmonic import triharmonic_recover
-from .tv import tv_recover
+from .methods.ss import ss_recover
+from .methods.triharmonic import triharmonic_recover
+from .methods.tv import tv_recover
 
 METHODS = {
     "ss": ss_recover,
@@ -29,7 +28,6 @@ METHODS = {
     "triharmonic": triharmonic_recover,
     "hybrid": hybrid_recover,
     "tv": tv_recover,
-    "tgv": tgv_recover,
     "cs-wavelet": cs_wavelet_recover,
     "cs-gradient": cs_gradient_recover,
 }
@@ -63,7 +61,7 @@ def recover(values, mask, method: str = "auto", *, channel_axis: int | None = -1
         Whatever the others hold (zeros, garbage, NaN) has no effect.
     mask : (H, W) array
         Nonzero where the pixel was rendered.
-    method : {"ss", "auto", "hybrid", "tv", "tgv", "cs-wavelet", "cs-gradient"}, optional
+    method : {"auto", "ss", "triharmonic", "hybrid", "tv", "cs-wavelet", "cs-gradient"}, optional
         The recovery method (see each module for the model it solves; "auto"
         chooses among SS, hybrid and TV by cross-validation on the samples).
     channel_axis : int or None, optional
@@ -83,7 +81,7 @@ def recover(values, mask, method: str = "auto", *, channel_axis: int | None = -1
     ndarray
         The recovered image, same shape as ``values``; float32, or float64 for
         float64 input. Rendered pixels keep their values within the method's
-        tolerance (exactly for TV/TGV/CS with ``eps=0``).
+        tolerance (exactly for TV/CS with ``eps=0``).
     """
     function = _method(method)
     allowed = method_options(method)

@@ -1,0 +1,1 @@
+"""Files: images through OpenImageIO (``image_io``) and sparse-render files (``sparse_file``)."""

@@ -1,0 +1,250 @@
+"""Auto: the method chosen for the frame by cross-validation on its own samples.
+
+No one model wins everywhere on Cycles renders (README, Benchmark): SS on
+smooth volumes with noisy samples, the triharmonic interpolation on noise-free
+ones, TV on hard edges and path-traced light (2-7 dB ahead of SS), the
+spline + TV ``hybrid`` on fine texture. Which of them a frame needs can be
+read from the frame: hold out a share ``h`` of the rendered pixels, recover
+the frame from the others with each candidate ``M``, and keep the one that
+predicts the held-out values best,
+
+    M* = argmin_M  sum_{p in H} |M(y restricted to S \\ H)(p) - y(p)|^2,
+
+``H`` the held-out pixels, ``S`` the rendered ones, the sum leaving out the
+largest ``trim`` share of its terms (0.5%): holding a sample out can take the
+only sample of a thin structure, which no model then predicts, and on the
+path-traced room the ten largest of 2400 terms were 76-96% of each sum (they
+made it prefer the hybrid, where TV is 0.45-1.33 dB ahead). Noise in ``y``
+adds the same expected amount to every candidate's error, so the ranking is
+that of the error against the noise-free image (the idea behind SS's own GCV
+weight). SS's weight is chosen once, from all the samples, so that the spline
+scored is the one that recovers the frame. The chosen method then recovers the
+frame from all its samples.
+
+One thing the held-out error does not see: an exact interpolator keeps the
+noise of every rendered pixel, where SS smooths it. On noisy samples it still
+scored the triharmonic best (the 400x300 cloud from 32 spp: held-out error
+10% below SS's, the frame 0.5 dB worse), so exact interpolators are scored
+only where GCV's weight is at most ``EXACT_UP_TO`` (0.03: converged samples,
+and 32-spp samples whose noise is below GCV's floor; 0.1-0.3 on 32-spp renders
+of the cloud, the room and the 960x540 volume). The other way round, where
+the samples count as noise-free (the weight at most ``EXACT_UP_TO``) every
+rendered pixel keeps its value whichever method was chosen: SS's small weight
+leaves its spline off the samples, which costs there (the CT volume at 80%:
+73.51 -> 74.37 dB; the astronaut at 50% LPS +0.17 dB; no case lost).
+
+Cost: the choice runs every candidate once, on the whole frame up to
+``tiles * tile**2`` pixels and on ``tiles`` windows of ``tile x tile`` pixels
+spread over larger frames (centred in the cells of a grid: corners are often
+empty background), so it costs about one 400x300 recovery per candidate at any
+size. Candidates are scored a level at a time, cheapest first (SS and the
+triharmonic side by side), and each level must beat the best before it by
+``tie`` (5%, 0.2 dB) to be kept; the first that does not ends the walk, so a
+smooth frame never pays for TV.
+
+Measured (``benchmarks/recovery.py``: five 400x300 Cycles renders, 20/50/80%
+LPS of converged renders and 25% of 32-spp ones, display PSNR): within 0.3 dB
+of the better of SS and TV on 18 of 20 cases (SS alone: 11). It takes TV on
+every hard-edged and path-traced case, the triharmonic on the converged
+volumes at 20% and 50% (+0.73 and +1.46 dB over ``inpaint_biharmonic`` at
+20%) and the texture at 50% and 80%. It misses the
+texture at 20% by 0.32 dB (the hybrid) and the CT volume from 32-spp samples
+by 0.57 dB (noise below GCV's floor: the triharmonic keeps it). At 1920x1080
+on a Cycles volume 2.4 s (it keeps SS, 1.6 s alone); the candidates' windows
+are scored side by side, each on one thread.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import noise
+from .._numerics.parallel import imap_tasks
+
+#: candidates in order of cost, a level at a time (a tuple: alternatives scored side by side); a later
+#: one is kept only if it predicts clearly better
+CANDIDATES = (("ss", "triharmonic"), "hybrid", "tv")
+
+#: candidates that keep every rendered value as it is, noise and all: scored only on samples that SS's
+#: weight (GCV's) smooths at most by ``EXACT_UP_TO``
+EXACT_INTERPOLATORS = ("triharmonic",)
+EXACT_UP_TO = 3e-2
+
+
+def windows(shape, tile: int, tiles: int) -> list[tuple[slice, slice]]:
+    """The whole frame if it has at most ``tiles * tile**2`` pixels, else ``tiles`` windows on a grid."""
+    height, width = shape
+    if height * width <= tiles * tile * tile:
+        return [(slice(0, height), slice(0, width))]
+    across = int(np.ceil(np.sqrt(tiles)))
+    down = int(np.ceil(tiles / across))
+    tile_h, tile_w = min(tile, height), min(tile, width)
+    # centred in the cells of a down x across grid: corners are often empty background
+    rows = np.clip(((np.arange(down) + 0.5) * height / down - tile_h / 2).astype(int), 0, height - tile_h)
+    columns = np.clip(((np.arange(across) + 0.5) * width / across - tile_w / 2).astype(int), 0, width - tile_w)
+    return [(slice(y, y + tile_h), slice(x, x + tile_w)) for y in rows for x in columns][:tiles]
+
+
+def held_out_error(method: str, values, mask, held, boxes, *, options: dict | None = None, trim: float = 0.0,
+                   callback=None) -> float | None:
+    """Mean squared error of ``method`` at the ``held`` pixels, recovered from the others, over ``boxes``.
+
+    The largest ``trim`` share of the pixels' errors is left out of the mean.
+    ``callback()`` is called after each window; returning True stops the scoring, and None is returned.
+    """
+    from ..recover import METHODS  # the registry imports this module
+
+    options = dict(options or {})
+    workers = options.get("workers")
+    if "workers" in options:
+        options["workers"] = 1  # the windows are solved side by side, each on one thread
+
+    def window_errors(window):
+        window_held = held[window]
+        kept = mask[window] & ~window_held
+        if not window_held.any() or not kept.any():
+            return None
+        target = values[(slice(None),) + window]
+        difference = (METHODS[method](target, kept, **options) - target)[:, window_held]
+        return np.einsum("cn,cn->n", difference, difference, dtype=np.float64)
+
+    errors = []
+    for found in imap_tasks(window_errors, boxes, workers=workers):
+        if found is not None:
+            errors.append(found)
+        if callback is not None and callback():
+            return None
+    if not errors:
+        return 0.0
+    errors = np.sort(np.concatenate(errors))
+    return float(errors[:len(errors) - int(trim * len(errors))].mean())
+
+
+def _levels(candidates) -> list[tuple[str, ...]]:
+    return [level if isinstance(level, tuple) else (level,) for level in candidates]
+
+
+def candidate_names(candidates=CANDIDATES) -> list[str]:
+    """The methods named in ``candidates``, levels flattened, cheapest first."""
+    return [name for level in _levels(candidates) for name in level]
+
+
+def choose_method(score, candidates=CANDIDATES, tie: float = 0.05) -> tuple[str, dict[str, float]]:
+    """Walk ``candidates`` cheapest first; each must beat the best so far by ``tie`` (relative) to be kept.
+
+    ``score(name)`` gives a candidate's held-out error (None to stop). A level
+    of ``candidates`` is a name or a tuple of alternatives of about the same
+    cost, all scored, the lowest error the level's. The walk ends at the first
+    level that does not pay for its cost: on a smooth frame SS or the
+    triharmonic is kept and TV never scored. Returns the choice and the errors
+    scored, or the first candidate and the errors when ``score`` stopped.
+    """
+    errors: dict[str, float] = {}
+    best = None
+    for level in _levels(candidates):
+        level_best = None
+        for name in level:
+            error = score(name)
+            if error is None:
+                return _levels(candidates)[0][0], errors
+            errors[name] = error
+            if level_best is None or error < errors[level_best]:
+                level_best = name
+        if best is None or errors[level_best] < errors[best] * (1 - tie):
+            best = level_best
+        else:
+            break
+    return best, errors
+
+
+def auto_recover(
+    values: np.ndarray,
+    mask: np.ndarray,
+    *,
+    candidates: tuple = CANDIDATES,
+    lam: float | str = "auto",
+    held_fraction: float = 0.1,
+    tile: int = 192,
+    tiles: int = 4,
+    tie: float = 0.05,
+    trim: float = 0.005,
+    seed: int = 0,
+    workers: int | None = None,
+    report=None,
+    callback=None,
+) -> np.ndarray:
+    """Recover a ``(C, H, W)`` stack with the candidate that predicts held-out samples best.
+
+    Parameters
+    ----------
+    values : (C, H, W) float array
+        Rendered values; entries outside ``mask`` are ignored.
+    mask : (H, W) bool array
+        True where a pixel was rendered.
+    candidates : tuple, optional
+        Methods to choose from, cheapest first (names of :func:`solvers.recover`;
+        a tuple of names: alternatives of about the same cost, see :func:`choose_method`).
+        Exact interpolators (``EXACT_INTERPOLATORS``) are left out where the
+        samples are noisy (SS's weight ``lam`` above ``EXACT_UP_TO``); below
+        it every rendered pixel keeps its value in the result.
+    lam : float or "auto", optional
+        SS's spline weight (:func:`solvers.methods.ss.ss_recover`), when SS is a candidate.
+    held_fraction : float, optional
+        Share of the rendered pixels held out to score the candidates.
+    tile, tiles : int, optional
+        Frames above ``tiles * tile**2`` pixels are scored on ``tiles`` windows of ``tile`` pixels.
+    tie : float, optional
+        Relative error by which a costlier candidate must beat the cheaper ones (:func:`choose_method`).
+    trim : float, optional
+        Share of the largest held-out errors left out of each candidate's score (:func:`held_out_error`).
+    seed : int, optional
+        Of the held-out draw (the same frame always gets the same choice).
+    workers : int, optional
+        Threads for the spline's filters (SS and the hybrid).
+    report : callable, optional
+        ``report(method, errors)`` with the choice and every candidate's held-out error.
+    callback : callable, optional
+        Called as ``callback(step)``; passed to the chosen method's recovery
+        (which calls it with its own arguments) and called with 0 while scoring.
+        Returning True stops.
+    """
+    from ..recover import METHODS
+
+    names = candidate_names(candidates)
+    unknown = [name for name in names if name not in METHODS or name == "auto"]
+    if unknown or not names:
+        raise ValueError(f"candidates must name recovery methods other than auto, got {candidates!r}")
+    if not 0 < held_fraction < 1:
+        raise ValueError(f"held_fraction must be between 0 and 1, got {held_fraction}")
+    if not 0 <= trim < 1:
+        raise ValueError(f"trim must be at least 0 and below 1, got {trim}")
+    values = np.asarray(values, dtype=np.float32)
+    mask = np.asarray(mask, dtype=bool)
+    if lam == "auto" and ("ss" in names or any(name in EXACT_INTERPOLATORS for name in names)):
+        # chosen once from all the samples: scored on fewer, GCV could choose another weight than the final SS's
+        lam = noise.gcv_lambda(values, mask, workers=workers)
+    if lam != "auto" and lam > EXACT_UP_TO:
+        # noisy samples (the spline smooths them): an exact interpolator would keep the noise
+        smoothing = tuple(kept for kept in (tuple(name for name in level if name not in EXACT_INTERPOLATORS)
+                                            for level in _levels(candidates)) if kept)
+        candidates = smoothing or candidates
+    options = {"ss": {"lam": lam, "workers": workers}, "hybrid": {"workers": workers},
+               "triharmonic": {"workers": workers}}
+
+    held = mask & (np.random.default_rng(seed).random(mask.shape) < held_fraction)
+    boxes = windows(mask.shape, tile, tiles)
+
+    def score(name):
+        return held_out_error(name, values, mask, held, boxes, options=options.get(name), trim=trim,
+                              callback=None if callback is None else lambda: callback(0))
+
+    # stopped while scoring: the cheapest candidate, which the same callback will stop in turn
+    method, errors = choose_method(score, candidates, tie)
+    if report is not None:
+        report(method, errors)
+    extra = {"callback": callback} if callback is not None else {}
+    recovered = METHODS[method](values, mask, **options.get(method, {}), **extra)
+    if lam != "auto" and lam <= EXACT_UP_TO:
+        # samples judged (nearly) noise-free, as for the exact interpolators: the rendered values stand
+        recovered = np.where(mask, values, recovered)
+    return recovered

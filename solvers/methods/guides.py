@@ -1,0 +1,106 @@
+"""Guided recovery: texture from a full-resolution albedo, shading from the samples.
+
+A surface's colour is its albedo times its shading, ``y = a s``. Texture lives
+in the albedo, which a cheap first-hit render gives at every pixel; the shading
+(light, shadows, bounces) is what the expensive samples are for, and it is
+smooth wherever the texture is not. So the samples are demodulated by their
+own albedo, the shading is recovered, and the full-resolution albedo puts the
+texture back:
+
+    x = max(a_guide, f) * R( y / max(a_samples, f) )                      (per channel)
+
+with ``R`` any recovery method of :func:`solvers.recover` and ``f`` a floor
+that keeps black or missing albedo (the world, a black material) from dividing
+by zero: where both albedos are below it, ``x = f R(y / f)``, the unguided
+recovery for a linear ``R``. ``a_samples`` is
+the albedo rendered with the samples (the same pixel filter, the same samples:
+dividing by the guide's own, noisier albedo there was 0.1-2.9 dB worse).
+
+Measured (benchmarks/guides.py, 480x270, a 25% lattice denoised at 16 spp, a
+16-spp guide, display PSNR; docs/evaluation.md, *Albedo guides*): a diffuse
+checker-and-noise texture 27.4 -> 39.0 dB, hard edges 36.2 -> 38.1, the
+path-traced room 40.9 -> 41.1 (its lamp, an emitter, has its colour written as
+albedo: -10 dB in linear PSNR there). The result is only as good as the guide:
+a 4-spp guide gave 29.7 dB on the texture, a 64-spp one 44.9 (prototype).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..recover import recover
+
+#: albedo below which a pixel is treated as untextured (the world, black surfaces)
+ALBEDO_FLOOR = 0.02
+
+
+def guided_recover(values, mask, sample_albedo, guide_albedo, method: str = "ss", *, floor: float = ALBEDO_FLOOR,
+                   **options) -> np.ndarray:
+    """Recover colour ``values`` guided by albedo: ``max(guide, f) * R(values / max(samples' albedo, f))``.
+
+    Parameters
+    ----------
+    values : (H, W, C) array
+        Rendered colour, channels last; only the pixels where ``mask`` is nonzero are read.
+    mask : (H, W) array
+        Nonzero where the pixel was rendered.
+    sample_albedo : (H, W, C) array
+        The albedo rendered with the samples (read where ``mask`` is nonzero).
+    guide_albedo : (H, W, C) array
+        The albedo at every pixel (a full-resolution first-hit render).
+    method : str, optional
+        The recovery of the shading (:func:`solvers.recover`).
+    floor : float, optional
+        Albedo below which a pixel counts as untextured.
+    **options
+        Options of ``method``.
+
+    Returns
+    -------
+    (H, W, C) float32 array
+    """
+    values = np.asarray(values, dtype=np.float32)
+    mask = np.asarray(mask, dtype=bool)
+    sample_albedo = np.asarray(sample_albedo, dtype=np.float32)
+    guide_albedo = np.asarray(guide_albedo, dtype=np.float32)
+    if values.ndim != 3 or not (values.shape == sample_albedo.shape == guide_albedo.shape):
+        raise ValueError(f"colour {values.shape}, the samples' albedo {sample_albedo.shape} and the guide "
+                         f"{guide_albedo.shape} must be (H, W, C) arrays of one shape")
+    if not floor > 0:
+        raise ValueError(f"the albedo floor must be positive, got {floor}")
+    floor = np.float32(floor)
+    shading = values / np.maximum(np.where(mask[..., None], sample_albedo, 1), floor)
+    recovered = recover(shading, mask, method, **options)
+    return recovered * np.maximum(guide_albedo, floor)
+
+
+def guided_layers(channels, albedo_channels, guides) -> dict:
+    """``{view layer: indices of its Combined R, G, B in channels}`` for the layers that have a Combined pass,
+    the samples' albedo (named in ``albedo_channels``) and a guide (a key of ``guides``)."""
+    from ..passes import combined_channels, pass_groups
+
+    sampled = {group.partition(".")[0] for group in pass_groups(albedo_channels)}
+    layers = {}
+    for layer in guides:
+        if layer in sampled:
+            try:
+                layers[layer] = combined_channels(channels, layer)[:3]
+            except KeyError:
+                continue
+    return layers
+
+
+def guide_combined(recovered, pixels, channels, mask, albedo, albedo_channels, guides: dict, method: str = "ss",
+                   **options) -> list:
+    """Put the guided recovery of each view layer's Combined colour into ``recovered`` (``(H, W, C)``, channels
+    as ``channels``), where the layer has both the samples' albedo (``albedo``, named by ``albedo_channels``:
+    ``"<layer>.Denoising Albedo.R"``, ...) and a guide (``guides[layer]``, ``(H, W, 3)``). Returns the layers
+    guided."""
+    from ..passes import pass_groups
+
+    sample_albedo = {group.partition(".")[0]: index for group, index in pass_groups(albedo_channels).items()}
+    layers = guided_layers(channels, albedo_channels, guides)
+    for layer, colour in layers.items():
+        recovered[..., colour] = guided_recover(pixels[..., colour], mask, albedo[..., sample_albedo[layer][:3]],
+                                                guides[layer], method, **options)
+    return list(layers)

@@ -1,0 +1,139 @@
+"""Denoise, then recover: a lattice rendered by the grid back-end, denoised by Cycles at its resolution."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from blender_scenes import eevee_engine, emission_plane_scene  # noqa: E402
+from cvr import operators, solvers  # noqa: E402
+from cvr.operators import advice, demo_scene  # noqa: E402
+from cvr.solvers.io.sparse_file import read_sparse  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def volume_renders():
+    """The demo volume at 192x108: a 2-spp lattice plain and denoised, and a 128-spp reference."""
+    scene = demo_scene.build_demo_scene(width=192, height=108, samples=2)
+    plain = operators.render_sparse(scene, 0.25, distribution="grid")
+    denoised = operators.render_sparse(scene, 0.25, distribution="grid", denoise=True)
+    reference = operators.render_sparse(scene, 1.0, backend="mask", samples=128)
+    return scene, plain, denoised, solvers.combined_rgb(reference.pixels, reference.channels)
+
+
+def test_denoised_samples_are_closer_to_the_converged_frame(volume_renders):
+    _, plain, denoised, reference = volume_renders
+    assert denoised.backend == "grid" and np.array_equal(denoised.mask, plain.mask)
+    m = denoised.mask
+    rgb = lambda render: solvers.combined_rgb(render.pixels, render.channels)[m]  # noqa: E731
+    before = solvers.display_psnr(reference[m], rgb(plain))
+    after = solvers.display_psnr(reference[m], rgb(denoised))
+    print(f"lattice samples at 2 spp: {before:.2f} dB display as rendered, {after:.2f} dB denoised")
+    assert after > before + 1.5  # measured +3.0 against a 256-spp reference
+    recovered = solvers.recover_channels(denoised.pixels, denoised.channels, denoised.mask, "ss")
+    plain_recovered = solvers.recover_channels(plain.pixels, plain.channels, plain.mask, "ss")
+    recovered, plain_recovered = (solvers.display_psnr(reference, solvers.combined_rgb(out, denoised.channels))
+                                  for out in (recovered, plain_recovered))
+    print(f"recovered: {recovered:.2f} dB display from denoised samples, {plain_recovered:.2f} dB from plain ones")
+    # measured +0.8 dB: the noise-aware spline (the default) smooths the plain samples' noise itself
+    assert recovered > plain_recovered + 0.5
+
+
+def test_the_samples_as_rendered_are_kept_and_the_added_passes_are_not(volume_renders):
+    _, plain, denoised, _ = volume_renders
+    assert denoised.channels == plain.channels  # no Noisy Image, no Denoising guides among the user's passes
+    assert [c.rpartition(".")[0] for c in denoised.undenoised_channels] == ["ViewLayer.Noisy Image"] * 4
+    combined = solvers.combined_channels(plain.channels)
+    # the same samples: Cycles' undenoised Combined is the plain render's
+    assert np.abs(denoised.undenoised - plain.pixels[..., combined]).max() < 1e-4
+
+
+def test_the_sparse_file_keeps_the_undenoised_samples_apart(volume_renders, tmp_path):
+    scene, _, denoised, _ = volume_renders
+    settings = operators.sparse_settings(scene, denoised, method="ss", method_options={}, distribution="grid",
+                                         denoise=True)
+    read = read_sparse(operators.save_sparse(tmp_path / "f.sparse.exr", denoised, settings))
+    assert read.channels == denoised.channels and read.settings["denoise"] is True
+    assert np.array_equal(read.pixels, denoised.pixels) and np.array_equal(read.mask, denoised.mask)
+    assert read.undenoised_channels == denoised.undenoised_channels
+    assert np.array_equal(read.undenoised, denoised.undenoised)
+
+
+def test_a_union_of_shifted_lattices_is_denoised_lattice_by_lattice(volume_renders):
+    scene, _, _, reference = volume_renders
+    plain = operators.render_sparse(scene, 0.5, distribution="grid")
+    denoised = operators.render_sparse(scene, 0.5, distribution="grid", denoise=True)
+    assert denoised.backend == "grid"
+    assert np.array_equal(denoised.mask, solvers.make_mask(plain.shape, 0.5, "grid"))
+    m = denoised.mask
+    rgb = lambda render: solvers.combined_rgb(render.pixels, render.channels)[m]  # noqa: E731
+    before = solvers.display_psnr(reference[m], rgb(plain))
+    after = solvers.display_psnr(reference[m], rgb(denoised))
+    print(f"two shifted lattices at 2 spp: {before:.2f} dB display as rendered, {after:.2f} dB denoised")
+    assert after > before + 1.5
+    combined = solvers.combined_channels(plain.channels)
+    assert np.abs(denoised.undenoised - plain.pixels[..., combined]).max() < 1e-4  # the same samples
+
+
+def test_each_shifted_lattice_has_its_own_noise():
+    scene = demo_scene.build_demo_scene(width=192, height=108, samples=2)
+    renders = []
+    for seed in (0, 7):
+        scene.cycles.seed = seed
+        render = operators.render_sparse(scene, 0.5, distribution="grid")
+        renders.append(solvers.combined_rgb(render.pixels, render.channels))
+    noise = renders[0] - renders[1]  # the two renders' noise, per pixel
+    first, second = noise[0::2, 0::2].ravel(), noise[1::2, 1::2].ravel()  # the quincunx's two lattices
+    correlation = np.corrcoef(first, second)[0, 1]
+    print(f"noise correlation between the two lattices: {correlation:.3f}")
+    # measured 0.01 on the 960x540 volume; 0.93 (and 1.7 dB lost) when both took the scene's seed
+    assert abs(correlation) < 0.3
+
+
+def test_a_layer_storing_its_denoising_passes_keeps_them():
+    scene = demo_scene.build_demo_scene(width=32, height=18, samples=2)
+    scene.view_layers[0].cycles.denoising_store_passes = True
+    render = operators.render_sparse(scene, 0.25, distribution="grid", denoise=True)
+    names = {c.rpartition(".")[0] for c in render.channels}
+    assert {"ViewLayer.Noisy Image", "ViewLayer.Denoising Albedo", "ViewLayer.Denoising Normal"} <= names
+    assert render.undenoised_channels == []
+
+
+def test_denoising_needs_a_lattice_and_the_grid_back_end():
+    scene = demo_scene.build_demo_scene(width=32, height=18, samples=2)
+    with pytest.raises(operators.SparseRenderError, match="lattice"):
+        operators.render_sparse(scene, 0.25, distribution="lps", denoise=True)
+    with pytest.raises(operators.SparseRenderError, match="grid back-end"):
+        operators.render_sparse(scene, 0.25, distribution="grid", backend="camera", denoise=True)
+
+
+def test_auto_denoises_volumes_and_says_why_not_elsewhere():
+    scene = demo_scene.build_demo_scene(width=32, height=18, samples=2)
+    assert advice.is_volume_scene(scene)
+    assert advice.choose_denoise(scene, "auto", fraction=0.25) == (True, advice.ON_VOLUMES)
+    assert advice.choose_denoise(scene, "auto", fraction=0.5) == (True, advice.ON_VOLUMES)  # two lattices
+    assert advice.choose_denoise(scene, "auto", fraction=0.25, samples=256) == (True, advice.ON_VOLUMES)
+    more = advice.choose_denoise(scene, "auto", fraction=0.5, samples=advice.UNION_DENOISE_SAMPLES + 1)
+    assert more[0] is False and "2 shifted lattices at 33 samples" in more[1]
+    scene.cycles.samples = 64
+    assert advice.choose_denoise(scene, "auto", fraction=0.75)[0] is False  # the scene's samples count
+    assert advice.choose_denoise(scene, "on", fraction=0.75) == (True, "asked for")
+    scene.cycles.samples = 2
+    assert advice.choose_denoise(scene, "off", fraction=0.25) == (False, "off")
+    assert advice.choose_denoise(scene, "auto", fraction=0.3)[1].startswith("0.3 of the pixels is no union of lattices")
+    assert "random distribution was asked" in advice.choose_denoise(scene, "auto", fraction=0.25,
+                                                                     distribution="random")[1]
+    assert advice.choose_denoise(scene, "auto", fraction=0.25, backend="camera")[0] is False
+    scene.render.resolution_y = 27
+    assert "does not divide" in advice.choose_denoise(scene, "auto", fraction=0.25)[1]
+    scene.render.resolution_y = 18
+    scene.render.engine = eevee_engine()
+    assert "not Cycles" in advice.choose_denoise(scene, "auto", fraction=0.25)[1]
+
+    surfaces = emission_plane_scene(width=32, height=18)
+    assert not advice.is_volume_scene(surfaces)
+    assert advice.choose_denoise(surfaces, "auto", fraction=0.25) == (False, advice.ON_SURFACES)
+    with pytest.raises(ValueError, match="unknown denoise mode"):
+        advice.choose_denoise(surfaces, "maybe", fraction=0.25)

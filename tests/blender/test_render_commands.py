@@ -1,0 +1,91 @@
+"""`cvr render` on a real .blend file, run as the installed command."""
+
+import hashlib
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from blender_scenes import diffuse_checker_scene, save_moving_camera_blend  # noqa: E402
+from commands import cvr  # noqa: E402
+from cvr.solvers.io import image_io
+from cvr.solvers import masks  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def blend(tmp_path_factory):
+    return save_moving_camera_blend(tmp_path_factory.mktemp("blend") / "scene.blend")
+
+
+def digest(path):
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_render_exr_keeps_passes_and_leaves_the_blend_alone(blend, tmp_path):
+    before = (digest(blend), blend.stat().st_mtime_ns)
+    out = tmp_path / "frame_##.exr"
+    result = cvr("render", blend, "-o", out, "--fraction", 0.3, "--frames", "1-2", "--keep-sparse", tmp_path / "sp")
+    assert result.returncode == 0, result.stderr
+    assert "frame 1: rendered 360 of 40x30 pixels" in result.stdout and "camera back-end" in result.stdout
+    frames = [image_io.read_image(tmp_path / f"frame_{n:02d}.exr") for n in (1, 2)]
+    for pixels, names, _ in frames:
+        assert pixels.shape[:2] == (30, 40)
+        assert {"ViewLayer.Combined.R", "ViewLayer.Depth.Z"} <= set(names)
+        assert np.isfinite(pixels).all()
+    assert np.abs(frames[0][0][..., :3] - frames[1][0][..., :3]).mean() > 0.01  # the camera moved
+    sparse, names, _ = image_io.read_image(tmp_path / "sp" / "frame_01.sparse.exr")
+    mask = sparse[..., names.index("Mask.V")] > 0
+    assert np.array_equal(mask, masks.lps_mask((30, 40), 0.3))
+    assert (digest(blend), blend.stat().st_mtime_ns) == before
+
+
+def test_render_png_and_upscale(blend, tmp_path):
+    out = tmp_path / "up.png"
+    result = cvr("render", blend, "-o", out, "--scale", 2)
+    assert result.returncode == 0, result.stderr
+    assert "grid back-end" in result.stdout
+    pixels, _, _ = image_io.read_image(out)
+    assert pixels.shape[:2] == (60, 80)
+
+
+@pytest.mark.parametrize("args,message", [
+    (["missing.blend"], "no such file"),
+    (["{blend}", "--frames", "1-3"], "needs #"),
+    (["{blend}", "--frames", "3-1"], "before the first"),
+    (["{blend}", "--backend", "grid", "--distribution", "random"], "grid"),
+    (["{blend}", "--guides", "on", "--denoise", "off"], "--denoise on"),
+])
+def test_render_errors(blend, tmp_path, args, message):
+    args = [str(a).format(blend=blend) for a in args]
+    out = tmp_path / "out.exr"
+    result = cvr("render", *args, "-o", out)
+    assert result.returncode == 2
+    assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_render_a_surface_with_the_albedo_guide(tmp_path):
+    diffuse_checker_scene(width=48, height=28, samples=4)
+    blend = tmp_path / "checker.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
+    out = tmp_path / "frame.exr"
+    result = cvr("render", blend, "-o", out, "--denoise", "on", "--guides", "auto", "--guide-samples", 4)
+    assert result.returncode == 0, result.stderr
+    assert "albedo guide: on (surfaces on a denoised lattice" in result.stdout
+    assert "rendering the albedo guide (4 samples" in result.stdout and "guided by the albedo: ViewLayer" in result.stdout
+    frame, names, _ = image_io.read_image(out)
+    assert frame.shape[:2] == (28, 48)
+    # the farm path: the samples and the guide in a file, recovered elsewhere into the same frame
+    sparse = tmp_path / "frame.sparse.exr"
+    result = cvr("render", blend, "-o", sparse, "--denoise", "on", "--guide-samples", 4, "--sparse-only")
+    assert result.returncode == 0, result.stderr
+    recovered = tmp_path / "recovered.exr"
+    result = cvr("recover", sparse, "-o", recovered)
+    assert result.returncode == 0, result.stderr
+    again, again_names, _ = image_io.read_image(recovered)
+    combined = [names.index(f"ViewLayer.Combined.{c}") for c in "RGB"]
+    assert np.allclose(again[..., [again_names.index(names[i]) for i in combined]], frame[..., combined], atol=1e-4)
+    quiet = cvr("render", blend, "-o", tmp_path / "plain.exr", "--denoise", "off")
+    assert quiet.returncode == 0, quiet.stderr
+    assert "albedo guide" not in quiet.stdout  # nothing to say when it is neither asked for nor on

@@ -1,0 +1,178 @@
+"""The Flamenco job type on a real Flamenco 3.9 Manager and Worker (tests/flamenco_farm.py).
+
+Blender on the Worker is the bpy module behind Blender's command line
+(tests/bpy_blender.py): real Cycles sparse renders and real recoveries run.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+
+import numpy as np
+import pytest
+
+from flamenco_farm import Farm, FlamencoError, missing_binaries
+from commands import cvr
+from cvr.solvers.io import image_io
+
+pytestmark = pytest.mark.skipif(missing_binaries() is not None, reason=f"Flamenco: {missing_binaries()}")
+
+
+@pytest.fixture(scope="module")
+def farm(tmp_path_factory):
+    pytest.importorskip("bpy")
+    farm = Farm(tmp_path_factory.mktemp("farm"))
+    try:
+        yield farm.start()
+    finally:
+        farm.stop()
+
+
+def save_scene(path, broken_frame=None):
+    """The demo volume at 48x27, 2 samples; with ``broken_frame``, a timeline marker there binds an Empty."""
+    import bpy
+
+    from cvr.operators import demo_scene
+
+    scene = demo_scene.build_demo_scene(width=48, height=27, samples=2)
+    scene.frame_start, scene.frame_end = 1, 50
+    if broken_frame is not None:
+        camera = scene.camera
+        empty = bpy.data.objects.new("Not a camera", None)
+        scene.collection.objects.link(empty)
+        for frame, target in ((1, camera), (broken_frame, empty), (broken_frame + 1, camera)):
+            scene.timeline_markers.new(f"F_{frame}", frame=frame).camera = target
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    return path
+
+
+def settings(blend, out, frames, chunk, **extra):
+    return {"frames": frames, "chunk_size": chunk, "fraction": 0.30000001192092896, "distribution": "lps",
+            "method": "auto", "backend": "auto", "samples": 0,
+            "addon_module": "bl_ext.user_default.compressive_rendering", "render_output_root": str(out),
+            "add_path_components": 0, "render_output_path": str(out / "######"), "blendfile": str(blend), **extra}
+
+
+def frames_in(folder, suffix):
+    return sorted(int(p.name.split(".")[0]) for p in folder.glob(f"*{suffix}") if p.is_file())
+
+
+def test_job_type_refuses_bad_settings(farm, tmp_path):
+    good = settings(tmp_path / "scene.blend", tmp_path / "out", "1-3", 2)
+    farm.check(good)
+    for change, words in [({"addon_module": None}, 'setting "addon_module" is missing'),
+                          ({"method": None}, 'setting "method" is missing'),
+                          ({"fraction": 0}, 'setting "fraction" must be in (0, 1]'),
+                          ({"distribution": "spiral"}, 'setting "distribution" must be one of'),
+                          ({"backend": "cuda"}, 'setting "backend" must be one of'),
+                          ({"guides": "maybe"}, 'setting "guides" must be one of'),
+                          ({"guide_samples": 0}, 'setting "guide_samples" must be a whole number'),
+                          ({"chunk_size": 0}, 'setting "chunk_size"'),
+                          ({"addon_module": "bl_ext.x; import os"}, 'setting "addon_module" must be a Python module')]:
+        bad = {k: v for k, v in {**good, **change}.items() if v is not None}
+        with pytest.raises(FlamencoError, match=re.escape(words)):
+            farm.check(bad)
+
+
+def test_render_then_recover_on_the_farm_equals_a_local_render(farm, tmp_path):
+    blend = save_scene(farm.shared / "scene.blend")
+    out = farm.shared / "job-1-5"
+    start = time.monotonic()
+    job = farm.submit(settings(blend, out, "1-5", 2))
+    status = farm.wait(job)
+    seconds = time.monotonic() - start
+    tasks = farm.tasks(job)
+    assert status["status"] == "completed", [(t["name"], t["status"]) for t in tasks]
+    assert [t["name"] for t in tasks] == ["render-1,2", "recover-1,2", "render-3,4", "recover-3,4", "render-5",
+                                          "recover-5"]
+    print(f"Flamenco job 1-5 by 2: {len(tasks)} tasks in {seconds:.0f} s")
+    for task in tasks:
+        (command,) = task["commands"]
+        assert command["name"] == "blender-render" and command["parameters"]["exeArgs"] == "{blenderArgs}"
+        args = command["parameters"]["args"]
+        assert "--progress-lines" in args
+        if task["name"].startswith("render"):
+            assert args[args.index("--fraction") + 1] == "0.3"  # the float32 setting, in shortest form
+        else:
+            assert command["parameters"]["blendfile"] == ""
+        frames = 1 if task["name"].endswith("-5") else 2
+        assert task["steps_total"] == frames and task["steps_completed"] == frames, task
+    log = farm.task_log(tasks[1]["id"])
+    assert "Saved: '" in log and "preview" in log and "Time: " in log
+    assert frames_in(out / "sparse", ".sparse.exr") == frames_in(out, ".exr") == [1, 2, 3, 4, 5]
+    assert frames_in(out / "preview", ".png") == [1, 2, 3, 4, 5]
+
+    local = cvr("render", blend, "-o", tmp_path / "local_######.exr", "--frames", "1-5", "--fraction", 0.3)
+    assert local.returncode == 0, local.stderr
+    for n in range(1, 6):
+        farm_frame = image_io.read_image(out / f"{n:06d}.exr")[0]
+        assert np.abs(farm_frame - image_io.read_image(tmp_path / f"local_{n:06d}.exr")[0]).max() < 1e-5
+
+
+def test_a_failing_frame_fails_the_job_and_a_requeue_redoes_only_what_is_missing(farm):
+    blend = save_scene(farm.shared / "broken.blend", broken_frame=3)
+    out = farm.shared / "job-broken"
+    job = farm.submit(settings(blend, out, "1-4", 2))
+    assert farm.wait(job)["status"] == "failed"
+    tasks = {t["name"]: t for t in farm.tasks(job)}
+    assert tasks["render-3,4"]["status"] == "failed" and tasks["render-1,2"]["status"] == "completed"
+    log = farm.task_log(tasks["render-3,4"]["id"])
+    assert "frame 3: the scene camera 'Not a camera' (frame 3) is an object of type EMPTY" in log
+    assert frames_in(out, ".exr") == [1, 2]  # frames 1-2 are whole and recovered
+    for n in (1, 2):
+        image_io.read_image(out / f"{n:06d}.exr")
+    kept = {p: p.stat().st_mtime_ns for p in [*(out / "sparse").glob("*"), *out.glob("*.exr")]}
+
+    save_scene(blend)  # the cause removed: the same scene without the broken marker
+    farm.requeue(job, "camera marker fixed")
+    assert farm.wait(job, timeout=900)["status"] == "completed"
+    assert frames_in(out, ".exr") == [1, 2, 3, 4]
+    assert {p: p.stat().st_mtime_ns for p in kept} == kept  # frames 1-2 were not rendered or recovered again
+    logs = {t["name"]: farm.task_log(t["id"]) for t in farm.tasks(job)}
+    runs = {name: log.count("going to run") for name, log in logs.items()}
+    # the Manager requeued the failed task and what waited for it; the frames done were not touched
+    assert runs == {"render-1,2": 1, "recover-1,2": 1, "render-3,4": 2, "recover-3,4": 1}
+    assert "frame 3: rendered" in logs["render-3,4"].split("going to run")[-1]
+
+
+def test_a_sparse_frame_list_renders_exactly_those_frames(farm):
+    blend = save_scene(farm.shared / "list.blend")
+    out = farm.shared / "job-list"
+    job = farm.submit(settings(blend, out, "3, 5-10, 47", 4))
+    assert farm.wait(job)["status"] == "completed"
+    assert [t["name"] for t in farm.tasks(job)] == ["render-3,5-7", "recover-3,5-7", "render-8-10,47",
+                                                     "recover-8-10,47"]
+    wanted = [3, 5, 6, 7, 8, 9, 10, 47]
+    assert frames_in(out / "sparse", ".sparse.exr") == frames_in(out, ".exr") == wanted
+
+
+def test_settings_follow_the_scene_panel_as_flamencos_add_on_evaluates_them(farm):
+    """Flamenco's add-on evaluates a visible setting's ``eval`` only with evalInfo.showLinkButton."""
+    import bpy
+
+    from cvr.cvr_addon import properties
+
+    job_type = farm.call("GET", "/jobs/type/compressive-render")
+    by_key = {s["key"]: s for s in job_type["settings"]}
+    bpy.utils.register_class(properties.CompressiveSettings)
+    properties.register()
+    try:
+        scene = bpy.context.scene
+        scene.cvr.fraction, scene.cvr.distribution, scene.cvr.method, scene.cvr.backend = 0.4, "random", "tv", "grid"
+        scene.cvr.guides, scene.cvr.guide_samples = "off", 32
+        expected = {"fraction": 0.4, "distribution": "random", "method": "tv", "backend": "grid", "guides": "off",
+                    "guide_samples": 32}
+        for key, value in expected.items():
+            setting = by_key[key]
+            assert setting["evalInfo"]["showLinkButton"] is True, key
+            got = eval(setting["eval"], {"C": bpy.context})
+            assert got == pytest.approx(value) if key == "fraction" else got == value, (key, got)
+            if key not in ("fraction", "guide_samples"):  # every choice of the panel is one the job type accepts
+                panel = {i.identifier for i in properties.CompressiveSettings.bl_rna.properties[key].enum_items}
+                assert panel <= set(setting["choices"]), (key, panel)
+    finally:
+        properties.unregister()
+        bpy.utils.unregister_class(properties.CompressiveSettings)
+    # without the extension the defaults apply
+    assert eval(by_key["method"]["eval"], {"C": bpy.context}) == "auto"
