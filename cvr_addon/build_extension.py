@@ -21,7 +21,9 @@ from pathlib import Path
 
 SOURCE_ROOT = Path(__file__).resolve().parent.parent
 PACKAGE_DIRS = ("cvr_addon", "operators", "solvers")
-PACKAGE_FILES = ("__init__.py", "blender_manifest.toml", "README.md", "cvr_batch.py")
+PACKAGE_FILES = ("__init__.py", "blender_manifest.toml", "LICENSE", "cvr_batch.py")
+#: developer-only files inside PACKAGE_DIRS, left out of the zip
+DEVELOPER_ONLY = ("build_extension.py",)
 
 #: Blender platform -> pip platform tag (the oldest OS Blender 4.5 supports that the wheels allow)
 PLATFORMS = {
@@ -90,7 +92,7 @@ def manifest_with_wheels(text: str, platforms, wheels) -> str:
 
 
 def stage_sources(staging: Path) -> None:
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", *DEVELOPER_ONLY)
     for name in PACKAGE_DIRS:
         shutil.copytree(SOURCE_ROOT / name, staging / name, ignore=ignore)
     for name in PACKAGE_FILES:

@@ -47,14 +47,15 @@ def _spline_weight(text: str):
 #: command-line flags of the method options, and the option each one sets
 METHOD_FLAGS = {
     "lam": ("--lam", _spline_weight,
-            "SS, hybrid: weight of the BL2 spline energy, or 'auto' (SS's default: chosen from the samples' "
-            "noise by cross-validation; hybrid's default 1e-2)"),
-    "eps": ("--eps", float, "TV/CS: allowed RMS deviation from each rendered value (default 0)"),
+            "SS, hybrid, auto: weight of the BL2 spline energy, or 'auto' (SS's and auto's default: chosen "
+            "from the samples' noise by cross-validation; hybrid's default 1e-2)"),
+    "eps": ("--eps", float, "TV, CS-Wavelet: allowed RMS deviation from each rendered value (default 0)"),
     "tol": ("--tol", float, "stopping tolerance of the method's solver (see its docstring)"),
     "maxiter": ("--maxiter", int, "safety limit on the solver's iterations"),
     "norm": ("--tv-norm", str, "TV: isotropic (default) or anisotropic"),
     "blur": ("--blur", float, "CS-Wavelet: Fourier-domain blur std (default 20)"),
-    "workers": ("--threads", int, "SS: worker threads (default: CVR_THREADS or the CPU count)"),
+    "workers": ("--threads", int, "SS, triharmonic, hybrid, auto: worker threads (default: CVR_THREADS or the "
+                "CPU count)"),
 }
 
 
@@ -117,8 +118,8 @@ def _method_options(args) -> dict:
 class RecoveryProgress:
     """One line on ``stream`` with what a recovery runs and its steps, at most once per ``every`` seconds.
 
-    A single frame can take long (TV at 1920x1080 runs its 600 steps in half a
-    minute) and would otherwise print nothing until it is written. Nothing is
+    A single frame can take long (TV runs hundreds of steps on a large frame)
+    and would otherwise print nothing until it is written. Nothing is
     printed for a recovery shorter than ``every``.
     """
 
@@ -252,8 +253,11 @@ def command_demo(args) -> None:
 
 
 def command_build_extension(args) -> None:
-    from . import build_extension
-
+    try:
+        from . import build_extension
+    except ImportError:  # the installed extension leaves the zip builder out
+        raise CommandError("build-extension runs from a source checkout of Compressive Rendering, "
+                           "not from the installed extension") from None
     try:
         build_extension.build_extension(args.output, args.platform or None)
     except build_extension.BuildError as error:
@@ -311,14 +315,17 @@ def build_parser() -> argparse.ArgumentParser:
     sub.choices["render"].set_defaults(run=command_render)
     sub.choices["demo"].set_defaults(run=command_demo)
 
-    from .build_extension import PLATFORMS
+    try:
+        from .build_extension import PLATFORMS
+    except ImportError:  # the installed extension: the command explains itself when run
+        PLATFORMS = None
 
     build = sub.add_parser("build-extension", help="build the installable extension zips",
                            description="Download the wheels the add-on needs (scipy, scikit-image, PyWavelets and "
                            "their dependencies; never numpy) for every platform and Python of Blender 4.5+, and "
                            "build one zip per platform with Blender's blender_ext.py.")
     build.add_argument("-o", "--output", type=Path, default=Path("dist"), help="folder for the zips (default dist)")
-    build.add_argument("--platform", action="append", choices=list(PLATFORMS),
+    build.add_argument("--platform", action="append", choices=list(PLATFORMS) if PLATFORMS else None,
                        help="build for this platform only (repeatable; default: all)")
     build.set_defaults(run=command_build_extension)
     return parser
@@ -333,6 +340,9 @@ def main(argv=None) -> int:
             RuntimeError) as error:
         message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         print(f"cvr {args.command}: error: {message}", file=sys.stderr)
+        return 2
+    except MemoryError:  # the size checks refuse what cannot fit; this is what slipped past them
+        print(f"cvr {args.command}: error: out of memory (try a smaller frame, or fewer --jobs)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"cvr {args.command}: interrupted", file=sys.stderr)

@@ -6,6 +6,7 @@ import re
 from pathlib import Path
 
 from .. import solvers
+from ..solvers import memory
 from ..solvers.io import image_io
 
 
@@ -63,6 +64,18 @@ def _open_blend(path: Path | None):
     return bpy.context.scene
 
 
+def blend_relative(path) -> Path:
+    """``//...`` as Blender reads it, relative to the open .blend file's folder; other paths as given."""
+    import bpy
+
+    text = str(path)
+    if text.startswith("//"):
+        if not bpy.data.filepath:
+            raise RenderCommandError(f"{text}: // means the .blend file's folder, and this scene has no file")
+        return Path(bpy.path.abspath(text))
+    return Path(path)
+
+
 def _progress(text: str) -> None:
     print(f"  {text}", flush=True)
 
@@ -73,11 +86,29 @@ def blender_time(seconds: float) -> str:
     return f"Time: {int(minutes):02d}:{rest:05.2f} (Saving: 00:00.00)"
 
 
+def _check_frame_fits(scene, args, distribution: str) -> None:
+    """Refuse, before anything renders, an output frame (the scene's times ``--scale``) too large for memory."""
+    from ..operators import frame_shape
+
+    h, w = frame_shape(scene)
+    shape = (h * args.scale, w * args.scale)
+    try:
+        if args.sparse_only:  # the recovery runs elsewhere; here the mask and the sparse frame
+            memory.check_mask(shape, distribution)
+        else:  # the combined pass, RGBA, is the least a frame recovers
+            memory.check_recovery(shape, 4, args.method or "auto")
+    except memory.FrameTooLarge as error:
+        raise RenderCommandError(f"--scale {args.scale}: {error}") from None
+
+
 def command_render(args, method_options: dict) -> None:
     from .. import operators
     from ..operators.advice import choose_denoise, choose_guides
 
     scene = _open_blend(args.scene)
+    args.output = blend_relative(args.output)
+    if args.keep_sparse is not None:
+        args.keep_sparse = blend_relative(args.keep_sparse)
     frames = parse_frames(args.frames) or [scene.frame_current]
     if len(frames) > 1 and "#" not in str(args.output):
         raise RenderCommandError("-o needs # where the frame number goes when rendering several frames "
@@ -101,6 +132,7 @@ def command_render(args, method_options: dict) -> None:
     if denoise:  # the guide is a question only for denoised samples
         print(f"albedo guide: {'on' if guides else 'off'} ({why})", flush=True)
     args.distribution = distribution
+    _check_frame_fits(scene, args, distribution)
     for number in frames:
         path = solvers.io.image_io.frame_path(args.output, number)
         path.parent.mkdir(parents=True, exist_ok=True)  # as Blender does for its render output
@@ -210,8 +242,8 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
                         help="pixel distribution (default lps; grid where the samples are denoised)")
     render.add_argument("--denoise", choices=DENOISE_MODES, default="auto",
                         help="denoise the samples on lattices (grid, m/k^2 of the pixels) before recovering them: "
-                        "auto (default: on for volume scenes, where it wins at equal time; the reason is "
-                        "printed), on, off")
+                        "auto (default: on for volume scenes, where it reaches a denoised full render's quality "
+                        "in less time; the reason is printed), on, off")
     render.add_argument("--guides", choices=GUIDE_MODES, default="auto",
                         help="with denoised samples, render a full-resolution albedo guide (first hits only) and "
                         "recover the colour guided by it: auto (default: on for surfaces on a denoised lattice, "
@@ -220,8 +252,8 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
                         help=f"samples per pixel of the albedo guide (default {GUIDE_SAMPLES})")
     render.add_argument("--seed", type=int, default=0, help="random/poisson seed; LPS ordering offset")
     render.add_argument("--method", choices=methods, default="auto",
-                        help="recovery method (default auto: ss, hybrid or tv, chosen for the frame by "
-                        "cross-validation on its samples)")
+                        help="recovery method (default auto: ss, triharmonic, hybrid or tv, whichever best "
+                        "predicts held-out samples of the frame)")
     render.add_argument("--backend", choices=("auto", "camera", "grid", "mask"), default="auto",
                         help="auto (default), camera (OSL compact render), grid (low-resolution lattice), "
                         "mask (full render, no time saved)")

@@ -24,16 +24,21 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .memory import check_mask
+
 DISTRIBUTIONS = ("lps", "random", "poisson", "grid")
 
 
-def _check_shape(shape) -> tuple[int, int]:
+def _check_shape(shape, distribution: str | None = None) -> tuple[int, int]:
+    """``(h, w)`` of a valid shape; with ``distribution``, also refuse a mask too large for memory."""
     try:
         h, w = (int(v) for v in shape)
     except (TypeError, ValueError):
         raise ValueError(f"shape must be (height, width), got {shape!r}") from None
     if h < 1 or w < 1:
         raise ValueError(f"image size must be at least 1 x 1, got {w} x {h}")
+    if distribution is not None:
+        check_mask((h, w), distribution)
     return h, w
 
 
@@ -48,7 +53,7 @@ def pixel_count(shape, fraction: float) -> int:
 
 def random_mask(shape, fraction: float, *, seed: int = 0) -> np.ndarray:
     """Exactly ``pixel_count(shape, fraction)`` distinct pixels, uniformly at random."""
-    h, w = _check_shape(shape)
+    h, w = _check_shape(shape, "random")
     m = pixel_count(shape, fraction)
     rng = np.random.default_rng(seed)
     chosen = rng.choice(h * w, size=m, replace=False)
@@ -84,7 +89,7 @@ def lps_order(shape, *, offset: int = 0) -> np.ndarray:
     order : (H*W,) int64 array
         ``order[:M]`` are the pixels of the M-pixel mask, for every M.
     """
-    h, w = _check_shape(shape)
+    h, w = _check_shape(shape, "lps")
     g = narayana_numbers(max(h, w, 3))
     n = len(g) - 1
     size, a, b = g[n], g[n - 2], g[n - 1]
@@ -97,8 +102,27 @@ def lps_order(shape, *, offset: int = 0) -> np.ndarray:
 
 
 def lps_mask(shape, fraction: float | None = None, *, count: int | None = None, offset: int = 0) -> np.ndarray:
-    """The first M pixels of :func:`lps_order` (give ``fraction`` or ``count``)."""
-    h, w = _check_shape(shape)
+    """The first M pixels of :func:`lps_order` (give ``fraction`` or ``count``).
+
+    Parameters
+    ----------
+    shape : (int, int)
+        ``(H, W)`` of the frame.
+    fraction : float, optional
+        Share of the pixels, in (0, 1]: ``M = pixel_count(shape, fraction)``.
+    count : int, optional
+        ``M`` itself, in ``[1, H W]``.
+    offset : int, optional
+        Rotates the ordering's ranks (:func:`lps_order`).
+
+    Returns
+    -------
+    (H, W) bool array
+        Exactly ``M`` pixels True. The mask of a larger ``M`` (same ``offset``)
+        contains this one: a render can be refined without rendering a pixel
+        twice.
+    """
+    h, w = _check_shape(shape, "lps")
     if (fraction is None) == (count is None):
         raise ValueError("give exactly one of fraction and count")
     m = pixel_count(shape, fraction) if count is None else int(count)
@@ -125,7 +149,7 @@ def _maximal_poisson_set(shape, radius: float, rng: np.random.Generator) -> np.n
     and blocks the disk around the kept ones; rounds go on until no pixel is free.
     """
     from scipy import ndimage  # here, as cKDTree: solvers._numerics.filters says why
-    from scipy.spatial import cKDTree  # here: 0.03 s of every command's start-up otherwise
+    from scipy.spatial import cKDTree  # here: at the top it would add to every command's start-up
 
     h, w = shape
     reach = int(np.ceil(radius)) - 1
@@ -197,7 +221,7 @@ def poisson_mask(shape, fraction: float, *, seed: int = 0) -> np.ndarray:
     pixels are drawn as the Poisson-disk set, so the holes are spread evenly.
     Not progressive: masks of different fractions are unrelated.
     """
-    h, w = _check_shape(shape)
+    h, w = _check_shape(shape, "poisson")
     m = pixel_count(shape, fraction)
     rng = np.random.default_rng(seed)
     n = h * w
@@ -216,7 +240,7 @@ def grid_mask(shape, factor: int) -> np.ndarray:
     pixel up-left of the chosen pixels' centres); other sizes keep the lattice
     points that fall inside.
     """
-    h, w = _check_shape(shape)
+    h, w = _check_shape(shape, "grid")
     factor = int(factor)
     if factor < 1:
         raise ValueError(f"grid factor must be a positive integer, got {factor}")
@@ -285,7 +309,7 @@ def lattice_for_fraction(fraction: float, *, tolerance: float = 0.02) -> Lattice
 
 def lattice_mask(shape, factor: int, offsets) -> np.ndarray:
     """The pixels at ``offsets`` (``(row, column)`` in each ``factor x factor`` block) of every block."""
-    h, w = _check_shape(shape)
+    h, w = _check_shape(shape, "grid")
     mask = np.zeros((h, w), dtype=bool)
     for row, col in offsets:
         if not (0 <= row < factor and 0 <= col < factor):
@@ -295,7 +319,45 @@ def lattice_mask(shape, factor: int, offsets) -> np.ndarray:
 
 
 def make_mask(shape, fraction: float, distribution: str = "lps", *, seed: int = 0) -> np.ndarray:
-    """Dispatch on ``distribution`` (one of :data:`DISTRIBUTIONS`)."""
+    """The pixels to render: a boolean ``(H, W)`` mask of ``fraction`` of the frame, by ``distribution``.
+
+    Parameters
+    ----------
+    shape : (int, int)
+        ``(H, W)`` of the frame.
+    fraction : float
+        Share of the pixels rendered, in (0, 1].
+    distribution : {"lps", "random", "poisson", "grid"}, optional
+        One of :data:`DISTRIBUTIONS`: :func:`lps_mask` (default; progressive),
+        :func:`random_mask`, :func:`poisson_mask`, or a union of shifted
+        lattices (:func:`lattice_for_fraction`, :func:`grid_mask`,
+        :func:`lattice_mask`), which takes only fractions ``m / k^2``.
+    seed : int, optional
+        The random and Poisson draws' seed; the LPS ordering's offset.
+
+    Returns
+    -------
+    (H, W) bool array
+        True where a pixel is rendered: exactly :func:`pixel_count` pixels,
+        except for ``"grid"``, whose count the lattice fixes.
+
+    Raises
+    ------
+    ValueError
+        An unknown distribution, a fraction outside (0, 1], a grid fraction
+        that is no ``m / k^2``, a shape that is not ``(H, W)`` of at least
+        1 x 1, or a frame whose mask would not fit in the memory available
+        (:class:`solvers.memory.FrameTooLarge`).
+
+    Examples
+    --------
+    >>> from cvr import solvers
+    >>> mask = solvers.make_mask((48, 64), 0.25)
+    >>> mask.shape, int(mask.sum())
+    ((48, 64), 768)
+    >>> int(solvers.make_mask((48, 64), 0.5, "grid").sum())
+    1536
+    """
     if distribution == "lps":
         return lps_mask(shape, fraction, offset=seed)
     if distribution == "random":

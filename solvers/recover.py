@@ -17,6 +17,7 @@ from .methods.cs_gradient import cs_gradient_recover
 from .methods.cs_wavelet import cs_wavelet_recover
 from .methods.hybrid import hybrid_recover
 from .masks import grid_mask
+from .memory import check_fits, check_recovery
 from .perceptual import decode, encode
 from .methods.ss import ss_recover
 from .methods.triharmonic import triharmonic_recover
@@ -34,7 +35,25 @@ METHODS = {
 
 
 def method_options(method: str) -> dict:
-    """The keyword options of ``method`` and their defaults."""
+    """The keyword options of ``method`` and their defaults.
+
+    Parameters
+    ----------
+    method : str
+        One of ``METHODS``; anything else raises ``ValueError``.
+
+    Returns
+    -------
+    dict
+        ``{option: default}`` of the options :func:`recover` accepts for
+        ``method`` (the solver's callback, start image and report left out).
+
+    Examples
+    --------
+    >>> from cvr import solvers
+    >>> solvers.method_options("tv")["norm"]
+    'isotropic'
+    """
     function = _method(method)
     return {
         name: p.default
@@ -62,8 +81,30 @@ def recover(values, mask, method: str = "auto", *, channel_axis: int | None = -1
     mask : (H, W) array
         Nonzero where the pixel was rendered.
     method : {"auto", "ss", "triharmonic", "hybrid", "tv", "cs-wavelet", "cs-gradient"}, optional
-        The recovery method (see each module for the model it solves; "auto"
-        chooses among SS, hybrid and TV by cross-validation on the samples).
+        The recovery method, one of ``METHODS`` (each module of
+        :mod:`solvers.methods` states the model it solves):
+
+        - ``"auto"`` (default): the candidate that best predicts held-out
+          samples of this frame, recovered from its other samples; SS and
+          the triharmonic first, then the hybrid, then TV, each kept only if
+          clearly better (:mod:`solvers.methods.auto`).
+        - ``"ss"``: the variational spline of Sec. 3.3, its weight chosen from
+          the samples' noise by generalised cross-validation, fireflies
+          down-weighted (:mod:`solvers.methods.ss`).
+        - ``"triharmonic"``: the interpolant of least third-order energy
+          ``||grad Laplace x||^2`` through every sample
+          (:mod:`solvers.methods.triharmonic`).
+        - ``"hybrid"``: the spline where it fits the samples, a total-variation
+          fill where it cannot, near edges (:mod:`solvers.methods.hybrid`).
+        - ``"tv"``: ``min ||x||_TV`` subject to the samples within ``eps``
+          (Sec. 3.2), by primal-dual steps (:mod:`solvers.methods.tv`).
+        - ``"cs-wavelet"``: Sen and Darabi's l1 recovery in a blurred wavelet
+          basis (Sec. 3.1.2), a baseline of the paper; needs PyWavelets
+          (:mod:`solvers.methods.cs_wavelet`).
+        - ``"cs-gradient"``: l1 recovery of the gradient in the Fourier domain,
+          then a Poisson solve (Sec. 3.1.3), a baseline of the paper; reads
+          only pairs of adjacent rendered pixels
+          (:mod:`solvers.methods.cs_gradient`).
     channel_axis : int or None, optional
         Axis of ``values`` holding the channels (RGB, RGBA, any number of
         passes); None for a single-channel ``(H, W)`` image. Ignored for 2-D
@@ -81,7 +122,51 @@ def recover(values, mask, method: str = "auto", *, channel_axis: int | None = -1
     ndarray
         The recovered image, same shape as ``values``; float32, or float64 for
         float64 input. Rendered pixels keep their values within the method's
-        tolerance (exactly for TV/CS with ``eps=0``).
+        tolerance: exactly (up to the rounding of the perceptual round trip)
+        for the triharmonic, TV and CS with ``eps=0``, and for ``auto`` on
+        noise-free samples; SS and the hybrid approximate them. An image whose
+        rendered pixels are constant in every channel comes back as that
+        constant.
+
+    Raises
+    ------
+    ValueError
+        An unknown method or option, a mask that is not 2-D or not the
+        image's size, or no rendered pixel. Rendered pixels holding NaN or
+        Inf are treated as not rendered, with a ``RuntimeWarning``.
+    TypeError
+        ``values`` that are not numeric.
+
+    Notes
+    -----
+    The model: ``y = S x``, ``x`` the full frame, ``S`` the sampling of the
+    rendered pixels and ``y`` their values; each method estimates ``x`` from
+    ``(S, y)`` [1]_. Colour is recovered in the domain of
+    :mod:`solvers.perceptual` unless ``perceptual`` is False; every channel of
+    ``values`` is recovered with the same method (:func:`solvers.recover_channels`
+    treats the passes of a render each as they need).
+
+    References
+    ----------
+    .. [1] X. Liu and U. R. Alim, "Compressive Volume Rendering", Computer
+       Graphics Forum 34(3) (EuroVis 2015).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from cvr import solvers
+    >>> image = solvers.synthetic.volume_image((48, 64))
+    >>> mask = solvers.make_mask(image.shape[:2], 0.25)
+    >>> recovered = solvers.recover(np.where(mask[..., None], image, np.nan), mask)
+    >>> recovered.shape, bool(solvers.psnr(image, recovered) > 35)
+    ((48, 64, 3), True)
+
+    A single data channel, its rendered pixels kept exactly:
+
+    >>> depth = image[..., 0]
+    >>> filled = solvers.recover(depth, mask, "tv", perceptual=False)
+    >>> bool(np.array_equal(filled[mask], depth[mask]))
+    True
     """
     function = _method(method)
     allowed = method_options(method)
@@ -111,9 +196,10 @@ def recover(values, mask, method: str = "auto", *, channel_axis: int | None = -1
     if stack.shape[1:] != mask.shape:
         raise ValueError(f"image is {stack.shape[2]} x {stack.shape[1]} but the mask is "
                          f"{mask.shape[1]} x {mask.shape[0]}")
+    check_recovery(mask.shape, stack.shape[0], method)
 
-    # the rendered pixels, each channel's contiguous: the checks below then take 1 ms at 1080p RGB, where
-    # on the whole frame's strided (H, W, C) view they took 90 ms
+    # the rendered pixels, each channel's contiguous: the checks below then read M values a channel in
+    # order, not the whole frame's strided (H, W, C) view
     rendered = np.ascontiguousarray(stack[:, mask])
     finite = np.isfinite(rendered).all(axis=0)
     if not finite.all():
@@ -145,8 +231,23 @@ def recover(values, mask, method: str = "auto", *, channel_axis: int | None = -1
 def place_on_lattice(image, factor: int, *, channel_axis: int | None = -1):
     """Put a low-resolution frame on the lattice of one ``factor`` times larger.
 
-    Returns ``(values, mask)`` at the high resolution, the layout of
-    :func:`solvers.masks.grid_mask`.
+    Parameters
+    ----------
+    image : (h, w) or array with one channel axis
+        The low-resolution frame.
+    factor : int
+        The upscaling factor, at least 1.
+    channel_axis : int or None, optional
+        As for :func:`recover`.
+
+    Returns
+    -------
+    values : float32 array
+        The frame at ``(factor h, factor w)``, channels where ``image`` has
+        them; zero off the lattice.
+    mask : (factor h, factor w) bool array
+        The lattice, :func:`solvers.masks.grid_mask` of ``factor``: one pixel
+        per ``factor x factor`` block.
     """
     factor = int(factor)
     if factor < 1:
@@ -161,6 +262,7 @@ def place_on_lattice(image, factor: int, *, channel_axis: int | None = -1):
     else:
         raise ValueError(f"image must be (H, W) or have one channel axis, got shape {image.shape}")
     channels, h, w = stack.shape
+    check_fits((h * factor, w * factor), 4 * channels + 1, f"a {factor}x upscale of {w}x{h}")
     high = np.zeros((channels, h * factor, w * factor), dtype=np.float32)
     mask = grid_mask((h * factor, w * factor), factor)
     high[:, mask] = stack.reshape(channels, -1)
@@ -174,6 +276,40 @@ def upscale(image, factor: int, method: str = "auto", *, channel_axis: int | Non
     The low-resolution pixels are placed on the lattice of the high-resolution
     grid (:func:`solvers.masks.grid_mask`, so ``factor = 2`` leaves 75% of the
     pixels missing) and the rest are recovered with ``method``.
+
+    Parameters
+    ----------
+    image : (h, w) or array with one channel axis
+        The full low-resolution frame (scene-linear colour unless
+        ``perceptual=False`` is passed on).
+    factor : int
+        The upscaling factor, at least 1.
+    method : str, optional
+        One of ``METHODS`` (see :func:`recover`).
+    channel_axis : int or None, optional
+        As for :func:`recover`.
+    **options
+        Passed to :func:`recover` (``perceptual`` and the method's options).
+
+    Returns
+    -------
+    ndarray
+        The frame at ``factor`` times the size, the layout and dtype of
+        :func:`recover`'s result.
+
+    Examples
+    --------
+    >>> from cvr import solvers
+    >>> low = solvers.synthetic.volume_image((24, 32))
+    >>> solvers.upscale(low, 2).shape
+    (48, 64, 3)
     """
+    image = np.asarray(image)
+    if image.ndim == 3 and channel_axis is not None and int(factor) >= 1:  # before the lattice is allocated
+        axis = channel_axis % 3
+        h, w = (n for i, n in enumerate(image.shape) if i != axis)
+        check_recovery((h * int(factor), w * int(factor)), image.shape[axis], method)
+    elif image.ndim == 2 and int(factor) >= 1:
+        check_recovery((image.shape[0] * int(factor), image.shape[1] * int(factor)), 1, method)
     values, mask = place_on_lattice(image, factor, channel_axis=channel_axis)
     return recover(values, mask, method, channel_axis=channel_axis, **options)

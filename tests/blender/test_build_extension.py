@@ -7,6 +7,7 @@ folder is checked to be untouched.
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -39,10 +40,52 @@ def extension_zip(tmp_path_factory):
     return zips[0]
 
 
+def blender_ext(*args):
+    """Blender's own extension tool, from this Blender line's bpy wheel."""
+    return subprocess.run([sys.executable, str(build_extension.blender_ext_script()), *map(str, args)],
+                          capture_output=True, text=True, timeout=300)
+
+
 def test_manifest_passes_blender_validation():
-    result = subprocess.run([sys.executable, str(build_extension.blender_ext_script()), "validate",
-                             str(build_extension.SOURCE_ROOT)], capture_output=True, text=True)
-    assert result.returncode == 0 and "Success" in result.stdout, result.stdout + result.stderr
+    result = blender_ext("validate", build_extension.SOURCE_ROOT)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "Success" in result.stdout, result.stdout + result.stderr
+
+
+def test_built_zip_passes_blender_validation(extension_zip):
+    result = blender_ext("validate", extension_zip)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "Success" in result.stdout, result.stdout + result.stderr
+
+
+def test_blenders_own_build_in_a_working_tree_packs_only_the_add_on(tmp_path):
+    """``blender_ext.py build`` on the source folder as a developer has it: the manifest's exclusions keep
+    Blender's defaults (dot-folders, caches, zips, .blend backups) and leave the developer's files out."""
+    source = tmp_path / "compressive_rendering"
+    root = build_extension.SOURCE_ROOT
+    for name in (*build_extension.PACKAGE_DIRS, "tests", "benchmarks", "docs"):
+        shutil.copytree(root / name, source / name, ignore=shutil.ignore_patterns("__pycache__"))
+    for name in ("__init__.py", "blender_manifest.toml", "LICENSE", "cvr_batch.py", "README.md", "Makefile",
+                 "pyproject.toml"):
+        shutil.copy2(root / name, source / name)
+    junk = [".pytest_cache/v/cache/lastfailed", ".venv/bin/python", ".git/HEAD", "solvers/__pycache__/ss.pyc",
+            "old-build.zip", "scene.blend1", "build/wheels/x.whl", "dist/y.zip"]
+    for name in junk:
+        (source / name).parent.mkdir(parents=True, exist_ok=True)
+        (source / name).write_text("junk")
+    out = tmp_path / "out"
+    out.mkdir()
+    result = blender_ext("build", "--source-dir", source, "--output-dir", out)
+    assert result.returncode == 0, result.stdout + result.stderr
+    (built,) = out.glob("*.zip")
+    with zipfile.ZipFile(built) as archive:
+        names = set(archive.namelist())
+    for name in ("LICENSE", "__init__.py", "cvr_batch.py", "solvers/methods/ss.py", "operators/render/sparse.py",
+                 "operators/render/sparse_camera.osl", "cvr_addon/ui.py"):
+        assert name in names
+    for name in ("README.md", "Makefile", "pyproject.toml", "cvr_addon/build_extension.py", *junk):
+        assert name not in names
+    assert not [n for n in names if n.startswith(("tests/", "benchmarks/", "docs/", ".", "build/", "dist/"))]
 
 
 def test_zip_holds_the_add_on_and_its_wheels_but_not_numpy(extension_zip):
@@ -58,8 +101,16 @@ def test_zip_holds_the_add_on_and_its_wheels_but_not_numpy(extension_zip):
                 package, python)
     assert not any(w.lower().startswith("numpy") for w in wheels)
     assert all(f"wheels/{w}" in names for w in wheels)
-    assert "solvers/ss.py" in names and "operators/sparse_camera.osl" in names and "cvr_addon/ui.py" in names
-    assert not any(n.startswith(("tests/", ".venv/", "benchmarks/", "build/")) for n in names)
+    for name in ("LICENSE", "solvers/methods/ss.py", "operators/render/sparse_camera.osl", "cvr_addon/ui.py",
+                 "cvr_addon/cli.py", "cvr_batch.py"):
+        assert name in names
+    for name in ("README.md", "cvr_addon/build_extension.py"):  # developer-only, or long docs
+        assert name not in names
+    assert not any(n.startswith(("tests/", ".venv/", "benchmarks/", "build/", "docs/")) for n in names)
+    assert manifest["website"].startswith("https://")
+    assert manifest["license"] == ["SPDX:GPL-3.0-or-later"]
+    with zipfile.ZipFile(extension_zip) as archive:
+        assert archive.read("LICENSE").decode().lstrip().startswith("GNU GENERAL PUBLIC LICENSE")
 
 
 #: the add-on's own dependencies (and theirs), which Blender does not ship: the extension's wheels bring them
