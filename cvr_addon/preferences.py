@@ -22,8 +22,8 @@ class CompressivePreferences(bpy.types.AddonPreferences):
         description="The Blender that renders in the background (empty: this Blender)")
     live_preview: BoolProperty(
         name="Live Preview", default=True,
-        description="A still renders in stages (1%, 4%, then the rest of its pixels) and shows a recovery "
-        "after each; costs a second or two of extra render set-up")
+        description="A still renders in stages (a few percent of its pixels, then the rest) and shows a "
+        "recovery after each; each stage adds a render's set-up time")
 
     threads: IntProperty(
         name="Recovery Threads", default=0, min=0, max=256,

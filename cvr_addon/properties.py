@@ -17,20 +17,21 @@ DISTRIBUTION_ITEMS = [
     ("grid", "Grid", "Regular lattices: m pixels of every k x k block (fraction m/k^2: 1/4, 1/2, 3/4, 1/9, ...)"),
 ]
 METHOD_ITEMS = [
-    ("auto", "Automatic", "Spline, Triharmonic, Spline + TV or TV, whichever predicts held-out samples best: "
-     "the spline on volumes (under a second more per HD frame), TV on hard edges (TV's 10-40 s per HD frame)"),
-    ("ss", "Spline (SS)", "Variational spline: best on smooth images such as volumes, and fast"),
+    ("auto", "Automatic", "Spline, Triharmonic, Spline + TV or TV, whichever best predicts rendered pixels held "
+     "out of the frame's own recovery; the slower methods are tried only when the faster ones fall short"),
+    ("ss", "Spline (SS)", "Variational spline: best on smooth images such as volumes, and the fastest"),
     ("triharmonic", "Triharmonic", "Third-order smooth interpolation through every sample: best on noise-free "
      "(converged) samples of smooth shading; keeps the noise of noisy ones"),
-    ("hybrid", "Spline + TV", "The spline where the image is smooth, a total-variation fill at edges: best on "
-     "surfaces and path-traced light, a few seconds per HD frame"),
-    ("tv", "Total Variation (TV)", "Keeps hard edges; slower, staircases smooth gradients"),
+    ("hybrid", "Spline + TV", "The spline where the image is smooth, a total-variation fill at edges: suits "
+     "surfaces and path-traced light; slower than the spline"),
+    ("tv", "Total Variation (TV)", "Keeps hard edges, but staircases smooth gradients; the slowest of the "
+     "automatic choices"),
     ("cs-wavelet", "CS-Wavelet", "Compressive sensing baseline (blurred wavelets)"),
     ("cs-gradient", "CS-Gradient", "Compressive sensing baseline (gradient domain)"),
 ]
 DENOISE_ITEMS = [
-    ("auto", "Automatic", "On for volume scenes (measured: a denoised full render's quality in less time), off "
-     "for surfaces; the panel says why"),
+    ("auto", "Automatic", "On for volume scenes, where it reaches a denoised full render's quality in less time; "
+     "off for surfaces. The panel says why"),
     ("on", "On", "Render lattices (grid: 1/4, 1/2, 3/4, 1/9, ... of the pixels), denoise each at its resolution, then recover"),
     ("off", "Off", "Recover the samples as rendered"),
 ]
@@ -80,14 +81,14 @@ class CompressiveSettings(bpy.types.PropertyGroup):
     guides: EnumProperty(
         name="Albedo Guide", items=GUIDE_ITEMS, default="auto",
         description="With denoised samples: render the surfaces' albedo at every pixel and recover the colour as "
-        "that albedo times the recovered shading (measured +11.6 dB on a diffuse texture)")
+        "that albedo times the recovered shading; brings back surface texture")
     guide_samples: IntProperty(
         name="Guide Samples", default=GUIDE_SAMPLES, min=1, max=4096,
         description="Samples per pixel of the albedo guide (first hits only; an aliased guide costs detail)")
     adaptive: FloatProperty(
         name="Adaptive Share", default=0.0, min=0.0, max=0.9, subtype="FACTOR",
-        description="Share of the pixels placed by a second render where a first recovery is least certain "
-        "(measured at 0.4: +0.4 to +7.8 dB on surfaces for the same pixel count; 0: one render)")
+        description="Share of the pixels placed by a second render where the first recovery is least certain "
+        "(0: a single render); helps most on surfaces with sharp edges")
     upscale: IntProperty(
         name="Upscale", default=1, min=1, max=8,
         description="Output at this many times the scene's resolution")

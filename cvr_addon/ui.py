@@ -128,7 +128,7 @@ class RENDER_PT_compressive_recovery(CompressivePanel, bpy.types.Panel):
             layout.prop(settings, "tolerance")
         layout.prop(settings, "perceptual")
         if settings.method in ("cs-wavelet", "cs-gradient"):
-            layout.label(text="Slow at full HD: minutes per frame", icon="TIME")
+            layout.label(text="A paper baseline: far slower than the other methods", icon="TIME")
 
 
 class RENDER_PT_compressive_output(CompressivePanel, bpy.types.Panel):

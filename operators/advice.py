@@ -3,15 +3,16 @@
 Cycles frames are limited by Monte-Carlo noise, not by missing pixels. A 2x2
 lattice (25% of the pixels) rendered by the grid back-end is a proper
 half-resolution image, which OpenImageDenoise denoises at that resolution with
-its own albedo and normal passes before SS restores the full frame: on the
-smooth volume (benchmarks/equal_time.py, docs/evaluation.md) that reaches the
-quality of a full frame at a quarter of the samples + OIDN in less time. On
+its own albedo and normal passes before SS restores the full frame. A smooth
+volume loses little to the half resolution, so that reaches the quality of a
+denoised full render in less time (docs/evaluation/equal_time.md). On
 surfaces the half-resolution step loses edges and texture that a full-resolution
 denoised render keeps, so there ``auto`` leaves the samples as rendered and the
 reason says what to do instead. Unions of shifted lattices (1/2, 3/4, 2/9, ... of
 the pixels) are denoised lattice by lattice on volumes up to
-:data:`UNION_DENOISE_SAMPLES` samples, above which they were measured better as
-rendered (docs/evaluation.md, *Unions of shifted lattices*).
+:data:`UNION_DENOISE_SAMPLES` samples: with more samples the lattices carry
+little noise, and denoising each apart costs more detail than the noise it
+removes (docs/benchmarks/lattices.md).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from .render.sparse import frame_shape
 DENOISE_MODES = ("auto", "on", "off")
 
 ON_VOLUMES = ("a volume scene: its samples render on a lattice, are denoised there and then recovered "
-              "(measured on volumes: a denoised full render's quality in less time)")
+              "(on volumes: a denoised full render's quality in less time)")
 ON_SURFACES = ("surfaces: denoising a half-resolution lattice loses their edges and texture; for the best frame "
                "in the time, a full render with fewer samples and Cycles' denoiser is better on such scenes")
 
@@ -54,8 +55,8 @@ def is_volume_scene(scene) -> bool:
 
 
 #: samples per pixel up to which two or more shifted lattices gain from denoising, each at its resolution
-#: (benchmarks/lattices.py, the 960x540 volume at 50%: +2.3 dB display over LPS as rendered at 8 spp, +0.3 at
-#: 32, -0.6 at 128, where the lattices as rendered are 0.6 dB ahead of their denoised selves)
+#: (above it their own noise is low enough that recovering them as rendered does better;
+#: docs/benchmarks/lattices.md)
 UNION_DENOISE_SAMPLES = 32
 
 
@@ -98,15 +99,14 @@ def choose_denoise(scene, mode: str, *, fraction: float, backend: str = "auto", 
     samples = scene.cycles.samples if samples is None else samples
     if len(lattice.offsets) > 1 and samples > UNION_DENOISE_SAMPLES:
         return False, (f"{len(lattice.offsets)} shifted lattices at {samples} samples: above "
-                       f"{UNION_DENOISE_SAMPLES} samples such lattices were measured no better denoised than as "
-                       "rendered; 1/4 of the pixels (one lattice) denoises at any sample count")
+                       f"{UNION_DENOISE_SAMPLES} samples such lattices recover better as rendered than "
+                       "denoised; 1/4 of the pixels (one lattice) denoises at any sample count")
     return True, ON_VOLUMES
 
 
 GUIDE_MODES = ("auto", "on", "off")
 GUIDES_ON_SURFACES = ("surfaces on a denoised lattice: a full-resolution albedo guide puts their texture back "
-                      "(measured +11.6 dB display PSNR on a diffuse texture, +2.0 on hard edges; still 2.5-10 dB "
-                      "behind a denoised full render at equal time)")
+                      "(most on diffuse textures; a denoised full render still does better at equal time)")
 
 
 def _emits(material) -> bool:
@@ -152,5 +152,5 @@ def choose_guides(scene, mode: str, *, denoise: bool) -> tuple[bool, str]:
     emitter = emitting_material(scene)
     if emitter is not None:
         return False, (f"material {emitter!r} emits light: Cycles writes emission as albedo, which the guide "
-                       "would multiply into the light (measured: -10 dB linear PSNR at a path-traced room's lamp)")
+                       "would multiply into the light")
     return True, GUIDES_ON_SURFACES

@@ -39,7 +39,32 @@ def display_psnr(reference, candidate, *, gamma: float = 2.2) -> float:
 
 
 def psnr(reference, candidate, *, data_range: float = 1.0) -> float:
-    """Peak signal-to-noise ratio in dB, ``10 log10(data_range^2 / MSE)``."""
+    """Peak signal-to-noise ratio in dB, ``10 log10(data_range^2 / MSE)``.
+
+    Parameters
+    ----------
+    reference, candidate : array_like
+        Images of one shape (any number of channels), compared as float64.
+    data_range : float, optional
+        The peak value (1 for display-referred values).
+
+    Returns
+    -------
+    float
+        The PSNR in dB over every value; ``inf`` for identical images.
+
+    Raises
+    ------
+    ValueError
+        The images differ in shape.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from cvr import solvers
+    >>> solvers.psnr(np.zeros((4, 4)), np.full((4, 4), 0.1))
+    20.0
+    """
     reference, candidate = _pair(reference, candidate)
     mse = float(np.mean((reference - candidate) ** 2))
     if mse == 0:

@@ -14,8 +14,9 @@ casting) did not. Two estimates, both from the samples alone:
   same spline system. Noisy samples get a larger weight (the spline smooths).
   Of the weights whose GCV is within ``tolerance`` of the minimum, the smallest
   is taken: GCV is flat near its minimum and a spline that smooths too much
-  blurs detail. Every candidate is tried: GCV's curve is not unimodal here
-  (stopping where it first rises kept 1e-2 for strongly noisy samples). GCV
+  blurs detail. Every candidate is tried: GCV's curve is not unimodal here,
+  so stopping where it first rises can keep the smallest weight for strongly
+  noisy samples. GCV
   is known to over-smooth noise-free data (there the spline's own misfit is
   all it sees): where its noise estimate ``sigma^2 = ||(I - A) y||^2 / (n - tr A)``
   is below ``noise_floor`` (a quarter of an 8-bit display step), or there are
@@ -27,13 +28,17 @@ casting) did not. Two estimates, both from the samples alone:
   rendered pixels of its 5x5 neighbourhood. Detail keeps its weight where the
   neighbourhood itself varies (a large range: texture, or noise as strong as
   the sample's); one bright sample on a smooth background loses it, instead of
-  becoming a 5x5 blob of the spline.
+  becoming a 5x5 blob of the spline. A firefly's energy is real light, so
+  down-weighting it trades some linear-light accuracy for a cleaner picture.
 
-Measured (README, Benchmark; display PSNR, 25% LPS of 32-spp Cycles renders
-against converged references): the 960x540 smooth volume 53.83 -> 56.28 dB
-(the weight chosen: 0.3), the path-traced room +2.1 to +2.5 dB (+1.2 of it the
-firefly weights; -1.85 dB in linear PSNR: a firefly's energy is real), hard
-edges -0.26 dB, the fine texture unchanged; on converged samples 0 to -0.42 dB.
+Their effect on noisy and on converged Cycles renders: ``benchmarks/recovery.py``
+(docs/benchmarks/recovery.md).
+
+References: P. Craven and G. Wahba, "Smoothing noisy data with spline
+functions", Numerische Mathematik 31, 1979; M. F. Hutchinson, "A stochastic
+estimator of the trace of the influence matrix for Laplacian smoothing
+splines", Communications in Statistics - Simulation and Computation 18(3),
+1989.
 """
 
 from __future__ import annotations
@@ -58,12 +63,11 @@ def _tiles(*images: np.ndarray, pixels: int = _GCV_PIXELS, tile: int = _TILE) ->
     """The same mosaic of tiles spread over the frame of each ``(H, W)`` image: the images if they are small.
 
     The seams between tiles are misfit the spline cannot follow, which GCV
-    reads as noise: on the converged 1080p Cycles volume (25% LPS, display
-    values) the noise estimate was 0.016 on the mosaic against 0.0004-0.0007
-    on single 384-px windows, and it took 0.1 where tiles fitted apart (their
-    residuals and traces summed) took 1e-2. Kept: there the smoothing scored
-    better against the 128-spp render (SS 58.27 against 57.90 dB), and with
-    1e-2 ``auto`` went on to score the hybrid and TV (9.1 s instead of 3.2 s).
+    reads as noise, so on a large frame the mosaic's estimate leans towards
+    more smoothing than tiles fitted apart would choose. That is kept
+    deliberately: on large smooth frames, whose converged renders still carry
+    some noise, that smoothing does no harm, and with it ``auto`` settles on
+    the spline without scoring the costlier candidates.
     """
     h, w = images[0].shape
     if h * w <= pixels or h < tile or w < tile:
@@ -109,6 +113,14 @@ def gcv_lambda(values: np.ndarray, mask: np.ndarray, *, candidates=LAMBDA_CANDID
     float
         One of ``candidates``; the first where there are fewer than
         ``MIN_SAMPLES`` samples (too few to tell noise from detail).
+
+    Notes
+    -----
+    Minimises ``GCV(lambda) = n ||(I - A) y||^2 / (n - tr A)^2`` over
+    ``candidates`` on the samples' brightness (Craven and Wahba 1979), ``tr A``
+    by one Rademacher probe (Hutchinson 1989); frames above ``_GCV_PIXELS``
+    pixels are scored on a mosaic of tiles. The module docstring gives the
+    rules for ties and for noise-free samples.
     """
     from .methods.ss import ss_recover
 
@@ -175,7 +187,7 @@ def firefly_weights(values: np.ndarray, mask: np.ndarray, *, threshold: float = 
     """
     brightness = np.asarray(values, dtype=np.float32).mean(axis=0)
     mask = np.asarray(mask, dtype=bool)
-    # local (the square around each pixel): row slabs in threads, the same bits (1080p: 0.08 -> 0.04 s)
+    # local (the square around each pixel): row slabs in threads, the same bits as one pass
     return map_row_slabs(lambda b, m: _firefly_weights(b, m, threshold, floor, radius), (brightness, mask),
                          halo=radius, workers=workers)
 
@@ -197,7 +209,7 @@ def ring_maximum(a: np.ndarray, radius: int) -> np.ndarray:
     The square without its centre is the rows above and below (a row maximum,
     then shifted rows) and the centre row's pixels left and right (shifted
     columns): a few passes where a 2-D footprint filter takes 25 reads a pixel
-    (exactly ``ndimage.maximum_filter`` with that footprint: 0.10 -> 0.04 s at 1080p).
+    (exactly ``ndimage.maximum_filter`` with that footprint, in fewer passes).
     """
     height, width = a.shape
     rows = sliding_maximum(a, radius, axis=-1)

@@ -50,26 +50,53 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
                      **options) -> np.ndarray:
     """``(H, W, C)`` recovered frame of every channel of ``pixels`` (rendered where ``mask``).
 
-    Colour channels (:func:`is_colour`) are recovered in the perceptual domain
-    unless ``perceptual`` is False; alpha and data passes never are. The
-    noise-aware spline weight (SS's ``lam="auto"``) is used for colour only,
-    and not at all for ``denoised`` samples (the denoise mode's): the others
-    interpolate unless ``lam`` is given. ``denoised`` samples are recovered
-    with SS where ``method`` is "auto".
-    ``progress(fraction)``, if given, is called as passes finish and between
-    solver iterations; an exception it raises (a cancel) stops the recovery.
-    ``report(text)``, if given, is told which method "auto" chose for each pass.
+    Parameters
+    ----------
+    pixels : (H, W, C) float array
+        Every channel of a render; read only where ``mask`` is True.
+    channels : sequence of str
+        The ``C`` channel names, as Blender writes them (``"ViewLayer.Combined.R"``).
+    mask : (H, W) bool array
+        True where a pixel was rendered.
+    method : str, optional
+        One of :data:`solvers.METHODS`, for every pass but those filled from
+        the nearest rendered pixel (:data:`NEAREST_PASSES`).
+    perceptual : bool, optional
+        Recover colour channels (:func:`is_colour`) in the perceptual domain;
+        alpha and data passes never are.
+    denoised : bool, optional
+        The samples were denoised (the denoise mode's lattices): they
+        interpolate, with SS where ``method`` is "auto".
+    progress : callable, optional
+        ``progress(fraction)``, called as passes finish and between solver
+        iterations; an exception it raises (a cancel) stops the recovery.
+    report : callable, optional
+        ``report(text)``, told which method "auto" chose for each pass.
+    **options
+        Options of ``method``.
+
+    Returns
+    -------
+    (H, W, C) float32 array
+        The recovered frame, channels as ``channels``.
+
+    Notes
+    -----
+    Each pass is recovered on its own (module docstring). The noise-aware
+    spline weight (SS's ``lam="auto"``) is used for colour only, and not at
+    all for ``denoised`` samples: the others interpolate unless ``lam`` is
+    given.
     """
     if denoised and method == "auto":
         # the denoise mode's lattice is a proper low-resolution image of a volume scene (where that mode is on
-        # by default): the spline upscales it (benchmarks/equal_time.py), and scoring it would add seconds
+        # by default): the spline upscales it (docs/evaluation/equal_time.md), and scoring it would only add time
         method = "ss"
         if report:
             report("auto: ss for the denoised lattice")
     out = np.empty(pixels.shape, dtype=np.float32)
     groups = list(pass_groups(channels).items())
     # the noise-aware spline weight is for noisy colour: alpha and data passes (first hits) and denoised
-    # samples interpolate (GCV chose the interpolating weight for denoised lattices anyway, at its cost)
+    # samples interpolate (GCV would choose the interpolating weight for denoised lattices anyway, at its cost)
     interpolating = ({"lam": noise.LAMBDA_CANDIDATES[0]}
                      if method in METHODS and method_options(method).get("lam") == "auto" else {})
     takes_callback = method in METHODS and "callback" in inspect.signature(METHODS[method]).parameters

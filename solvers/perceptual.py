@@ -21,8 +21,8 @@ unbounded above: HDR values above 1 are compressed like ``x^(1/2.4)``, as a
 view transform compresses highlights, not clipped. Data passes (depth,
 normals, vectors, indices) are never transformed: their values are not seen.
 
-Measured (``benchmarks/recovery.py``, converged Cycles renders, LPS masks,
-display PSNR): see the README's recovery table for the gain per scene.
+The gain per scene, against recovering scene-linear values:
+``benchmarks/recovery.py`` (docs/benchmarks/recovery.md).
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def _decode_piece(t: np.ndarray, out: np.ndarray) -> None:
 
 
 def _transfer(piece, x) -> np.ndarray:
-    # pieces in threads: the power is most of a recovery's encode and decode (0.38 s and 0.16 s at 1080p RGB)
+    # pieces in threads: the power function is most of the work of an encode or decode
     x = np.asarray(x, dtype=np.float32)
     out = np.empty_like(x, order="C")
     map_pieces(piece, (x, out))
@@ -56,10 +56,34 @@ def _transfer(piece, x) -> np.ndarray:
 
 
 def encode(x: np.ndarray) -> np.ndarray:
-    """``T(x)``: scene-linear values to display-like values (float32, same shape)."""
+    """``T(x)``: scene-linear values to display-like values (float32, same shape).
+
+    Parameters
+    ----------
+    x : array_like
+        Scene-linear values, any shape and sign (HDR values above 1 included).
+
+    Returns
+    -------
+    float32 array
+        ``T(x)``, the extended sRGB encoding of the module docstring; 1 stays
+        1, values above 1 are compressed, not clipped. :func:`decode` inverts it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.float32([0.0, 0.18, 1.0, 4.0])
+    >>> np.round(encode(x), 3)
+    array([0.   , 0.461, 1.   , 1.825], dtype=float32)
+    >>> bool(np.allclose(decode(encode(x)), x))
+    True
+    """
     return _transfer(_encode_piece, x)
 
 
 def decode(t: np.ndarray) -> np.ndarray:
-    """``T^-1(t)``: display-like values back to scene-linear values (float32, same shape)."""
+    """``T^-1(t)``: display-like values back to scene-linear values (float32, same shape).
+
+    The exact inverse of :func:`encode` (up to float32 rounding), for any real ``t``.
+    """
     return _transfer(_decode_piece, t)

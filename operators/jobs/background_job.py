@@ -1,9 +1,9 @@
 """A compressive render whose pixels a background Blender renders: what the panel's buttons run.
 
-It has the face of :class:`frame_jobs.CompressiveJob` (``step``, ``cancel``,
+It has the face of :class:`operators.jobs.frame_jobs.CompressiveJob` (``step``, ``cancel``,
 ``progress``, ``status``, ``written``, ``on_frame``) so one modal operator
 drives either. Each :meth:`step` only looks and hands on: it takes the
-background Blender's events (:mod:`background`), starts a recovery thread for
+background Blender's events (:mod:`operators.jobs.background_blender`), starts a recovery thread for
 each sparse-render file announced (the file is read in that thread too), and
 calls back with what has finished; it never waits, so Blender's interface
 stays responsive for the whole render.
@@ -68,7 +68,7 @@ class BackgroundJob(FrameJob):
 
     ``save_copy(path)`` writes the open file to ``path`` (the caller's ``bpy.ops.wm.save_as_mainfile``
     with ``copy=True``); ``stages``: the fractions of a still's stages (:func:`preview_stages`); the other
-    settings are those of :class:`frame_jobs.FrameJob`.
+    settings are those of :class:`operators.jobs.frame_jobs.FrameJob`.
     """
 
     def __init__(self, scene, *, executable: str, save_copy: Callable, blend_name: str, compare: bool = False,

@@ -66,8 +66,9 @@ class FrameJob:
 class CompressiveJob(FrameJob):
     """Render and recover ``frames`` of ``scene`` (None: the current frame only).
 
-    ``render_options`` go to :func:`render_sparse` (fraction, distribution,
-    seed, backend, samples, scale); ``method`` and ``options`` to the recovery.
+    ``render_options`` go to :func:`operators.compressive_frame.render_samples` and on to
+    :func:`operators.render.sparse.render_sparse` (fraction, distribution, seed, backend,
+    samples, scale, denoise, guides, adaptive); ``method`` and ``options`` to the recovery.
     ``output`` (a path, ``#`` for the frame number) is written for each frame
     if given, with the rendered pixels beside it (``name.sparse.exr``) if
     ``keep_sparse``; ``on_frame(frame: CompressiveFrame)`` is called for each frame.

@@ -20,7 +20,7 @@ from ...solvers.io.sparse_file import read_sparse
 from ..errors import RecoveryCancelled
 
 
-#: the "method" of a first preview: the pull-push fill, instant and blurry (milliseconds at HD)
+#: the "method" of a first preview: the pull-push fill, instant and blurry (one pass per pyramid level)
 QUICK_FILL = "pull-push"
 
 

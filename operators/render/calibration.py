@@ -1,8 +1,8 @@
 """Check that the sparse camera puts every pixel where it belongs, once per Blender build.
 
 A release can change how Cycles runs the camera shader (Blender 5.2 turned OSL
-``texture()`` upside down, which moved 98% of the pixels of a compact render
-while the image mean stayed right). So before the first camera render on a
+``texture()`` upside down, which misplaces nearly every pixel of a compact
+render while the image mean stays right). So before the first camera render on a
 Blender build, :func:`camera_check` renders a tiny calibration scene through the
 same code (``camera_backend.render_pixels``): an emissive plane seen by an
 orthographic camera whose colour at full-frame pixel ``(x, y)`` lies inside

@@ -9,9 +9,9 @@ works on every Cycles device, and with EEVEE (whose filter radius is narrowed
 the same way). A union of ``m`` shifted lattices (``solvers.masks.lattice_mask``:
 1/2, 3/4, 2/9, ... of the pixels) is ``m`` such renders, each with its own camera
 shift and sampling seed. Cycles always makes a box filter one pixel wide, so a box is
-replaced by a Blackman-Harris filter one full-resolution pixel wide (measured closest to a full-resolution box render:
-mean difference 0.0026 against 0.0015 between two box renders, k = 3, 64
-samples; a Gaussian gave 0.0031). The shift is set on a copy of the camera.
+replaced by a Blackman-Harris filter one full-resolution pixel wide, the filter
+whose low-resolution render comes closest to a full-resolution box render (a
+Gaussian of that width spreads further). The shift is set on a copy of the camera.
 """
 
 from __future__ import annotations

@@ -3,10 +3,11 @@
 Cycles renders the frame at every pixel with no bounces (the first hit only) and
 its denoising passes stored; the "Denoising Albedo" pass of each view layer is
 the guide of :func:`solvers.methods.guides.guided_recover`. Its cost is charged to the
-frame. Samples: the guide is only as good as its anti-aliasing (16 spp measured
-9.2 dB better than 4 on a diffuse texture, 0.9 on hard edges), and with no
-bounces a sample still costs a camera ray, the first hit's shading and its light
-samples: 16 spp take 4-5 s at 960x540, about a denoised full render at 4 spp.
+frame. Samples: the guide is only as good as its anti-aliasing, so texture
+detail needs more than a few samples per pixel; and with no bounces a sample
+still costs a camera ray, the first hit's shading and its light samples, so a
+guide costs about as much as a low-sample full render. Gains and costs per
+sample count: ``benchmarks/guides.py`` (docs/benchmarks/guides.md).
 """
 
 from __future__ import annotations

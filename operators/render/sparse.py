@@ -159,7 +159,8 @@ def choose_backend(scene, requested: str, lattice_factor: int | None, shape=None
 UNDENOISED_PASS = "Noisy Image"
 DENOISING_GUIDES = "Denoising "
 ALBEDO_PASS = "Denoising Albedo"
-#: samples per pixel of an albedo guide (measured: 16 gains 9.2 dB over 4 on a diffuse texture, 0.9 on hard edges)
+#: samples per pixel of an albedo guide: enough to anti-alias texture detail, a first-hit render's cost
+#: (docs/benchmarks/guides.md)
 GUIDE_SAMPLES = 16
 
 
@@ -195,7 +196,7 @@ def _render(scene, indices, shape, backend: str, lattice, samples, report, denoi
             elif hasattr(scene, "eevee"):
                 setup.scene.eevee.taa_render_samples = int(samples)
         if backend == "camera":
-            # a single lattice's mapping is computed in the shader: measured 6% faster than the texture
+            # a single lattice's mapping is computed in the shader: no mapping texture to write and look up
             single = lattice is not None and len(lattice.offsets) == 1
             computed = (lattice.factor, grid_backend.lattice_offset(lattice.factor)) if single else None
             return camera_backend.render_pixels(setup, indices, shape, lattice=computed)

@@ -15,13 +15,15 @@ for every channel ``c`` (a channel that reaches it stops moving), or after
 
 Cost: the vector updates of a step are one threaded pass over pieces of each
 channel that stay in cache (:func:`solvers._numerics.parallel.map_pieces`), instead of
-seven whole-stack passes: at 1920x1080 RGB 0.015 s a step instead of 0.042 s.
-The inner products are in float64, summed piece by piece in a fixed order, so
-the number of threads does not change them. Channels of at most
-``WHOLE_UP_TO`` pixels (auto's 192x192 windows) are updated whole, their inner
-products summed pairwise in float32 (:func:`solvers._numerics.linops.channel_dot`): per
-piece, the calls cost more than the work (auto's hybrid score on four windows
-0.44 -> 0.25 s).
+seven whole-stack passes. The inner products are in float64, summed piece by
+piece in a fixed order, so the number of threads does not change them.
+Channels of at most ``WHOLE_UP_TO`` pixels (auto's windows) are updated whole,
+their inner products summed pairwise in float32
+(:func:`solvers._numerics.linops.channel_dot`): cut into pieces, their calls
+would cost more than the work.
+
+Reference: M. R. Hestenes and E. Stiefel, "Methods of conjugate gradients for
+solving linear systems", J. Res. Natl. Bur. Stand. 49(6), 1952.
 """
 
 from __future__ import annotations

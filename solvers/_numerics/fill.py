@@ -32,8 +32,7 @@ def _double(a: np.ndarray, n: int, axis: int) -> np.ndarray:
     The blur of a repeated value ``q_i = a_i / 4`` is ``(2 q_i + q_{i-1}) + q_i``
     at the even places and ``(2 q_i + q_i) + q_{i+1}`` at the odd ones (the
     end values repeated past the ends), summed in ``blur_121``'s order:
-    the same bits, without the repeated array (the 1080p fill's last level 65
-    -> 52 ms).
+    the same bits, without making the repeated array.
     """
     if n == 1:
         return _take(a, axis, 0, 1).copy()

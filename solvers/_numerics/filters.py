@@ -1,8 +1,8 @@
 """Small neighbourhood filters on numpy arrays, for the default recovery's path.
 
-``scipy.ndimage`` costs 0.45 s to import (it pulls in ``scipy.special`` and
-``numpy.f2py`` through its array-API layer), more than some of the solves it
-would serve, and every ``cvr recover`` process pays it again. These are the few
+Importing ``scipy.ndimage`` pulls in ``scipy.special`` and ``numpy.f2py``
+(through its array-API layer), which costs more than some of the solves it
+would serve, and every ``cvr recover`` process would pay it again. These are the few
 filters recovery needs, each a handful of shifted-slice passes; the tests check
 them against ``scipy.ndimage``, and that ``auto``'s path does not import it.
 What needs more of it (the CS-Gradient dilation, Poisson masks, the nearest

@@ -84,8 +84,8 @@ def channel_dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
     The step sizes of the conjugate-gradient solvers, one per channel. Channels
     of at most ``SMALL_DOT`` pixels are summed pairwise in their own dtype
-    (relative error ~1e-7 in float32, at half the cost: thousands of these a
-    second on auto's windows).
+    (relative error ~1e-7 in float32, for less work than a float64 sum: the
+    conjugate-gradient steps on auto's small windows call this often).
     """
     if u[0].size <= SMALL_DOT:
         return np.multiply(u, v).reshape(len(u), -1).sum(axis=1).astype(np.float64).reshape(-1, 1, 1)
@@ -97,14 +97,14 @@ SMALL_DOT = 1 << 16
 
 
 # ---------------------------------------------------------------------------
-# gradient, divergence, symmetrised gradient
+# gradient and its adjoint (minus the divergence)
 
 def _rows_joined(a: np.ndarray):
     """``a`` (``(..., h, W)``) as ``(..., h * W)``, a view, where each image's rows are contiguous; else None.
 
-    Differences along rows then run over one long contiguous row per image
-    (TV's steps: ``grad`` 2x, ``grad_adjoint`` 1.5x faster on 34-row blocks
-    of 1920 columns, the same bits), with the row ends put right after.
+    Differences along rows then run over one long contiguous row per image,
+    one numpy call instead of one per row (the same bits; TV's blocked steps
+    rely on it), with the row ends put right after.
     """
     if a.ndim < 2 or a.strides[-1] != a.itemsize or a.strides[-2] != a.shape[-1] * a.itemsize:
         return None
@@ -142,8 +142,7 @@ def grad_adjoint(g: np.ndarray, out: np.ndarray | None = None, rows: tuple[int, 
     Each value is ``(gx[j-1] - gx[j]) + (gy[i-1] - gy[i])``, the terms past the
     image's edges and ``grad``'s zero last column and row left out: three
     passes over the rows (the horizontal differences, the vertical ones, their
-    sum), where adding the four terms one by one took four (34 rows of 1920
-    RGB: 121 -> 95 us).
+    sum) instead of four, one a term.
     """
     gx, gy = g[0], g[1]
     if out is None:
@@ -379,9 +378,9 @@ def _correlate_rows(a: np.ndarray, taps: np.ndarray) -> np.ndarray:
     The flat array is filtered as one long row: contiguous passes, pairs of
     taps added before they are weighted (every factor here is symmetric:
     :func:`_axis_operator` checks). A row's ends then hold its
-    neighbours' values; :func:`apply_axis` overwrites them. Against
-    ``scipy.ndimage.correlate1d`` (which filters row by row, in float64) at
-    1920 columns: 1.3x faster on 112-row blocks, 2-3x on auto's 192-px windows.
+    neighbours' values; :func:`apply_axis` overwrites them. Unlike
+    ``scipy.ndimage.correlate1d``, which filters row by row in float64, it
+    makes one call per tap pair over the whole block, in the arrays' dtype.
     """
     half = len(taps) // 2
     flat = np.ascontiguousarray(a).reshape(-1)
@@ -422,7 +421,7 @@ def _correlate_columns(a: np.ndarray, taps: np.ndarray) -> np.ndarray:
 
 def _correlate_columns_symmetric(a: np.ndarray, taps: np.ndarray) -> np.ndarray:
     """:func:`_correlate_columns` for symmetric taps (every factor here): the two rows ``s`` away are added
-    before they are weighted, one multiplication per pair of taps (measured 1.7x faster at 1920 columns)."""
+    before they are weighted, one multiplication per pair of taps instead of one per tap."""
     half = len(taps) // 2
     n = a.shape[-2]
     out = a * taps[half]

@@ -3,7 +3,7 @@
 The recovery operators are local (each output pixel depends on a few rows
 around it), and numpy releases the GIL in its loops, so
 splitting the rows into overlapping slabs and computing them in threads gives
-the same result, bit for bit, in about 1/workers of the time.
+the same result, bit for bit, with every core at work.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from functools import lru_cache
 
 import numpy as np
 
-#: rows below which one thread is faster than several
+#: fewest rows a thread's slab gets: below it, starting the threads costs more than they share out
 _MIN_ROWS_PER_SLAB = 64
 
 
@@ -47,8 +47,8 @@ def imap_tasks(function, items, *, workers: int | None = None):
 
     For independent solves (GCV's trial splines, auto's windows), each run
     single-threaded inside: two such solves keep two cores busier than one
-    solve's slabs, whose elementwise steps run on one thread (GCV 0.47-0.55 s
-    -> 0.37-0.44 s at 1080p, the same bits). Tasks not yet started when the
+    solve's slabs, whose elementwise steps run on one thread, and give the
+    same bits. Tasks not yet started when the
     caller stops reading are cancelled. ``function`` must not itself call
     :func:`imap_tasks` (the tasks would wait for each other).
     """
@@ -78,9 +78,8 @@ def map_row_slabs(function, arrays, *, halo: int, workers: int | None = None) ->
     at most ``halo`` away (border effects of a block included). Each thread
     takes a slab of rows and goes through it in blocks of about
     ``_BLOCK_PIXELS`` pixels a channel, whose arrays stay in cache between the
-    function's passes: SS's normal operator at 1920x1080 RGB took 7-8% less
-    time this way than on two whole slabs (medians of 25, interleaved: 0.157
-    and 0.160 s against 0.167 and 0.174 s), with the same bits.
+    function's passes (memory traffic rather than arithmetic is what such
+    filters wait on), with the same bits as one call on the whole array.
     """
     height, width = arrays[0].shape[-2:]
     rows_per_block = max(_MIN_ROWS_PER_SLAB, _BLOCK_PIXELS // max(1, width))

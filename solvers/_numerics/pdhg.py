@@ -1,9 +1,13 @@
 """The primal-dual hybrid gradient method (Chambolle and Pock 2011): two rules for
-its step sizes, and the stopping rule of Goldstein, Li and Yuan (2015).
+its step sizes (one of them Goldstein, Li and Yuan's, 2015), and a stopping rule
+on the objective.
 
 Solves ``min_x G(x) + F(K x)`` given ``prox_G``, the projection ``prox_F*``
 (for the norms used here the convex conjugate is an indicator), ``K`` and
-``K^T``. TV and TGV are instances.
+``K^T``. TV with a noise tolerance (:mod:`solvers.methods.tv`), CS-Wavelet
+(:mod:`solvers.methods.cs_wavelet`) and CS-Gradient's Fourier l1 problems
+(:mod:`solvers.methods.cs_gradient`) are instances; TV with the rendered pixels
+kept exactly takes the same steps blocked (:mod:`solvers._numerics.tv_steps`).
 
 Two rules set the step sizes, both with ``tau * sigma * ||K||^2 = 0.98``:
 
@@ -14,50 +18,44 @@ Two rules set the step sizes, both with ``tau * sigma * ||K||^2 = 0.98``:
       D = (y_k - y_{k+1}) / sigma - K (x_k - x_{k+1})
 
   balanced, by a factor that shrinks with every change.
-- ``"moved"`` (the default; TV and TGV): at every check the ratio ``tau / sigma`` moves towards
+- ``"moved"`` (the default): at every check the ratio ``tau / sigma`` moves towards
   how far the iterates went since the last one, ``||x_k - x_{k-25}|| /
   ||y_k - y_{k-25}||`` (a geometric mean of that and the ratio before, weight
   ``RATIO_SMOOTHING``), from a given ratio (``START_RATIO`` unless told: TV
   starts from its fill's, :func:`solvers.methods.tv.dual_start`). Why: PDHG's error bound after
   ``N`` steps, ``(||x_0 - x*||^2 / tau + ||y_0 - y*||^2 / sigma) / N``, is
-  smallest for ``tau / sigma = ||x_0 - x*||^2 / ||y_0 - y*||^2``. For TV the
+  smallest for ``tau / sigma = ||x_0 - x*|| / ||y_0 - y*||`` (at a fixed
+  ``tau sigma``), which the distances moved estimate. For TV the
   primal starts near its solution (a pull-push fill) and the dual far from it
   (``y* = grad x* / |grad x*|``, of magnitude 1 wherever the image varies), so
   the dual must take the longer steps. PDLP (Applegate et al. 2021) sets its
-  "primal weight" from the squared ratio of the distances moved; here that
-  overshot (see below), the plain ratio did not.
-
-  Measured on TV (23 Cycles renders at 400x300 and 960x540, LPS 20-80% of
-  converged and 32-spp samples, display values; ``benchmarks/recovery.py``
-  prints the 400x300 ones): 5050 steps in all instead of 7375 (at most 50
-  more on any one render), the TV norm lower on every one, the display PSNR
-  -0.007 to +0.26 dB (linear PSNR -0.48 on the room at 20%, its lamp, to
-  +0.30); recovering linear values instead (HDR up to 12; six of the renders)
-  1925 steps instead of 2575, display PSNR -0.03 to +0.21 dB; the 1920x1080
-  Cycles volume 325 steps instead of 625.
-  What did not work: the squared ratio (PDLP's) and ratios fixed below 0.04
-  reach a lower TV norm in fewer steps still, but another of TV's minimisers,
-  which are not unique: up to 1.45 dB lower PSNR (the 960x540 room); the ratio
-  fixed at 0.04 lost 0.43 dB on the room in linear values; updating the ratio
-  every 5 or 10 steps instead of at every check took more steps (4900 and 4650
-  against 4625 on 22 of the renders) and up to 0.05 dB.
+  "primal weight" so that ``tau / sigma`` is the squared ratio of the
+  distances moved. The plain ratio, the bound's, is used here: the squared
+  one, like a ratio fixed small, drives TV to a lower TV norm in fewer steps
+  but to another of its minimisers (they are not unique), one farther from
+  the image. The ratio is updated at the checks
+  only, where the distances moved are long enough to say which way to go.
+  Step counts of the two rules: ``benchmarks/recovery.py``
+  (docs/benchmarks/recovery.md).
 
 Stopping rule: every ``check_every`` steps the objective of the model is
 evaluated at the (always feasible) primal iterate; the method stops when it fell
 by less than ``tol`` (relative) since the previous check, or after ``maxiter``
-steps. The TV and TGV minimisers are not unique (any monotone fill of a hole
-between two values has the same TV), so the residuals above stall long after the
-objective has converged; the objective is what the model asks to minimise.
-Measured for TV on a 256x256 volume rendering at 25% LPS, the objective after
-400 steps (where ``tol = 1e-4`` per 25 steps stops) was within 3e-4 of its
-value after 3200 steps, and the PSNR within 0.02 dB.
+steps. TV's minimisers are not unique (any monotone fill of a hole between two
+values has the same TV), so the residuals above stall long after the objective
+has converged; the objective is what the model asks to minimise.
 
 Cost: every step works in place on buffers made once, in the dtype of the
 iterates (step sizes are Python floats, which numpy 2 does not let promote
 float32 arrays to float64); elementwise passes run in threads on pieces that
-stay in cache. At 1920x1080 RGB, TV's step took 0.55 s with fresh arrays in
-float64 (numpy 2) and 0.09 s this way (TV itself now takes the block steps of
-:mod:`solvers._numerics.tv_steps`: 0.07 s); TGV's 0.93 s and 0.42 s.
+stay in cache.
+
+References: A. Chambolle and T. Pock, "A first-order primal-dual algorithm for
+convex problems with applications to imaging", J. Math. Imaging Vis. 40, 2011;
+T. Goldstein, M. Li and X. Yuan, "Adaptive primal-dual splitting methods for
+statistical learning and image processing", NeurIPS 2015; D. Applegate et al.,
+"Practical large-scale linear programming using primal-dual hybrid gradient",
+NeurIPS 2021.
 """
 
 from __future__ import annotations
@@ -66,7 +64,8 @@ import numpy as np
 
 from .parallel import for_row_slabs, map_pieces
 
-#: dual values per slab of the dual step (measured best at 1080p among 2^16-2^20: the largest)
+#: dual values per slab of the dual step: few enough for a slab's three passes to share the cache, many
+#: enough that numpy's cost per call stays small against the work
 _DUAL_SLAB = 1 << 20
 
 

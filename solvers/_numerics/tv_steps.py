@@ -8,40 +8,30 @@ ball act pixel by pixel, the gradient and its adjoint reach one row. So a step
     x_{k+1} = x_k - tau (1 - m) K^T y_k          (m: the mask; x_k is the data there throughout)
     y_{k+1} = P(y_k + sigma K (2 x_{k+1} - x_k))
 
-is computed block after block of
-rows (32 at 1920 columns), each block from its own rows plus one on either side, in threads: every
-full-size array is read or written once per step, the rest happens in cache. The
-halo rows are computed by both neighbouring blocks, from the same inputs, so both
-write the same bits (tested).
+is computed block after block of rows (``BLOCK_PIXELS`` pixels a block), each
+block from its own rows plus one on either side, the blocks in threads: every
+full-size array is read or written once per step, the rest happens in cache.
+The halo rows are computed by both neighbouring blocks, from the same inputs,
+so both write the same bits (``tests/library/test_tv_steps.py`` checks the
+result against :func:`solvers._numerics.pdhg.pdhg`).
 
-Measured at 1920x1080 RGB, 25% LPS, on this project's two-core machine:
-0.037-0.042 s per step against 0.078-0.084 s for :func:`solvers._numerics.pdhg.pdhg`
-with in-place operators (``benchmarks/recovery.py`` prints both; 0.55 s
-before that, when numpy 2 promoted the steps to float64); blocks of 16 rows
-were faster than 64 or 135. What made the step cheaper: no residuals (the
-step-size rule needs none: 0.054 -> 0.039 s), and no read of the data (the
-rendered pixels already hold it; ~6%, the same bits). ``K^T y`` is computed
-from the dual rows in each block instead of being stored: the same time, two
-full-size arrays less. On the AMD EPYC machine of a later session: 47.8 ->
-39.2 ms a step (the same 325 steps, TV norm and PSNR on the 1080p Cycles
-volume) from taking ``sigma K (2 x_{k+1} - x_k)`` as one gradient of
-``sigma (x_{k+1} + move)`` (``move = x_{k+1} - x_k``, the image half the dual's
-size) instead of two gradients combined, the TV norm's gradient only at the
-checks, and the dual ball's division as one reciprocal a pixel; then 40.2 ->
-34.1 ms with blocks of 32 rows instead of 16 (medians of six, interleaved; 24
-rows 37.1, 48 rows 35.6); then 30.7 -> 27.8 ms from ``-tau (1 - m)`` as one
-array remade at each check and the step written straight into ``x_{k+1}``; in a
-third session 29.1 -> 24.7 ms (whole runs) from ``linops.grad`` and
-``grad_adjoint`` taking each image's rows as one long row. A fourth took the
-Python time out of the step, which two threads cannot share (the GIL: one
-thread took 37 ms a step, two 24 ms, two processes of one thread each ran at
-one thread's speed each): each block's views made once (:class:`BlockViews`,
-146 -> 80 us of Python a block), ``K^T y`` in three passes instead of four, and
-a third buffer for the iterates at the last check instead of copies of them.
-The 1080p volume 6.47 -> 5.74 s (medians of 6, interleaved: 0.89), the same
-225 steps. Pipelining the steps over the two threads (step k + 1 two blocks
-behind step k, reading its rows from cache) gave the same bits and no speed:
-memory is not what limits a step.
+What else keeps a step cheap, each giving the same bits:
+
+- no residuals: the ``"moved"`` step-size rule needs none;
+- no read of the data: the rendered pixels of ``x_k`` already hold it;
+- ``K^T y`` computed in each block from the dual rows around it (three passes)
+  instead of stored: two full-size arrays fewer;
+- ``sigma K (2 x_{k+1} - x_k)`` as one gradient of ``sigma (x_{k+1} + move)``
+  (``move = x_{k+1} - x_k``, an image half the dual's size) instead of two
+  gradients combined;
+- the TV norm's gradient only at the checks, the dual ball's division as one
+  reciprocal a pixel, ``-tau (1 - m)`` as one array remade at each check, and
+  each step written straight into the buffer of ``x_{k+1}``;
+- little Python per block, which threads cannot share (the GIL): each block's
+  views are made once (:class:`BlockViews`), and a third buffer per iterate
+  holds the iterates of the last check instead of copies of them.
+
+Timings of the step: ``benchmarks/recovery.py`` (docs/benchmarks/recovery.md).
 """
 
 from __future__ import annotations
@@ -166,9 +156,9 @@ class BlockScratch:
 class BlockViews:
     """The views one block's step reads and writes, made once per block and set of buffers.
 
-    A step is some twenty numpy calls a block; building their slices each time
-    cost as much Python time as the calls themselves, which two threads cannot
-    share (the GIL). Rows: the block is ``[top, bottom)``, its image rows
+    A step is some twenty numpy calls a block; building their slices at every
+    step would add Python time of the order of the calls themselves, which
+    threads cannot share (the GIL). Rows: the block is ``[top, bottom)``, its image rows
     ``[first, last)`` (one halo row each side), its dual rows ``[first, bottom)``.
     The operations are :func:`linops.grad_adjoint` and :func:`linops.grad`
     spelt out on these views, in the same order: the same bits.

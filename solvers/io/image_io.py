@@ -199,7 +199,7 @@ def frame_path(pattern, frame: int) -> Path:
 
 def read_mask(path) -> np.ndarray:
     """A mask image: True where any channel is nonzero."""
-    pixels = _read_stored(path)[0]  # zero whether encoded or not: the sRGB decode (0.05 s at 1080p) is not needed
+    pixels = _read_stored(path)[0]  # zero whether encoded or not: no sRGB decode needed
     return np.any(pixels != 0, axis=-1)
 
 

@@ -1,20 +1,20 @@
 """Auto: the method chosen for the frame by cross-validation on its own samples.
 
-No one model wins everywhere on Cycles renders (README, Benchmark): SS on
-smooth volumes with noisy samples, the triharmonic interpolation on noise-free
-ones, TV on hard edges and path-traced light (2-7 dB ahead of SS), the
-spline + TV ``hybrid`` on fine texture. Which of them a frame needs can be
-read from the frame: hold out a share ``h`` of the rendered pixels, recover
-the frame from the others with each candidate ``M``, and keep the one that
-predicts the held-out values best,
+No one model wins everywhere on Cycles renders (docs/benchmarks/recovery.md):
+SS on smooth volumes with noisy samples, the triharmonic interpolation on
+noise-free ones, TV on hard edges and path-traced light, the spline + TV
+``hybrid`` on fine texture. Which of them a frame needs can be read from the
+frame: hold out a share ``h`` of the rendered pixels, recover the frame from
+the others with each candidate ``M``, and keep the one that predicts the
+held-out values best,
 
     M* = argmin_M  sum_{p in H} |M(y restricted to S \\ H)(p) - y(p)|^2,
 
 ``H`` the held-out pixels, ``S`` the rendered ones, the sum leaving out the
-largest ``trim`` share of its terms (0.5%): holding a sample out can take the
-only sample of a thin structure, which no model then predicts, and on the
-path-traced room the ten largest of 2400 terms were 76-96% of each sum (they
-made it prefer the hybrid, where TV is 0.45-1.33 dB ahead). Noise in ``y``
+largest ``trim`` share of its terms (default 0.5%): holding a sample out can
+take the only sample of a thin structure (a lamp's edge, a highlight), which
+no model then predicts, and a handful of such terms would otherwise decide
+the whole sum. Noise in ``y``
 adds the same expected amount to every candidate's error, so the ranking is
 that of the error against the noise-free image (the idea behind SS's own GCV
 weight). SS's weight is chosen once, from all the samples, so that the spline
@@ -22,36 +22,25 @@ scored is the one that recovers the frame. The chosen method then recovers the
 frame from all its samples.
 
 One thing the held-out error does not see: an exact interpolator keeps the
-noise of every rendered pixel, where SS smooths it. On noisy samples it still
-scored the triharmonic best (the 400x300 cloud from 32 spp: held-out error
-10% below SS's, the frame 0.5 dB worse), so exact interpolators are scored
-only where GCV's weight is at most ``EXACT_UP_TO`` (0.03: converged samples,
-and 32-spp samples whose noise is below GCV's floor; 0.1-0.3 on 32-spp renders
-of the cloud, the room and the 960x540 volume). The other way round, where
-the samples count as noise-free (the weight at most ``EXACT_UP_TO``) every
+noise of every rendered pixel, where SS smooths it, and yet it can predict
+held-out noisy samples better than SS does while recovering a worse frame. So
+exact interpolators are scored only where GCV's weight is at most
+``EXACT_UP_TO`` (converged samples, and noisy ones whose noise is below GCV's
+floor); noisier samples get a larger weight. The other way round, where the
+samples count as noise-free (the weight at most ``EXACT_UP_TO``), every
 rendered pixel keeps its value whichever method was chosen: SS's small weight
-leaves its spline off the samples, which costs there (the CT volume at 80%:
-73.51 -> 74.37 dB; the astronaut at 50% LPS +0.17 dB; no case lost).
+would otherwise leave its spline slightly off samples that are right.
 
 Cost: the choice runs every candidate once, on the whole frame up to
 ``tiles * tile**2`` pixels and on ``tiles`` windows of ``tile x tile`` pixels
 spread over larger frames (centred in the cells of a grid: corners are often
-empty background), so it costs about one 400x300 recovery per candidate at any
-size. Candidates are scored a level at a time, cheapest first (SS and the
-triharmonic side by side), and each level must beat the best before it by
-``tie`` (5%, 0.2 dB) to be kept; the first that does not ends the walk, so a
-smooth frame never pays for TV.
-
-Measured (``benchmarks/recovery.py``: five 400x300 Cycles renders, 20/50/80%
-LPS of converged renders and 25% of 32-spp ones, display PSNR): within 0.3 dB
-of the better of SS and TV on 18 of 20 cases (SS alone: 11). It takes TV on
-every hard-edged and path-traced case, the triharmonic on the converged
-volumes at 20% and 50% (+0.73 and +1.46 dB over ``inpaint_biharmonic`` at
-20%) and the texture at 50% and 80%. It misses the
-texture at 20% by 0.32 dB (the hybrid) and the CT volume from 32-spp samples
-by 0.57 dB (noise below GCV's floor: the triharmonic keeps it). At 1920x1080
-on a Cycles volume 2.4 s (it keeps SS, 1.6 s alone); the candidates' windows
-are scored side by side, each on one thread.
+empty background), so what the scoring costs does not grow with the frame's
+size; the windows are scored side by side, each on one thread. Candidates
+are scored a level at a time, cheapest first (SS and the triharmonic side by
+side), and each level must beat the best before it by ``tie`` (relative; by
+default 5% of the error) to be kept; the first that does not ends the walk,
+so a smooth frame never pays for TV. How often the choice is the best method,
+and what it costs: ``benchmarks/recovery.py`` (docs/benchmarks/recovery.md).
 """
 
 from __future__ import annotations
@@ -207,6 +196,31 @@ def auto_recover(
         Called as ``callback(step)``; passed to the chosen method's recovery
         (which calls it with its own arguments) and called with 0 while scoring.
         Returning True stops.
+
+    Returns
+    -------
+    (C, H, W) float32 array
+        The chosen method's recovery from all the samples. Where the samples
+        count as noise-free (SS's weight at most ``EXACT_UP_TO``) every
+        rendered pixel keeps its value.
+
+    Notes
+    -----
+    The choice is a cross-validation on the frame itself (the module
+    docstring gives the criterion): the same frame, samples and ``seed``
+    always give the same choice. Call it through :func:`solvers.recover`
+    (``"auto"``, the default method).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from cvr.solvers import masks, synthetic
+    >>> image = np.moveaxis(synthetic.volume_image((48, 64)), -1, 0)
+    >>> mask = masks.lps_mask((48, 64), 0.25)
+    >>> chosen = []
+    >>> x = auto_recover(np.where(mask, image, 0), mask, report=lambda method, errors: chosen.append(method))
+    >>> chosen[0] in ("ss", "triharmonic"), x.shape
+    (True, (3, 48, 64))
     """
     from ..recover import METHODS
 

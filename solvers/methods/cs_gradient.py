@@ -106,6 +106,25 @@ def cs_gradient_recover(
         vertically adjacent rendered pixels carry gradient information.
     tol, maxiter
         Stopping rule of the Fourier l1 recoveries.
+
+    Returns
+    -------
+    (C, H, W) float32 array
+        The integrated image; the rendered pixels keep their values (they are
+        the Poisson solve's Dirichlet data).
+
+    Notes
+    -----
+    A baseline of [1]_ (Sec. 3.1.3); call it through :func:`solvers.recover`
+    (``"cs-gradient"``). Render masks for it with
+    :func:`gradient_sampling_mask`.
+
+    References
+    ----------
+    .. [1] X. Liu and U. R. Alim, "Compressive Volume Rendering", Computer
+       Graphics Forum 34(3), 2015.
+    .. [2] P. Perez, M. Gangnet and A. Blake, "Poisson image editing", ACM
+       Trans. Graphics 22(3) (SIGGRAPH 2003).
     """
     values = np.asarray(values, dtype=np.float64)
     mask = np.asarray(mask, dtype=bool)

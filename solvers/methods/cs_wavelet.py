@@ -16,7 +16,8 @@ as the analysis problem ``min_x ||W Phi x||_1  s.t.  ||S x - y||_2 <= eps``
 posed; it is solved by the same PDHG as TV
 (:mod:`solvers._numerics.pdhg`, its default step rule), stopped when the l1 objective stops falling (relative
 decrease below ``tol`` over 25 steps) or after ``maxiter`` steps. The image is
-reflect-padded to a multiple of ``2**level`` (padding pixels are unknowns).
+padded at its bottom and right to a multiple of ``2**level`` with pixels that
+count as not rendered.
 """
 
 from __future__ import annotations
@@ -66,6 +67,32 @@ def cs_wavelet_recover(
         minimiser is arbitrary there; the floor bounds ``Phi^-1`` by ``1 / floor``.
     eps, tol, maxiter, callback
         As for :func:`solvers.methods.tv.tv_recover`.
+
+    Returns
+    -------
+    (C, H, W) float32 array
+        The recovered stack; with ``eps = 0`` the rendered pixels keep their
+        values.
+
+    Raises
+    ------
+    ImportError
+        PyWavelets is not installed.
+    ValueError
+        ``wavelet`` is not orthogonal.
+
+    Notes
+    -----
+    A baseline of [1]_ (Sec. 3.1.2), after [2]_; call it through
+    :func:`solvers.recover` (``"cs-wavelet"``).
+
+    References
+    ----------
+    .. [1] X. Liu and U. R. Alim, "Compressive Volume Rendering", Computer
+       Graphics Forum 34(3), 2015.
+    .. [2] P. Sen and S. Darabi, "Compressive rendering: a rendering application
+       of compressed sensing", IEEE Trans. Visualization and Computer Graphics
+       17(4), 2011.
     """
     try:
         import pywt  # not on every platform Blender runs on (no wheel for Windows on ARM)

@@ -13,15 +13,16 @@ with ``R`` any recovery method of :func:`solvers.recover` and ``f`` a floor
 that keeps black or missing albedo (the world, a black material) from dividing
 by zero: where both albedos are below it, ``x = f R(y / f)``, the unguided
 recovery for a linear ``R``. ``a_samples`` is
-the albedo rendered with the samples (the same pixel filter, the same samples:
-dividing by the guide's own, noisier albedo there was 0.1-2.9 dB worse).
+the albedo rendered with the samples (the same pixel filter, the same samples),
+so that the demodulation divides each sample by the albedo it was shaded
+with, not by the guide's value at that pixel, which comes from other samples
+and so carries other noise.
 
-Measured (benchmarks/guides.py, 480x270, a 25% lattice denoised at 16 spp, a
-16-spp guide, display PSNR; docs/evaluation.md, *Albedo guides*): a diffuse
-checker-and-noise texture 27.4 -> 39.0 dB, hard edges 36.2 -> 38.1, the
-path-traced room 40.9 -> 41.1 (its lamp, an emitter, has its colour written as
-albedo: -10 dB in linear PSNR there). The result is only as good as the guide:
-a 4-spp guide gave 29.7 dB on the texture, a 64-spp one 44.9 (prototype).
+Limits: an emitter's colour is written as its albedo, so the guide multiplies
+it into the light; and the result is only as good as the guide, whose
+anti-aliasing (its samples) sets how much texture detail comes back. Gains
+per scene and per guide sample count: ``benchmarks/guides.py``
+(docs/benchmarks/guides.md).
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 SS (:mod:`solvers.methods.ss`) is the best model of smooth images (volumes) and TV the
 best of piecewise-smooth ones (silhouettes, shadows, path-traced light), each
-by several dB on the other's ground (README, Benchmark). Where a spline cannot
+clearly on the other's ground (docs/benchmarks/recovery.md). Where a spline cannot
 follow the samples, it says so itself: its fit residual ``|x_SS - y|`` at the
 rendered pixels is tiny on smooth content and large next to edges. So
 
@@ -62,6 +62,27 @@ def hybrid_recover(
         Threads for SS's filters.
     callback : callable, optional
         ``callback(step)`` after the spline and after each TV round; returning True stops.
+
+    Returns
+    -------
+    (C, H, W) float32 array
+        ``(1 - a) x_SS + a x_TV`` (module docstring); the spline alone where
+        it fits every sample within ``residual_scale``.
+
+    Notes
+    -----
+    Call it through :func:`solvers.recover` (``"hybrid"``), which handles
+    channel layout and the perceptual domain (``residual_scale`` is in that
+    domain's units there).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from cvr.solvers import masks, synthetic
+    >>> image = np.moveaxis(synthetic.isosurface_image((48, 64)), -1, 0)
+    >>> mask = masks.lps_mask((48, 64), 0.3)
+    >>> hybrid_recover(np.where(mask, image, 0), mask).shape
+    (3, 48, 64)
     """
     values = np.asarray(values, dtype=np.float32)
     mask = np.asarray(mask, dtype=bool)

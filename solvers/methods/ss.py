@@ -13,8 +13,8 @@ separable filter [1, 4, 1] / 6) with the *exact* BL2 Gram ``H3`` of ``beta3``
     (B^T S^T W S B + lambda H3) c = B^T S^T W y,      x = B c.
 
 (The paper's interpolating basis ``beta_I = beta3 - beta3'' / 6`` has no finite
-BL2 Gram, since ``beta3'''`` jumps; measured here the B-spline basis was also
-about 1 dB better.) Constants and linear functions have zero BL2 energy, so a
+BL2 Gram, since ``beta3'''`` jumps, so its second derivatives hold Dirac
+impulses.) Constants and linear functions have zero BL2 energy, so a
 linear ramp is reproduced exactly, up to the image border.
 
 Noise-aware (the default): rendered samples carry Monte-Carlo noise, so the
@@ -44,7 +44,7 @@ from .._numerics.parallel import map_row_slabs
 
 
 #: rows each side of a block that the normal operator needs: its reach is 3 (the ends it computes for a block's
-#: edge rows are right 3 rows in; tested), one more for safety. 8 took 10% more time (1080p, medians of 42)
+#: edge rows are right 3 rows in; tested), one more for safety; a wider halo only adds work
 _HALO = 4
 
 
@@ -86,7 +86,7 @@ def ss_recover(
         True where a pixel was rendered.
     lam : float or "auto", optional
         Weight of the BL2 energy (``lambda`` of eq. 14). Small values interpolate
-        the rendered pixels (1e-3 to 1e-2 were best on noise-free renders); larger
+        the rendered pixels (the paper's 1e-2); larger
         values smooth Monte-Carlo noise. "auto" (default): chosen from the
         samples by generalised cross-validation (:func:`solvers.noise.gcv_lambda`),
         1e-2 for noise-free samples.
@@ -116,6 +116,38 @@ def ss_recover(
     Returns
     -------
     (C, H, W) float32 array
+        The spline's samples ``x = B c`` at every pixel. Rendered pixels are
+        approximated, not kept: the larger ``lam``, the further the spline may
+        pass from them.
+
+    Notes
+    -----
+    Solves the normal equations ``(B^T S^T W S B + lam H3) c = B^T S^T W y``
+    of eq. 14 of [1]_ by Jacobi-preconditioned conjugate gradients; the module
+    docstring gives the discretisation and the noise-aware defaults. Call it
+    through :func:`solvers.recover` (``"ss"``), which handles channel layout
+    and the perceptual domain.
+
+    References
+    ----------
+    .. [1] X. Liu and U. R. Alim, "Compressive Volume Rendering", Computer
+       Graphics Forum 34(3), 2015, Sec. 3.3.
+    .. [2] X. Xu, A. S. Alvarado and A. Entezari, "Reconstruction of irregularly
+       sampled volumetric data in efficient box spline spaces", IEEE Trans.
+       Medical Imaging 31(7), 2012.
+    .. [3] P. Craven and G. Wahba, "Smoothing noisy data with spline functions",
+       Numerische Mathematik 31, 1979 (generalised cross-validation).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from cvr import solvers
+    >>> from cvr.solvers import masks, synthetic
+    >>> image = np.moveaxis(synthetic.volume_image((48, 64)), -1, 0)
+    >>> mask = masks.lps_mask((48, 64), 0.25)
+    >>> x = ss_recover(np.where(mask, image, 0), mask)
+    >>> x.shape, bool(solvers.psnr(image, x) > 35)
+    ((3, 48, 64), True)
     """
     values = np.ascontiguousarray(values, dtype=np.float32)  # threaded passes cut flat pieces of each channel
     mask = np.asarray(mask, dtype=bool)

@@ -10,28 +10,32 @@ polyharmonic spline of order 3; ``inpaint_biharmonic`` is order 2, SS's BL2
 energy is order 2 too). ``grad`` is the forward difference ``D`` (none across
 the border) and ``Laplace`` the 5-point Laplacian of the image continued
 linearly past its border (``x[-1] = 2 x[0] - x[1]``: no second difference
-across it), so constants and linear ramps have no energy anywhere; a
-reflecting border instead bent the solution within 8 pixels of it (6x the
-spline's error there on a smooth volume). Rendered pixels are kept exactly.
+across it), so constants and linear ramps have no energy anywhere (a
+reflecting border would bend the solution towards a flat one near the
+border). Rendered pixels are kept exactly.
 
-Why a third order: on converged Cycles renders at 400x300 (LPS, display PSNR,
-``benchmarks/recovery.py``) it follows smooth shading closer than the
-second-order models, which flatten between samples: the cloud volume at 20%
-56.97 dB against SS's 56.18 and ``inpaint_biharmonic``'s 56.24, the CT volume
-66.03 against 65.10 and 64.57, the texture at 80% 40.09 against SS's 36.09; on
-the paper's noise-free synthetic volumes +2.0 to +5.3 dB over SS. Exact
-interpolation also keeps the noise of every sample: from 32-spp samples it is
-0.5-3 dB below SS's smoothing spline, so :func:`solvers.methods.auto.auto_recover`
-scores it only on samples GCV finds (nearly) noise-free. On a regular lattice
-(the denoise mode's) it gains nothing over SS (-0.2 to +0.1 dB at 960x540).
+Why a third order: the second-order models flatten between samples; a
+third-order energy lets the interpolant carry curvature across a hole, so it
+follows smooth shading (volumes, soft light) more closely when the samples
+are noise-free. Exact interpolation also keeps the noise of every sample,
+where SS's smoothing spline averages it, so
+:func:`solvers.methods.auto.auto_recover` scores it only on samples GCV finds
+(nearly) noise-free. Comparisons with SS and ``inpaint_biharmonic``:
+``benchmarks/recovery.py`` (docs/benchmarks/recovery.md).
 
 Solver: conjugate gradients (:mod:`solvers._numerics.cg`) on the unrendered pixels, the normal operator
 ``Laplace^T D^T D Laplace`` applied as three difference filters (never as a
 matrix), every channel at once with its own step
 sizes, in float32, started from SS's interpolating spline (lam 1e-2), which
 already has the low frequencies right: what is left is local, between
-samples, and 10-30 steps reach it. Stopping rule: ``||r_k|| <= tol * ||r_0||``
-for every channel (``r`` the residual on the unrendered pixels), or ``maxiter``.
+samples, so a few tens of steps (``maxiter``) suffice. Stopping rule:
+``||r_k|| <= tol * ||r_0||`` for every channel (``r`` the residual on the
+unrendered pixels), or ``maxiter``.
+
+References: J. Duchon, "Splines minimizing rotation-invariant semi-norms in
+Sobolev spaces", in Constructive Theory of Functions of Several Variables,
+Springer 1977 (polyharmonic splines); X. Liu and U. R. Alim, "Compressive
+Volume Rendering", Computer Graphics Forum 34(3), 2015 (the setting).
 """
 
 from __future__ import annotations
@@ -125,6 +129,24 @@ def triharmonic_recover(
     Returns
     -------
     (C, H, W) float32 array
+        The interpolant; every rendered pixel keeps its value exactly.
+
+    Notes
+    -----
+    Solves ``min ||D Laplace x||^2`` subject to ``x = y`` on ``mask`` (the
+    module docstring gives the discretisation). Call it through
+    :func:`solvers.recover` (``"triharmonic"``), which handles channel layout
+    and the perceptual domain.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from cvr.solvers import masks, synthetic
+    >>> image = np.moveaxis(synthetic.volume_image((48, 64)), -1, 0)
+    >>> mask = masks.lps_mask((48, 64), 0.25)
+    >>> x = triharmonic_recover(np.where(mask, image, 0), mask)
+    >>> bool(np.array_equal(x[:, mask], image[:, mask]))
+    True
     """
     values = np.ascontiguousarray(values, dtype=np.float32)  # the CG's threaded passes cut each channel's rows
     mask = np.asarray(mask, dtype=bool)

@@ -10,44 +10,40 @@ channels, or the isotropic, colour-coupled one,
 ``sum_ij sqrt(sum_c (dx x_c)^2 + (dy x_c)^2)`` (vectorial TV: edges are shared
 by the channels, so colour edges do not split).
 
-Default: ``norm="isotropic"``. Measured at 256x256 with LPS masks it scored
-52.9 vs 49.0 dB (smooth volume, 20% kept), 65.8 vs 66.0 dB (same, 50%) and
-37.2 vs 36.4 dB (isosurface, 20%): clearly better where most pixels are missing,
-on a par otherwise. The anisotropic norm favours axis-aligned edges and leaves
-blocky diagonals in large holes.
+Default: ``norm="isotropic"``. The anisotropic norm favours axis-aligned
+edges and leaves blocky diagonals in large holes; the isotropic one does not,
+which matters most where most pixels are missing.
 
-Solver: the primal-dual hybrid gradient method (:mod:`solvers._numerics.pdhg`), its
-step sizes in the ratio of how far the primal and dual iterates move (its
+Solver: the primal-dual hybrid gradient method (:mod:`solvers._numerics.pdhg`),
+its step sizes in the ratio of how far the primal and dual iterates move (its
 ``"moved"`` rule), run until the TV norm stops falling (relative decrease below
 ``tol`` over 25 steps: that rule, not an iteration budget, ends it; ``maxiter``
-is a safety net), started from a pull-push fill, its dual and its first
-``tau / sigma`` from that fill (:func:`dual_start`). With the rendered pixels kept
-exactly (``eps = 0``, the default) its steps are taken block by block of rows
-(:mod:`solvers._numerics.tv_steps`): at 1920x1080 RGB about 0.025 s per step. The number of
-steps is the content's: 75-600 on Cycles renders at 400x300 and 960x540, 225
-on the 1080p Cycles volume (Goldstein's adaptive steps took 625). The dual is
-what takes the steps: started from the final image with a zero dual, PDHG
-again took all 675 steps on the 480x270 room (25 with the final dual too).
+is a safety net). With the rendered pixels kept exactly (``eps = 0``, the
+default) the steps are taken block by block of rows
+(:mod:`solvers._numerics.tv_steps`); with ``eps > 0`` by the general
+:func:`solvers._numerics.pdhg.pdhg`. How many steps a frame takes depends on
+its content.
 
-The start (measured on the 20 Cycles cases at 400x300 of
-``benchmarks/recovery.py``, the room and the hard edges at 960x540 from 128
-spp at 20/50/80% LPS, and the 1080p volume at 25%; steps in all): from a zero
-dual and ``tau / sigma = 0.04``, 4050, 750 (room), 800 (hard edges) and 325;
-the ratio from the fill alone 3675, 950, 425 and 275; the dual alone 3850,
-925, 900 and 300; both 3325, 900, 400 and 225 (the 1080p volume 8.2 -> 5.7 s,
-medians of three, interleaved). The display PSNR moved by -0.07 to +0.01 dB
-(the room at 20%: 41.60 -> 41.53, where TV run to ``tol = 1e-6`` gives 41.53
-from either start) and every choice of ``auto`` stayed; with linear values
-4750 -> 3050 steps on the 20 cases; with ``eps = 2e-3`` 6175 -> 5725. The room
-at 960x540 is the one that takes more steps (425 -> 600 at 20%), yet to
-``tol = 1e-5`` it took 850 instead of 975; the synthetic noise-free volume at
-1080p (linear) stops after 175 steps instead of 250 at a TV norm 7e-5 higher,
-79.94 dB instead of 80.56 (80.74 and 80.77 to ``tol = 1e-5``). The mean
-gradient instead of the median took the hard edges to 900 steps. Starts tried
-earlier, with the earlier step-size rule: an IRLS TV fill with its own dual
-(``grad x / (|grad x|^2 + delta^2)^(1/2)``) saved 125-325 of 675 steps on the
-480x270 room and cost more time than it saved; solving at half and quarter size first and starting from
-the result (image and dual) added 125-175 steps.
+Start: a pull-push fill of the rendered pixels
+(:func:`solvers._numerics.fill.push_pull_fill`, feasible already), and from that
+fill the dual and the first ``tau / sigma`` (:func:`dual_start`). The fill is
+near the solution; the dual, of magnitude 1 wherever the solution varies, is
+what takes most of the steps, so it starts at a subgradient of the TV norm of
+the fill, not at zero, and the first step-size ratio follows the fill's
+gradients (and with them the values' scale and the frame's size). Both shorten
+the run; the stopping rule is the same. Step counts and image quality:
+``benchmarks/recovery.py`` (docs/benchmarks/recovery.md).
+
+References
+----------
+.. [1] X. Liu and U. R. Alim, "Compressive Volume Rendering", Computer
+   Graphics Forum 34(3) (EuroVis 2015), Sec. 3.2.
+.. [2] A. Chambolle and T. Pock, "A first-order primal-dual algorithm for
+   convex problems with applications to imaging", J. Math. Imaging Vis. 40,
+   2011.
+.. [3] X. Bresson and T. F. Chan, "Fast dual minimization of the vectorial
+   total variation norm and applications to color image processing", Inverse
+   Problems and Imaging 2(4), 2008 (the colour-coupled norm).
 """
 
 from __future__ import annotations
@@ -97,7 +93,7 @@ def dual_start(x: np.ndarray, norm: str = "isotropic") -> tuple[np.ndarray, floa
     frame's size (the same picture at twice the size has half the gradient a
     pixel), which the fixed ``START_RATIO`` does not; the median, not the
     mean, because on hard edges a few pixels hold most of the sum of
-    ``|grad x|`` (the module docstring says what each buys). A flat ``x``
+    ``|grad x|`` and would push the ratio far above a typical pixel's. A flat ``x``
     keeps ``START_RATIO``. The TV norm is the sum of the same magnitudes
     (the stopping rule's first value).
     """
@@ -155,6 +151,39 @@ def tv_recover(
         Starting image; default a pull-push fill.
     callback : callable, optional
         ``callback(iteration, x)`` after each step; returning True stops.
+
+    Returns
+    -------
+    (C, H, W) float32 array
+        The recovered stack. With ``eps = 0`` every rendered pixel keeps its
+        value exactly; otherwise each channel's rendered values lie within RMS
+        ``eps`` of the data.
+
+    Notes
+    -----
+    Solves ``min_x ||x||_TV  s.t.  ||S x - y||_2 <= eps sqrt(M)`` per channel
+    (eq. 11 of [1]_, ``M`` the rendered pixel count) by PDHG [2]_ from a
+    pull-push fill; see the module docstring for the norms, the step-size
+    rule and the start. Call it through :func:`solvers.recover` (``"tv"``),
+    which handles channel layout and the perceptual domain.
+
+    References
+    ----------
+    .. [1] X. Liu and U. R. Alim, "Compressive Volume Rendering", Computer
+       Graphics Forum 34(3), 2015.
+    .. [2] A. Chambolle and T. Pock, "A first-order primal-dual algorithm for
+       convex problems with applications to imaging", J. Math. Imaging Vis.
+       40, 2011.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from cvr.solvers import masks, synthetic
+    >>> image = np.moveaxis(synthetic.isosurface_image((48, 64)), -1, 0)
+    >>> mask = masks.lps_mask((48, 64), 0.3)
+    >>> x = tv_recover(np.where(mask, image, 0), mask)
+    >>> x.shape, bool(np.array_equal(x[:, mask], image[:, mask]))
+    ((3, 48, 64), True)
     """
     if norm not in NORMS:
         raise ValueError(f"unknown TV norm {norm!r}; choose one of {', '.join(NORMS)}")

@@ -1,6 +1,6 @@
 """The extension as a user gets it: built into a zip, installed into Blender, driven headless.
 
-Blender runs in a subprocess (tests/extension_driver.py) whose user folder is a
+Blender runs in a subprocess (tests/helpers/extension_driver.py) whose user folder is a
 temporary one (BLENDER_USER_RESOURCES is read when bpy starts); the real user
 folder is checked to be untouched.
 """

@@ -1,8 +1,8 @@
 """The panel's Render Compressive as an artist gets it: a background Blender renders, this one stays responsive.
 
 The operators' modal path is driven with timer events, as Blender's event
-loop would (the same way as tests/test_extension.py). The background Blender
-is ``bpy-blender``, tests/bpy_blender.py: the bpy module behind Blender's
+loop would (the same way as tests/blender/test_build_extension.py). The background Blender
+is ``bpy-blender``, tests/helpers/bpy_blender.py: the bpy module behind Blender's
 command line (``-b FILE --python SCRIPT -- ARGS``), so the command and the
 child script are exactly those a real Blender runs; it is not Blender's own
 executable, which the bpy module does not have.

@@ -65,7 +65,7 @@ def render_sizes(monkeypatch):
         sizes.append((render_scene.render.resolution_x, render_scene.render.resolution_y))
         return original(render_scene)
 
-    monkeypatch.setattr(render_output, "run_render", spy)
+    monkeypatch.setattr(render_passes, "run_render", spy)
     return sizes
 
 
@@ -249,7 +249,7 @@ def test_scene_is_untouched_after_failure_and_cancel(scene, monkeypatch, fault):
             raise KeyboardInterrupt
         raise RuntimeError("injected fault")
 
-    monkeypatch.setattr(render_output, "run_render", faulty)
+    monkeypatch.setattr(render_passes, "run_render", faulty)
     before, folders = fingerprint(scene), _cvr_temp_folders()
     expected = {"cancelled": operators.RenderCancelled, "interrupted": KeyboardInterrupt,
                 "error_after_render": RuntimeError}[fault]
@@ -314,7 +314,7 @@ def test_bad_requests_are_clear_errors(scene):
 def test_recovered_passes_keep_shapes_and_rendered_values(scene):
     scene.view_layers[0].use_pass_z = True
     sparse = operators.render_sparse(scene, 0.3)
-    # an interpolating spline (the default smooths noisy samples: tests/test_noise.py)
+    # an interpolating spline (the default smooths noisy samples: tests/library/test_noise.py)
     full = solvers.recover_channels(sparse.pixels, sparse.channels, sparse.mask, "ss", lam=1e-2)
     assert full.shape == sparse.pixels.shape and np.isfinite(full).all()
     z = sparse.channels.index("ViewLayer.Depth.Z")

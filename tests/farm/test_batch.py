@@ -1,6 +1,6 @@
 """Batch and farm: frame sequences, sparse-only renders recovered later, resume, damaged files.
 
-The Flamenco job type runs on a real Manager and Worker in tests/test_flamenco.py."""
+The Flamenco job type runs on a real Manager and Worker in tests/farm/test_flamenco.py."""
 
 import shutil
 import signal
@@ -22,7 +22,7 @@ from cvr.solvers import synthetic
 HERE = Path(__file__).resolve().parent
 HELPERS = HERE.parent / "helpers"
 ROOT = HERE.parents[1]
-#: Blender's command line, played by the bpy module (tests/bpy_blender.py)
+#: Blender's command line, played by the bpy module (tests/helpers/bpy_blender.py)
 BLENDER = [sys.executable, str(HELPERS / "bpy_blender.py")]
 
 
@@ -144,7 +144,7 @@ def test_a_damaged_frame_fails_alone(tmp_path):
 
 
 def test_batch_script_inside_blender(blend, tmp_path):
-    """`blender -b scene.blend --python cvr_batch.py -- render ...`, Blender played by tests/bpy_blender.py."""
+    """`blender -b scene.blend --python cvr_batch.py -- render ...`, Blender played by tests/helpers/bpy_blender.py."""
     run = subprocess.run([*BLENDER, "-b", str(blend), "--python", str(ROOT / "cvr_batch.py"), "--", "render",
                           "-o", str(tmp_path / "b_##.exr"), "--frames", "1-3:2", "--fraction", "0.3"],
                          capture_output=True, text=True, timeout=300)

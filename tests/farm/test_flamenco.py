@@ -1,7 +1,7 @@
-"""The Flamenco job type on a real Flamenco 3.9 Manager and Worker (tests/flamenco_farm.py).
+"""The Flamenco job type on a real Flamenco 3.9 Manager and Worker (tests/helpers/flamenco_farm.py).
 
 Blender on the Worker is the bpy module behind Blender's command line
-(tests/bpy_blender.py): real Cycles sparse renders and real recoveries run.
+(tests/helpers/bpy_blender.py): real Cycles sparse renders and real recoveries run.
 """
 
 from __future__ import annotations

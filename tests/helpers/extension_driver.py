@@ -1,6 +1,6 @@
 """Install the extension zip into a private Blender user folder and drive it headless.
 
-Run by tests/test_extension.py as ``python extension_driver.py ZIP OUT_DIR`` with
+Run by tests/blender/test_build_extension.py as ``python extension_driver.py ZIP OUT_DIR`` with
 ``BLENDER_USER_RESOURCES`` pointing at a temporary folder (it must be set
 before ``bpy`` is imported, so this runs in its own process). Prints one JSON
 object of facts and arrays' summaries; the test asserts on them.

@@ -2,7 +2,7 @@
 
 The Manager runs in a temporary folder holding a copy of its executable, a
 ``scripts/`` folder with the project's job type and a configuration whose
-``blender`` variable is ``bpy-blender``, a script that runs tests/bpy_blender.py
+``blender`` variable is ``bpy-blender``, a script that runs tests/helpers/bpy_blender.py
 (the bpy module behind Blender's command line) with this Python. The Worker runs
 in its own folder with ``HOME`` in a temporary folder. Both are stopped by their
 own process ids.
