@@ -25,7 +25,8 @@ def volume_renders():
 
 def test_denoised_samples_are_closer_to_the_converged_frame(volume_renders):
     _, plain, denoised, reference = volume_renders
-    assert denoised.backend == "grid" and np.array_equal(denoised.mask, plain.mask)
+    assert denoised.backend == "grid"
+    assert np.array_equal(denoised.mask, plain.mask)
     m = denoised.mask
     rgb = lambda render: solvers.combined_rgb(render.pixels, render.channels)[m]  # noqa: E731
     before = solvers.display_psnr(reference[m], rgb(plain))
@@ -55,8 +56,10 @@ def test_the_sparse_file_keeps_the_undenoised_samples_apart(volume_renders, tmp_
     settings = operators.sparse_settings(scene, denoised, method="ss", method_options={}, distribution="grid",
                                          denoise=True)
     read = read_sparse(operators.save_sparse(tmp_path / "f.sparse.exr", denoised, settings))
-    assert read.channels == denoised.channels and read.settings["denoise"] is True
-    assert np.array_equal(read.pixels, denoised.pixels) and np.array_equal(read.mask, denoised.mask)
+    assert read.channels == denoised.channels
+    assert read.settings["denoise"] is True
+    assert np.array_equal(read.pixels, denoised.pixels)
+    assert np.array_equal(read.mask, denoised.mask)
     assert read.undenoised_channels == denoised.undenoised_channels
     assert np.array_equal(read.undenoised, denoised.undenoised)
 
@@ -116,7 +119,8 @@ def test_auto_denoises_volumes_and_says_why_not_elsewhere():
     assert advice.choose_denoise(scene, "auto", fraction=0.5) == (True, advice.ON_VOLUMES)  # two lattices
     assert advice.choose_denoise(scene, "auto", fraction=0.25, samples=256) == (True, advice.ON_VOLUMES)
     more = advice.choose_denoise(scene, "auto", fraction=0.5, samples=advice.UNION_DENOISE_SAMPLES + 1)
-    assert more[0] is False and "2 shifted lattices at 33 samples" in more[1]
+    assert more[0] is False
+    assert "2 shifted lattices at 33 samples" in more[1]
     scene.cycles.samples = 64
     assert advice.choose_denoise(scene, "auto", fraction=0.75)[0] is False  # the scene's samples count
     assert advice.choose_denoise(scene, "on", fraction=0.75) == (True, "asked for")

@@ -83,7 +83,8 @@ def test_simplify_does_not_shrink_the_mapping(probe):
 def test_the_lookup_does_not_trust_the_row_convention(fresh_cache, monkeypatch):
     monkeypatch.setattr(camera_backend, "mapping_texels", flipped_texels)
     check = calibration.run_calibration()
-    assert check.ok and check.misplaced == 0
+    assert check.ok
+    assert check.misplaced == 0
 
 
 def test_calibration_passes_once_per_build_and_is_cached(fresh_cache, monkeypatch):
@@ -92,14 +93,18 @@ def test_calibration_passes_once_per_build_and_is_cached(fresh_cache, monkeypatc
     monkeypatch.setattr(calibration, "run_calibration", lambda **kw: runs.append(1) or original(**kw))
     lines = []
     first = calibration.camera_check(lines.append)
-    assert first.ok and first.misplaced == 0 and first.checked > 400
+    assert first.ok
+    assert first.misplaced == 0
+    assert first.checked > 400
     assert first.blender == bpy.app.version_string
     print(f"calibration on Blender {first.blender}: {first.checked} pixels, {first.seconds:.3f} s")
     assert first.seconds < 5.0  # measured 0.1-0.2 s here; a generous bound, not a speed target
-    assert lines and "once" in lines[0]
+    assert lines
+    assert "once" in lines[0]
     cached = json.loads((fresh_cache / calibration.CACHE_FILE).read_text())
     (entry,) = cached.values()
-    assert entry["ok"] and bpy.app.version_string in next(iter(cached))
+    assert entry["ok"]
+    assert bpy.app.version_string in next(iter(cached))
     calibration.forget()  # a new process: the verdict comes from the cache file
     assert calibration.camera_check() == first
     operators.render_sparse(_scene(), 0.2, backend="camera")
@@ -120,7 +125,9 @@ def test_a_broken_mapping_is_caught_and_never_renders_silently(fresh_cache, monk
         operators.render_sparse(scene, 0.3, backend="camera")
     message = str(error.value)
     assert "\n" not in message
-    assert f"Blender {bpy.app.version_string}" in message and "grid" in message and "mask" in message
+    assert f"Blender {bpy.app.version_string}" in message
+    assert "grid" in message
+    assert "mask" in message
     sparse = operators.render_sparse(scene, 0.3, backend="auto")
     assert sparse.backend == "mask"
     assert any(f"Blender {bpy.app.version_string}" in note for note in sparse.notes)

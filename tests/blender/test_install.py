@@ -54,4 +54,5 @@ def test_installed_wheel_renders(tmp_path):
     rendered = run(environment / "bin" / "cvr", "render", blend, "-o", out, "--fraction", 0.3, "--frames", "1",
                    "--backend", "camera", cwd=tmp_path)
     assert rendered.returncode == 0, rendered.stderr[-2000:]
-    assert "camera back-end" in rendered.stdout and out.is_file()
+    assert "camera back-end" in rendered.stdout
+    assert out.is_file()

@@ -139,12 +139,14 @@ def test_background_render_is_the_recovery_of_its_pixels_and_leaves_the_scene(lo
     mask = run.sparse[..., 3] > 0.5
     assert np.array_equal(mask, masks.lps_mask(mask.shape, 0.25))  # the stages together: the LPS prefix
     direct = solvers.recover(run.sparse[..., :3], mask, run.scene.cvr.method, **run.scene.cvr.method_options())
-    assert np.abs(direct - run.image[..., :3]).max() < 1e-4 and np.abs(run.image[..., 3] - 1).max() < 1e-4
+    assert np.abs(direct - run.image[..., :3]).max() < 1e-4
+    assert np.abs(run.image[..., 3] - 1).max() < 1e-4
     assert diff(run.before, run.after) == [".images: [] -> ['CVR Recovered [Compressive demo]', " \
                                           "'CVR Sparse [Compressive demo]']"]
     summary = results.scene_image(run.scene)[results.SUMMARY]
     assert summary.startswith("25% of the pixels rendered in ")
-    assert run.reports[-1][0] == "INFO" and summary in run.reports[-1][1]
+    assert run.reports[-1][0] == "INFO"
+    assert summary in run.reports[-1][1]
 
 
 def small_scene(strength=1.0):
@@ -168,7 +170,8 @@ def test_unsaved_changes_are_rendered_and_the_file_is_untouched(tmp_path):
     assert run.state == "FINISHED", run.reports
     assert isinstance(run.job, BackgroundJob)
     assert recovered_of(scene)[..., :3].mean() == pytest.approx(3.0 * as_saved, rel=0.02)
-    assert blend.read_bytes() == saved and bpy.data.filepath == str(blend)
+    assert blend.read_bytes() == saved
+    assert bpy.data.filepath == str(blend)
     assert not run.job.process.folder.exists()  # the copy and the sparse files are gone
 
 
@@ -177,7 +180,8 @@ def test_escape_ends_the_background_blender_at_once(tmp_path):
     scene.cvr.denoise = "off"
     before = fingerprint(scene)
     run = drive(bpy.types.CVR_OT_render_compressive, escape_when=lambda driver: driver._previews)
-    assert run.state == "CANCELLED" and run.reports[-1] == ("WARNING", "Compressive render cancelled")
+    assert run.state == "CANCELLED"
+    assert run.reports[-1] == ("WARNING", "Compressive render cancelled")
     assert run.longest <= 0.5  # the Esc step included: the process is killed, not waited for
     assert run.job.process.returncode == -9  # killed while it rendered
     assert not run.job.process.folder.exists()
@@ -192,11 +196,14 @@ def test_a_scene_the_background_blender_cannot_render_is_one_line_with_its_log()
     run = drive(bpy.types.CVR_OT_render_compressive)
     assert run.state == "CANCELLED"
     kind, text = run.reports[-1]
-    assert kind == "ERROR" and text.startswith("Compressive render failed: ") and "\n" not in text
+    assert kind == "ERROR"
+    assert text.startswith("Compressive render failed: ")
+    assert "\n" not in text
     assert "camera" in text
     log = Path(text.rsplit("(log: ", 1)[1].rstrip(")"))
     assert "Traceback" in log.read_text()
-    assert results.scene_image(scene) is None and not run.job.process.folder.exists()
+    assert results.scene_image(scene) is None
+    assert not run.job.process.folder.exists()
 
 
 def test_a_crashing_background_blender_is_reported_with_its_last_words(tmp_path, monkeypatch):
@@ -208,7 +215,8 @@ def test_a_crashing_background_blender_is_reported_with_its_last_words(tmp_path,
     run = drive(bpy.types.CVR_OT_render_compressive)
     assert run.state == "CANCELLED"
     kind, text = run.reports[-1]
-    assert kind == "ERROR" and "the background Blender ended with exit code 139: Segmentation fault" in text
+    assert kind == "ERROR"
+    assert "the background Blender ended with exit code 139: Segmentation fault" in text
     assert results.scene_image(scene) is None
 
 
@@ -225,7 +233,9 @@ def test_compare_renders_the_full_frame_in_the_background_and_shows_the_figures(
         error = results.scene_image(scene, "error")
         assert error is not None
         summary = results.scene_image(scene)[results.SUMMARY]
-        assert "full render" in summary and "saved" in summary and summary.endswith("dB PSNR")
+        assert "full render" in summary
+        assert "saved" in summary
+        assert summary.endswith("dB PSNR")
         figures.append(float(summary.rsplit(" ", 3)[-3]))
         bpy.data.images.remove(error)
     assert run.reports[0] == ("INFO", "No Blender executable to render in the background: rendering here")
@@ -268,9 +278,11 @@ def test_present_takes_an_open_image_editor_else_follows_the_render_display_pref
                                     preferences=types.SimpleNamespace(view=types.SimpleNamespace(
                                         render_display_type="WINDOW")))
     assert results.present(context, image) == "editor"
-    assert ours.image is image and other.image is None  # the editor showing our last result
+    assert ours.image is image
+    assert other.image is None  # the editor showing our last result
     areas.pop()
-    assert results.present(context, image) == "editor" and other.image is image
+    assert results.present(context, image) == "editor"
+    assert other.image is image
     areas.pop()
     context.preferences.view.render_display_type = "NONE"
     assert results.present(context, image) == "none"
@@ -294,7 +306,8 @@ def test_animation_in_the_background_writes_every_frame_and_leaves_the_frame(tmp
 
     for frame in (1, 2):
         sparse = read_sparse(tmp_path / "anim" / f"frame_{frame:04d}.sparse.exr")
-        assert sparse.settings["frame"] == frame and sparse.mask.sum() == masks.pixel_count(sparse.mask.shape, 0.3)
+        assert sparse.settings["frame"] == frame
+        assert sparse.mask.sum() == masks.pixel_count(sparse.mask.shape, 0.3)
         pixels, channels, _ = image_io.read_image(tmp_path / "anim" / f"frame_{frame:04d}.exr")
         assert channels == sparse.channels
         expected = recover_channels(sparse.pixels, sparse.channels, sparse.mask, scene.cvr.method,
@@ -344,7 +357,8 @@ def test_the_adaptive_share_is_a_last_stage(where, monkeypatch):
     n = mask.size
     assert abs(int(mask.sum()) - round(0.3 * n)) <= 1
     first = masks.lps_mask(mask.shape, 0.18)
-    assert np.array_equal(mask & first, first) and not np.array_equal(mask, masks.lps_mask(mask.shape, 0.3))
+    assert np.array_equal(mask & first, first)
+    assert not np.array_equal(mask, masks.lps_mask(mask.shape, 0.3))
 
 
 def test_blenders_sample_lines_move_the_progress_within_a_render(tmp_path):
@@ -364,7 +378,8 @@ def test_blenders_sample_lines_move_the_progress_within_a_render(tmp_path):
     deadline = time.perf_counter() + 30
     while not process.ended and time.perf_counter() < deadline:
         time.sleep(0.02)
-    assert process.returncode == 0 and process.sample_fraction == 0.25
+    assert process.returncode == 0
+    assert process.sample_fraction == 0.25
     assert [e["event"] for e in process.events()] == ["rendering"]
     process.remove()
     assert not process.folder.exists()

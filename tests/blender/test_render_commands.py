@@ -27,7 +27,8 @@ def test_render_exr_keeps_passes_and_leaves_the_blend_alone(blend, tmp_path):
     out = tmp_path / "frame_##.exr"
     result = cvr("render", blend, "-o", out, "--fraction", 0.3, "--frames", "1-2", "--keep-sparse", tmp_path / "sp")
     assert result.returncode == 0, result.stderr
-    assert "frame 1: rendered 360 of 40x30 pixels" in result.stdout and "camera back-end" in result.stdout
+    assert "frame 1: rendered 360 of 40x30 pixels" in result.stdout
+    assert "camera back-end" in result.stdout
     frames = [image_io.read_image(tmp_path / f"frame_{n:02d}.exr") for n in (1, 2)]
     for pixels, names, _ in frames:
         assert pixels.shape[:2] == (30, 40)
@@ -61,7 +62,8 @@ def test_render_errors(blend, tmp_path, args, message):
     out = tmp_path / "out.exr"
     result = cvr("render", *args, "-o", out)
     assert result.returncode == 2
-    assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert message in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
     assert not out.exists()
 
 
@@ -73,7 +75,8 @@ def test_render_a_surface_with_the_albedo_guide(tmp_path):
     result = cvr("render", blend, "-o", out, "--denoise", "on", "--guides", "auto", "--guide-samples", 4)
     assert result.returncode == 0, result.stderr
     assert "albedo guide: on (surfaces on a denoised lattice" in result.stdout
-    assert "rendering the albedo guide (4 samples" in result.stdout and "guided by the albedo: ViewLayer" in result.stdout
+    assert "rendering the albedo guide (4 samples" in result.stdout
+    assert "guided by the albedo: ViewLayer" in result.stdout
     frame, names, _ = image_io.read_image(out)
     assert frame.shape[:2] == (28, 48)
     # the farm path: the samples and the guide in a file, recovered elsewhere into the same frame

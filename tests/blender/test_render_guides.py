@@ -27,14 +27,17 @@ def test_the_guide_is_the_texture_and_leaves_the_scene_alone(checker):
     before = fingerprint(scene)
     guide, seconds = render_albedo_guide(scene, samples=8)
     assert diff(before, fingerprint(scene)) == []
-    assert seconds > 0 and set(guide) == {"ViewLayer"}
+    assert seconds > 0
+    assert set(guide) == {"ViewLayer"}
     albedo = guide["ViewLayer"]
     assert albedo.shape == (54, 96, 3)
     # the checker's two colours, not lit: the plane's pixels are one or the other (or a mix at their edges)
     plane = albedo[albedo.sum(axis=-1) > 0.05]
     light = np.abs(plane - [0.8, 0.7, 0.5]).max(axis=-1) < 0.02
     dark = np.abs(plane - [0.05, 0.05, 0.08]).max(axis=-1) < 0.02
-    assert light.mean() > 0.3 and dark.mean() > 0.1 and (light | dark).mean() > 0.7
+    assert light.mean() > 0.3
+    assert dark.mean() > 0.1
+    assert (light | dark).mean() > 0.7
 
 
 def test_the_guide_puts_the_texture_back(checker):
@@ -46,7 +49,8 @@ def test_the_guide_puts_the_texture_back(checker):
                                           denoise=True, guides=True, guide_samples=16, report=lines.append)
     assert "guided by the albedo: ViewLayer" in lines
     assert any(line.startswith("rendering the albedo guide (16 samples") for line in lines)
-    assert guided.sparse.guide.shape == (54, 96, 3) and plain.sparse.guide is None
+    assert guided.sparse.guide.shape == (54, 96, 3)
+    assert plain.sparse.guide is None
     assert np.array_equal(guided.sparse.pixels, plain.sparse.pixels)  # the same samples
     before, after = (solvers.display_psnr(reference, solvers.combined_rgb(frame.recovered, frame.channels))
                      for frame in (plain, guided))
@@ -64,9 +68,12 @@ def test_the_sparse_file_keeps_the_guide_and_recovers_the_same_frame(checker, tm
     settings = operators.sparse_settings(scene, frame.sparse, method="ss", method_options={}, distribution="grid",
                                          denoise=True, guides=True)
     read = read_sparse(operators.save_sparse(tmp_path / "f.sparse.exr", frame.sparse, settings))
-    assert read.settings["guides"] is True and read.channels == frame.channels
-    assert np.array_equal(read.guide, frame.sparse.guide) and read.guide_channels == frame.sparse.guide_channels
-    assert np.array_equal(read.albedo, frame.sparse.albedo) and read.albedo_channels == frame.sparse.albedo_channels
+    assert read.settings["guides"] is True
+    assert read.channels == frame.channels
+    assert np.array_equal(read.guide, frame.sparse.guide)
+    assert read.guide_channels == frame.sparse.guide_channels
+    assert np.array_equal(read.albedo, frame.sparse.albedo)
+    assert read.albedo_channels == frame.sparse.albedo_channels
     # a farm node recovers the file into the same frame
     assert np.allclose(solvers.recover_sparse(read, "ss"), frame.recovered, atol=1e-5)
 
@@ -88,10 +95,12 @@ def test_guides_need_denoised_samples_and_auto_says_when():
     output = next(node for node in lamp.nodes if node.bl_idname == "ShaderNodeOutputMaterial")
     lamp.links.new(emission.outputs[0], output.inputs["Surface"])
     on, why = advice.choose_guides(scene, "auto", denoise=True)
-    assert on is False and "material 'Checker' emits light" in why
+    assert on is False
+    assert "material 'Checker' emits light" in why
     assert advice.choose_guides(scene, "on", denoise=True) == (True, "asked for")
     volume = demo_scene.build_demo_scene(width=32, height=18, samples=2)
     on, why = advice.choose_guides(volume, "auto", denoise=True)
-    assert on is False and why.startswith("a volume scene")
+    assert on is False
+    assert why.startswith("a volume scene")
     with pytest.raises(ValueError, match="unknown guides mode"):
         advice.choose_guides(volume, "maybe", denoise=True)

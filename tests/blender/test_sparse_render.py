@@ -177,7 +177,8 @@ def test_grid_backend_renders_a_union_of_shifted_lattices(scene, fraction, facto
     assert_matches_full(scene, sparse)
     # a mask that is such a union renders the same way: the same renders, the same seeds, the same values
     again = operators.render_sparse(scene, mask=sparse.mask, backend="grid")
-    assert np.array_equal(again.mask, sparse.mask) and np.array_equal(again.pixels, sparse.pixels)
+    assert np.array_equal(again.mask, sparse.mask)
+    assert np.array_equal(again.pixels, sparse.pixels)
 
 
 @pytest.mark.parametrize("size", [(48, 36), (47, 35)])
@@ -272,7 +273,9 @@ def test_panoramic_camera_needs_the_mask_backend(scene):
     with pytest.raises(operators.SparseRenderError, match="mask"):
         operators.render_sparse(scene, 0.3, backend="camera")
     sparse = operators.render_sparse(scene, 0.3, backend="auto")
-    assert sparse.backend == "mask" and sparse.notes and "panoramic" in sparse.notes[0]
+    assert sparse.backend == "mask"
+    assert sparse.notes
+    assert "panoramic" in sparse.notes[0]
 
 
 def test_gpu_without_osl_falls_back(scene):
@@ -316,7 +319,8 @@ def test_recovered_passes_keep_shapes_and_rendered_values(scene):
     sparse = operators.render_sparse(scene, 0.3)
     # an interpolating spline (the default smooths noisy samples: tests/library/test_noise.py)
     full = solvers.recover_channels(sparse.pixels, sparse.channels, sparse.mask, "ss", lam=1e-2)
-    assert full.shape == sparse.pixels.shape and np.isfinite(full).all()
+    assert full.shape == sparse.pixels.shape
+    assert np.isfinite(full).all()
     z = sparse.channels.index("ViewLayer.Depth.Z")
     rendered_depths = set(np.round(sparse.pixels[sparse.mask][:, z], 4))
     assert set(np.round(full[..., z].ravel(), 4)) <= rendered_depths  # depth is filled, never blended

@@ -35,7 +35,8 @@ def test_smooth_noise_free_volume_gets_the_triharmonic_and_never_pays_for_tv():
     mask = masks.lps_mask(volume.shape[:2], 0.25)
     sparse = np.where(mask[..., None], volume, 0)
     out, method, errors = choice(sparse, mask)
-    assert method == "triharmonic" and "tv" not in errors
+    assert method == "triharmonic"
+    assert "tv" not in errors
     np.testing.assert_array_equal(out, solvers.recover(sparse, mask, "triharmonic"))
     assert solvers.display_psnr(volume, out) > solvers.display_psnr(volume, solvers.recover(sparse, mask, "ss")) + 1
 
@@ -48,7 +49,8 @@ def test_noisy_samples_keep_the_smoothing_spline():
     sparse = np.where(mask[..., None], noisy, 0)
     assert noise.gcv_lambda(perceptual.encode(np.moveaxis(sparse, -1, 0)), mask) > auto.EXACT_UP_TO
     out, method, errors = choice(sparse, mask)
-    assert method == "ss" and "triharmonic" not in errors
+    assert method == "ss"
+    assert "triharmonic" not in errors
     assert solvers.display_psnr(volume, out) > solvers.display_psnr(
         volume, solvers.recover(sparse, mask, "triharmonic")) + 1
 
@@ -60,7 +62,8 @@ def test_noise_free_samples_keep_their_values_and_noisy_ones_are_smoothed():
     sparse = np.where(mask[..., None], volume, 0)
     out, method, _ = choice(sparse, mask, candidates=("ss",), perceptual=False)
     spline = solvers.recover(sparse, mask, "ss", perceptual=False)
-    assert method == "ss" and np.abs(spline[mask] - volume[mask]).max() > 1e-4  # the spline itself is off them
+    assert method == "ss"
+    assert np.abs(spline[mask] - volume[mask]).max() > 1e-4  # the spline itself is off them
     np.testing.assert_array_equal(out[mask], sparse[mask])
     np.testing.assert_array_equal(out[~mask], spline[~mask])
     assert solvers.psnr(volume, out) > solvers.psnr(volume, spline)
@@ -77,7 +80,8 @@ def test_hard_edges_get_tv_and_its_result():
     mask = masks.lps_mask(image.shape[:2], 0.25)
     sparse = np.where(mask[..., None], image, 0)
     out, method, errors = choice(sparse, mask)
-    assert method == "tv" and errors["tv"] < 0.95 * min(errors["ss"], errors["hybrid"])
+    assert method == "tv"
+    assert errors["tv"] < 0.95 * min(errors["ss"], errors["hybrid"])
     np.testing.assert_array_equal(out, solvers.recover(sparse, mask, "tv"))
     assert solvers.psnr(image, out) > solvers.psnr(image, solvers.recover(sparse, mask, "ss")) + 3
 
@@ -100,8 +104,11 @@ def test_choice_loses_little_against_the_best_candidate_on_average():
             losses.append(best - chosen)
             gains.append(chosen - solvers.display_psnr(image, solvers.recover(sparse, mask, "ss")))
     # below 0 by a little where SS is chosen on samples that count as noise-free: it keeps them exactly
-    assert min(losses) > -0.05 and np.mean(losses) < 0.5 and np.median(losses) == 0
-    assert np.mean(gains) > 2 and min(gains) > -0.5
+    assert min(losses) > -0.05
+    assert np.mean(losses) < 0.5
+    assert np.median(losses) == 0
+    assert np.mean(gains) > 2
+    assert min(gains) > -0.5
 
 
 def test_ramp_exact_constants_kept_rendered_pixels_honoured():
@@ -111,7 +118,8 @@ def test_ramp_exact_constants_kept_rendered_pixels_honoured():
     sparse = np.where(mask[..., None], ramp, 0)
     out, method, _ = choice(sparse, mask, perceptual=False)
     # neither spline has energy on a ramp (test_recover: exact at a tight tolerance): auto keeps one of them
-    assert method in ("ss", "triharmonic") and np.abs(out - ramp).max() < 2e-3
+    assert method in ("ss", "triharmonic")
+    assert np.abs(out - ramp).max() < 2e-3
     np.testing.assert_array_equal(out, solvers.recover(sparse, mask, method, perceptual=False))
     flat = np.full((40, 50, 3), 0.37, np.float32)
     flat[..., 2] = 0.9  # channels differ, so the frame is solved, not filled as a constant
@@ -128,11 +136,15 @@ def test_large_frames_are_scored_on_windows_inside_the_frame():
     boxes = auto.windows((1080, 1920), 192, 4)
     assert len(boxes) == 4
     for rows, columns in boxes:
-        assert rows.stop - rows.start == 192 and columns.stop - columns.start == 192
-        assert 0 < rows.start and rows.stop < 1080 and 0 < columns.start and columns.stop < 1920  # no corner
+        assert rows.stop - rows.start == 192
+        assert columns.stop - columns.start == 192
+        assert 0 < rows.start
+        assert rows.stop < 1080
+        assert 0 < columns.start
+        assert columns.stop < 1920  # no corner
     assert len({(r.start, c.start) for r, c in boxes}) == 4
     narrow = auto.windows((100, 3000), 192, 4)
-    assert all(r == slice(0, 100) for r, _ in narrow) and len(narrow) == 4
+    assert [rows for rows, _ in narrow] == [slice(0, 100)] * 4
 
 
 def test_walk_stops_at_the_first_candidate_that_does_not_pay():
@@ -194,4 +206,6 @@ def test_the_few_largest_held_out_errors_are_trimmed():
     boxes = auto.windows(mask.shape, 192, 4)
     whole = auto.held_out_error("ss", values, mask, held, boxes, options={"lam": 1e-2})
     trimmed = auto.held_out_error("ss", values, mask, held, boxes, options={"lam": 1e-2}, trim=0.005)
-    assert held.sum() > 200 and whole > 1.0 and trimmed < 1e-3
+    assert held.sum() > 200
+    assert whole > 1.0
+    assert trimmed < 1e-3

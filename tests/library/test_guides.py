@@ -1,4 +1,9 @@
-"""Guided recovery (solvers.methods.guides): texture from a full-resolution albedo, shading from the samples."""
+"""Guided recovery (solvers.methods.guides): ``x = max(guide, f) * R(values / max(samples' albedo, f))``.
+
+What it promises: the texture comes back from a full-resolution albedo, the smooth shading from the samples;
+the result is as good as the guide; unrendered pixels (of the colour and of the samples' albedo) are not read;
+albedo below the floor ``f`` counts as ``f`` (so black or missing albedo divides by nothing small).
+"""
 
 import numpy as np
 import pytest
@@ -8,58 +13,146 @@ from cvr.solvers.methods import guides
 from cvr.solvers import masks
 
 
-def textured_ramp(h=60, w=80):
+def textured_scene(h=64, w=80, seed=0):
+    """``(albedo, shading)``: a coloured 4-pixel checker with grain (finer than a 25% lattice resolves) under
+    one broad, coloured light (smooth): what a first-hit albedo render and a path tracer see."""
+    rng = np.random.default_rng(seed)
     yy, xx = np.mgrid[0:h, 0:w]
-    albedo = np.stack([((yy // 3 + xx // 3) % 2) * 0.7 + 0.1] * 3, axis=-1).astype(np.float32)
-    albedo[..., 1] *= 0.8  # colour, not grey
-    shading = np.stack([1 + 0.01 * xx + 0.02 * yy] * 3, axis=-1).astype(np.float32)
-    return albedo, shading
+    checker = ((yy // 4 + xx // 4) % 2).astype(np.float32)
+    grain = rng.random((h, w)).astype(np.float32)
+    albedo = np.stack([0.15 + 0.6 * checker + 0.2 * grain, 0.1 + 0.5 * checker + 0.3 * grain, 0.4 + 0.3 * grain], -1)
+    light = 0.2 + 1.3 * np.exp(-((xx - 0.6 * w) ** 2 + (yy - 0.4 * h) ** 2) / (2 * (0.35 * w) ** 2))
+    shading = light[..., None] * np.array([1.0, 0.9, 0.75])
+    return albedo.astype(np.float32), shading.astype(np.float32)
 
 
-def test_a_texture_on_smooth_light_comes_back_from_its_albedo():
-    albedo, shading = textured_ramp()
+def sampled(colour, fraction=0.25):
+    mask = masks.lps_mask(colour.shape[:2], fraction)
+    return np.where(mask[..., None], colour, 0).astype(np.float32), mask
+
+
+def score(reference, candidate):
+    return solvers.psnr(reference, candidate, data_range=float(reference.max()))
+
+
+@pytest.mark.parametrize("method", ["ss", "tv", "auto"])
+def test_the_albedo_guide_brings_back_a_texture_the_samples_cannot(method):
+    """Measured at 25% LPS: guided 70.8 (SS), 52.4 (TV), 91.1 dB (auto) against 18.6, 17.2 and 18.1 unguided."""
+    albedo, shading = textured_scene()
     colour = albedo * shading
-    mask = masks.lps_mask(colour.shape[:2], 0.25)
-    sparse = np.where(mask[..., None], colour, 0)
-    guided = guides.guided_recover(sparse, mask, albedo, albedo, "ss", lam=1e-2, perceptual=False)
-    plain = solvers.recover(sparse, mask, "ss", lam=1e-2, perceptual=False)
-    # the spline reproduces the ramp of light; the texture is the guide's (measured 0.005 against 2.4)
-    assert np.abs(guided - colour).max() < 0.02
-    assert np.abs(plain - colour).max() > 0.5
-    assert np.allclose(guided[mask], colour[mask], atol=2e-3)  # rendered pixels kept
+    sparse, mask = sampled(colour)
+    guided = guides.guided_recover(sparse, mask, albedo, albedo, method)
+    plain = solvers.recover(sparse, mask, method)
+    assert score(colour, plain) < 25  # the checker is finer than the samples: lost without the guide
+    assert score(colour, guided) > 45
+    assert score(colour, guided) > score(colour, plain) + 20
 
 
-def test_without_albedo_it_is_the_plain_recovery():
-    albedo, shading = textured_ramp()
+def test_the_result_is_as_good_as_the_guide():
+    """A noisy guide (a first-hit render at few samples) puts its noise into the result, and nothing worse:
+    the PSNR is that of the guide times the true shading (measured within 0.01 dB for SS at 3% and 10%)."""
+    albedo, shading = textured_scene()
     colour = albedo * shading
-    mask = masks.lps_mask(colour.shape[:2], 0.25)
-    sparse = np.where(mask[..., None], colour, 0)
-    black = np.zeros_like(albedo)  # the world, a black material: below the floor
-    guided = guides.guided_recover(sparse, mask, black, black, "ss", lam=1e-2, perceptual=False)
-    plain = solvers.recover(sparse, mask, "ss", lam=1e-2, perceptual=False)
-    assert np.allclose(guided, plain, atol=1e-4)
+    sparse, mask = sampled(colour)
+    rng = np.random.default_rng(5)
+    found = {}
+    for noise in (0.03, 0.1):
+        guide = (albedo * (1 + noise * rng.standard_normal(albedo.shape))).astype(np.float32)
+        found[noise] = score(colour, guides.guided_recover(sparse, mask, albedo, guide, "ss"))
+        assert found[noise] == pytest.approx(score(colour, guide * shading), abs=0.5), noise
+    assert found[0.03] > found[0.1] + 5  # measured 38.9 and 28.5 dB
 
 
-def test_unrendered_samples_albedo_is_ignored():
-    albedo, shading = textured_ramp()
+@pytest.mark.parametrize("method, rtol", [
+    ("tv", 1e-5),  # TV keeps the rendered values exactly (measured 3e-7: float32 division and product)
+    ("ss", 5e-3),  # the spline within its own tolerance (tests/library/test_recover.py; measured 7e-4)
+])
+def test_rendered_pixels_are_kept_as_the_method_keeps_them(method, rtol):
+    """Where the guide is the samples' own albedo, a rendered pixel is ``a * (y / a) = y``, up to the method."""
+    albedo, shading = textured_scene()
     colour = albedo * shading
-    mask = masks.lps_mask(colour.shape[:2], 0.25)
-    garbage = np.where(mask[..., None], albedo, np.float32(np.nan))
-    out = guides.guided_recover(np.where(mask[..., None], colour, 0), mask, garbage, albedo, "ss", lam=1e-2)
+    sparse, mask = sampled(colour)
+    guided = guides.guided_recover(sparse, mask, albedo, albedo, method)
+    np.testing.assert_allclose(guided[mask], colour[mask], rtol=rtol)
+
+
+def test_albedo_below_the_floor_counts_as_the_floor():
+    """The world (albedo 0, a sky's colour) and a black material (albedo 0.01, below the floor 0.02): the
+    albedo there is the floor, whatever its value, and no division blows up."""
+    albedo, shading = textured_scene()
+    h, w = albedo.shape[:2]
+    yy, xx = np.mgrid[0:h, 0:w]
+    world = xx >= 56
+    sky = (0.3 + 0.3 * yy / h)[..., None] * np.array([0.6, 0.8, 1.0], np.float32)
+    colour = np.where(world[..., None], sky, albedo * shading).astype(np.float32)
+    sparse, mask = sampled(colour)
+    results = []
+    for dark in (0.0, 0.01, guides.ALBEDO_FLOOR):
+        a = np.where(world[..., None], np.float32(dark), albedo)
+        results.append(guides.guided_recover(sparse, mask, a, a, "tv"))
+    for dark, out in zip((0.01, guides.ALBEDO_FLOOR), results[1:]):
+        np.testing.assert_array_equal(out, results[0], err_msg=f"albedo {dark}")
+    out = results[0]
     assert np.isfinite(out).all()
+    # there x = f R(y / f): the rendered sky comes back as it was (TV keeps rendered values)
+    np.testing.assert_allclose(out[mask & world], colour[mask & world], rtol=1e-5)
+    assert np.abs(out[world] - colour[world]).max() < 0.05  # and its missing pixels near it (measured 0.02)
+
+
+@pytest.mark.parametrize("floor", [guides.ALBEDO_FLOOR, 0.5])
+def test_without_albedo_it_is_the_plain_recovery(floor):
+    """Both albedos below the floor everywhere: ``f R(y / f) = R(y)`` for a linear ``R`` (the spline at a fixed
+    weight, linear values), whatever the floor."""
+    albedo, shading = textured_scene()
+    colour = albedo * shading
+    sparse, mask = sampled(colour)
+    black = np.zeros_like(albedo)
+    guided = guides.guided_recover(sparse, mask, black, black, "ss", floor=floor, lam=1e-2, perceptual=False)
+    plain = solvers.recover(sparse, mask, "ss", lam=1e-2, perceptual=False)
+    np.testing.assert_allclose(guided, plain, atol=1e-4)
+
+
+def test_unrendered_pixels_are_not_read():
+    """Neither the colour nor the samples' albedo outside the mask: NaN and inf there change no bit."""
+    albedo, shading = textured_scene()
+    colour = albedo * shading
+    sparse, mask = sampled(colour)
+    clean = guides.guided_recover(sparse, mask, albedo, albedo, "ss")
+    garbage = np.where(np.random.default_rng(0).random(colour.shape) < 0.5, np.inf, np.nan).astype(np.float32)
+    dirty = guides.guided_recover(np.where(mask[..., None], colour, garbage), mask,
+                                  np.where(mask[..., None], albedo, garbage), albedo, "ss")
+    np.testing.assert_array_equal(dirty, clean)
+
+
+def test_shapes_and_dtypes():
+    albedo, shading = textured_scene(30, 40)
+    rgba = np.concatenate([albedo * shading, np.ones_like(albedo[..., :1])], axis=-1)  # any number of channels
+    guide = np.concatenate([albedo, np.ones_like(albedo[..., :1])], axis=-1)
+    sparse, mask = sampled(rgba)
+    out = guides.guided_recover(sparse.astype(np.float64), mask.astype(np.uint8), guide.astype(np.float64), guide,
+                                "ss")
+    assert out.shape == rgba.shape
+    assert out.dtype == np.float32
+    np.testing.assert_array_equal(out, guides.guided_recover(sparse, mask, guide, guide, "ss"))  # nonzero: rendered
+    np.testing.assert_allclose(out[..., 3], 1, atol=1e-5)
 
 
 def test_bad_input():
-    albedo, shading = textured_ramp()
+    albedo, shading = textured_scene(30, 40)
     mask = np.ones(albedo.shape[:2], bool)
-    with pytest.raises(ValueError, match="same shape|one shape"):
+    with pytest.raises(ValueError, match="one shape"):
         guides.guided_recover(albedo, mask, albedo[:, :-1], albedo)
-    with pytest.raises(ValueError, match="floor"):
-        guides.guided_recover(albedo, mask, albedo, albedo, floor=0)
+    with pytest.raises(ValueError, match="one shape"):
+        guides.guided_recover(albedo, mask, albedo, albedo[..., :2])
+    with pytest.raises(ValueError, match=r"\(H, W, C\)"):
+        guides.guided_recover(albedo[..., 0], mask, albedo[..., 0], albedo[..., 0])
+    for floor in (0, -0.1, float("nan")):
+        with pytest.raises(ValueError, match="floor"):
+            guides.guided_recover(albedo, mask, albedo, albedo, floor=floor)
 
 
 def test_each_view_layer_is_guided_by_its_own_albedo():
-    albedo, shading = textured_ramp(30, 40)
+    albedo, shading = textured_scene(30, 40)
     colour = albedo * shading
     mask = masks.lps_mask(colour.shape[:2], 0.25)
     channels = [f"{layer}.Combined.{c}" for layer in ("A", "B") for c in "RGBA"]
@@ -84,7 +177,7 @@ def test_recover_sparse_recovers_the_guided_colour_once(monkeypatch):
 
     from cvr.solvers import passes
 
-    albedo, shading = textured_ramp(30, 40)
+    albedo, shading = textured_scene(30, 40)
     colour = albedo * shading
     mask = masks.lps_mask(colour.shape[:2], 0.25)
     pixels = np.concatenate([np.where(mask[..., None], colour, 0), mask[..., None].astype(np.float32)], axis=-1)
@@ -98,4 +191,5 @@ def test_recover_sparse_recovers_the_guided_colour_once(monkeypatch):
         values, *a, **k))
     out = passes.recover_sparse(sparse, "auto")
     assert shapes == [(30, 40, 1)]  # the alpha only: the colour is the guide's work
-    assert np.abs(out[..., :3] - colour).mean() < 0.05 and np.allclose(out[..., 3], 1)
+    assert np.abs(out[..., :3] - colour).mean() < 0.05
+    np.testing.assert_allclose(out[..., 3], 1)

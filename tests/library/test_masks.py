@@ -16,7 +16,8 @@ def block_count_spread(mask, block=8):
 @pytest.mark.parametrize("distribution", ["lps", "random", "poisson"])
 def test_exact_counts(shape, fraction, distribution):
     mask = masks.make_mask(shape, fraction, distribution, seed=3)
-    assert mask.shape == shape and mask.dtype == bool
+    assert mask.shape == shape
+    assert mask.dtype == bool
     assert mask.sum() == max(1, round(fraction * shape[0] * shape[1]))
 
 
@@ -55,7 +56,9 @@ def test_random_is_seeded():
 def test_grid_mask_is_the_lattice():
     mask = masks.grid_mask((9, 10), 3)
     assert mask.sum() == 3 * 3  # rows 1, 4, 7 and columns 1, 4, 7
-    assert mask[1, 1] and mask[4, 7] and not mask[0, 0]
+    assert mask[1, 1]
+    assert mask[4, 7]
+    assert not mask[0, 0]
     assert masks.lattice_for_fraction(0.25) == masks.Lattice(2, ((0, 0),))
     with pytest.raises(ValueError, match="m/k"):
         masks.lattice_for_fraction(0.2)
@@ -72,7 +75,7 @@ def test_grid_fractions_are_unions_of_shifted_lattices(fraction, factor, count):
     assert mask.sum() == round(fraction * mask.size)
     # every lattice of the union is a full low-resolution image: each block holds the same positions
     blocks = mask.reshape(6, factor, 5, factor).transpose(0, 2, 1, 3)
-    assert (blocks == blocks[0, 0]).all()
+    np.testing.assert_array_equal(blocks, np.broadcast_to(blocks[0, 0], blocks.shape))
     if count == 1:
         assert np.array_equal(mask, masks.grid_mask(shape, factor))
 
@@ -83,7 +86,8 @@ def test_shifted_lattices_spread_out():
     # every count keeps the positions distinct, and more positions never drop one chosen before
     for count in range(1, 10):
         offsets = masks.lattice_offsets(3, count)
-        assert len(set(offsets)) == count and offsets[: count - 1] == masks.lattice_offsets(3, max(count - 1, 1))[: count - 1]
+        assert len(set(offsets)) == count
+        assert offsets[: count - 1] == masks.lattice_offsets(3, max(count - 1, 1))[: count - 1]
     with pytest.raises(ValueError, match="m/k"):
         masks.lattice_for_fraction(0.2)
     with pytest.raises(ValueError, match="positions"):

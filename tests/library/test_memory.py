@@ -67,7 +67,8 @@ def test_a_huge_upscale_is_refused_before_the_lattice_is_allocated():
             errors.append(str(error))
 
     assert peak_bytes(work) < 10**6
-    assert errors and errors[0].startswith("60000x60000 is too large for recovering 3 channels with auto")
+    assert len(errors) == 1
+    assert errors[0].startswith("60000x60000 is too large for recovering 3 channels with auto")
 
 
 def test_a_huge_recovery_is_refused_before_its_work_starts(monkeypatch):

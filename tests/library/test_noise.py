@@ -65,7 +65,8 @@ def test_a_firefly_does_not_become_a_blob(firefly):
     assert off(solvers.recover(sparse, mask, "ss", lam=0.3)) == 0
     assert off(solvers.recover(sparse, mask, "ss")) == 0
     weights = noise.firefly_weights(_stack(bright, mask), mask)
-    assert weights[row, col] < 0.05 and np.all(weights[mask & (np.arange(128)[None, :] != col)] > 0.9)
+    assert weights[row, col] < 0.05
+    assert weights[mask & (np.arange(128)[None, :] != col)].min() > 0.9
 
 
 def test_bright_detail_in_a_varied_neighbourhood_keeps_its_weight():
@@ -76,7 +77,7 @@ def test_bright_detail_in_a_varied_neighbourhood_keeps_its_weight():
     texture[rows[100], cols[100]] = 1.0
     weights = noise.firefly_weights(_stack(texture, mask), mask)
     assert weights[rows[100], cols[100]] > 0.5
-    assert np.all(weights[~mask] == 1)
+    np.testing.assert_array_equal(weights[~mask], 1)
 
 
 def test_a_zero_weight_is_a_pixel_not_rendered(volume):

@@ -18,7 +18,8 @@ def test_tasks_come_back_in_order_from_other_threads():
         return k * k
 
     assert list(parallel.imap_tasks(square, range(5), workers=2)) == [0, 1, 4, 9, 16]
-    assert threads and all(name.startswith("cvr-task") for name in threads)
+    assert threads
+    assert [name for name in threads if not name.startswith("cvr-task")] == []
 
 
 def test_one_worker_runs_the_tasks_here():

@@ -11,10 +11,11 @@ from cvr.solvers.io import image_io
 def test_transfer_is_exactly_invertible_monotone_and_odd():
     x = np.concatenate([-np.logspace(-6, 3, 500)[::-1], [0.0], np.logspace(-6, 3, 500)]).astype(np.float32)
     t = perceptual.encode(x)
-    assert np.all(np.diff(t) > 0)  # monotone: no two values meet
+    assert np.diff(t).min() > 0  # monotone: no two values meet
     np.testing.assert_allclose(perceptual.decode(t), x, rtol=2e-6, atol=1e-9)
     np.testing.assert_array_equal(perceptual.encode(-x), -t)
-    assert perceptual.encode(np.float32(0.0)) == 0 and abs(float(perceptual.encode(np.float32(1.0))) - 1) < 1e-6
+    assert perceptual.encode(np.float32(0.0)) == 0
+    assert abs(float(perceptual.encode(np.float32(1.0))) - 1) < 1e-6
     assert float(perceptual.encode(np.float32(100.0))) < 10  # HDR compressed, not clipped
     assert np.isfinite(perceptual.encode(np.float32(1e30)))
 

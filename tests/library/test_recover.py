@@ -83,6 +83,28 @@ def test_deterministic(volume, method):
                                   solvers.recover(sparse, mask, method, **options))
 
 
+@pytest.mark.parametrize("fraction", [0.3, 0.4, 0.5])
+def test_the_papers_ordering_on_a_smooth_volume(volume, fraction):
+    """SS above CS-Gradient above CS-Wavelet at one pixel budget (Liu and Alim, Table 3; CS-Gradient renders a
+    third of it as locations and their neighbours). Measured on the 64x80 volume at 30/40/50%: SS 48.9 / 51.5 /
+    53.7 dB, CS-Gradient 41.4 / 46.3 / 50.5, CS-Wavelet 22.8 / 23.8 / 25.2 (SS ahead by at least 3.2 dB, at
+    least 1.5 on the volumes of seeds 3 and 7; CS-Wavelet behind by at least 18). TV is not asserted: here it
+    is level with CS-Gradient at 30% and below it at 40-50% (41.6 / 44.4 / 46.7 dB), as at 30% missing in
+    docs/evaluation.md."""
+    mask = masks.lps_mask(volume.shape[:2], fraction)
+    pairs = cs_gradient.gradient_sampling_mask(masks.lps_mask(volume.shape[:2], fraction / 3))
+    assert pairs.mean() <= fraction
+
+    def score(method, m, **options):
+        return solvers.psnr(volume, solvers.recover(np.where(m[..., None], volume, 0), m, method, **options))
+
+    ss = score("ss", mask)
+    gradient = score("cs-gradient", pairs, maxiter=100)  # within 0.05 dB of the default 1500 steps' PSNR
+    wavelet = score("cs-wavelet", mask, maxiter=100)  # within 0.1 dB
+    assert ss > gradient + 1
+    assert gradient > wavelet + 10
+
+
 @pytest.mark.parametrize("method", FAST)
 def test_better_than_nearest_neighbour_on_smooth_image(volume, method):
     mask = masks.lps_mask(volume.shape[:2], 0.2)
@@ -97,7 +119,8 @@ def test_channel_layouts(volume):
     passes = np.concatenate([volume, volume[..., :1] ** 2, np.ones_like(volume[..., :1])], axis=-1)  # 5 channels
     sparse = np.where(mask[..., None], passes, 0)
     last = solvers.recover(sparse, mask, "ss")
-    assert last.shape == passes.shape and last.dtype == np.float32
+    assert last.shape == passes.shape
+    assert last.dtype == np.float32
     first = solvers.recover(np.moveaxis(sparse, -1, 0), mask, "ss", channel_axis=0)
     np.testing.assert_allclose(np.moveaxis(first, 0, -1), last, atol=1e-6)
     # with a given spline weight the channels are independent (the automatic one is chosen for them all)
@@ -131,7 +154,8 @@ def test_constant_channels_are_filled_without_solving(method):
     steps = []
     watch = {"callback": lambda k, *_: steps.append(k) and False} if method != "cs-gradient" else {}
     out = solvers.recover(alpha, mask, method, **watch)
-    assert np.array_equal(out, np.ones_like(alpha)) and steps == []
+    np.testing.assert_array_equal(out, np.ones_like(alpha))
+    assert steps == []
 
 
 def test_anisotropic_tv_is_channel_wise(volume):

@@ -54,5 +54,7 @@ def test_stops_at_its_tolerance_and_reports_steps():
     steps = []
     solvers.recover(np.where(mask[..., None], volume, 0), mask, "triharmonic", tol=1e-3, maxiter=500,
                     callback=lambda k, relative: steps.append((k, relative)) and False)
-    assert steps and steps[-1][1] <= 1e-3 and all(r > 1e-3 for _, r in steps[:-1])
+    assert steps
+    assert steps[-1][1] <= 1e-3
+    assert [(k, r) for k, r in steps[:-1] if r <= 1e-3] == []  # none settled before the last
     assert [k for k, _ in steps] == list(range(1, len(steps) + 1))

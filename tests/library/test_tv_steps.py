@@ -15,10 +15,12 @@ def problem():
     return np.where(mask, image, 0).astype(np.float32), mask
 
 
-def generic_tv(data, mask, maxiter, *, tol=0.0, step_rule="moved", start_from_fill=True):
+def generic_tv(data, mask, maxiter, *, tol=0.0, step_rule="moved", start_from_fill=True, objective=None,
+               check_every=25):
     """TV by :func:`pdhg.pdhg` with whole-array operators (what the block steps must reproduce): ``(x, steps)``.
 
     ``start_from_fill``: the dual and ratio of :func:`tv.dual_start` (TV's), else a zero dual at ``START_RATIO``.
+    ``objective``: what the stopping rule evaluates (default the TV norm).
     """
     x = tv.push_pull_fill(data, mask)
     x[:, mask] = data[:, mask]
@@ -28,7 +30,8 @@ def generic_tv(data, mask, maxiter, *, tol=0.0, step_rule="moved", start_from_fi
         K=lambda v, out: linops.grad(v, out), KT=lambda v, out: linops.grad_adjoint(v, out),
         prox_g=lambda v, tau: np.where(mask, data, v),
         prox_fstar=lambda v, sigma, rows: tv.project_dual_ball(v, "isotropic"),
-        norm_K2=8.0, objective=lambda v: tv.tv_norm(v), tol=tol, maxiter=maxiter, step_rule=step_rule)
+        norm_K2=8.0, objective=objective or (lambda v: tv.tv_norm(v)), tol=tol, maxiter=maxiter,
+        step_rule=step_rule, check_every=check_every)
     return x, steps
 
 
@@ -51,11 +54,84 @@ def test_block_steps_do_not_depend_on_threads_or_block_size(problem, monkeypatch
     assert np.array_equal(one, two)
 
 
-def test_block_steps_stop_by_the_objective_rule(problem):
+#: TV's checks of its stopping rule: "relative decrease below ``tol`` over 25 steps" (solvers/methods/tv.py)
+CHECK_EVERY = 25
+
+
+def relative_decreases(values) -> list:
+    """What the stopping rule measures at each check: ``|previous - current| / |current|``."""
+    return [abs(before - after) / abs(after) for before, after in zip(values, values[1:])]
+
+
+def assert_stopped_at_the_first_settled_check(values, tol):
+    """``values``: the objective at the start and at each check. The last check's decrease is within ``tol``,
+    every earlier one's was not (else the method would have stopped there)."""
+    decreases = relative_decreases(values)
+    assert decreases, "no check was made"
+    assert decreases[-1] <= tol, f"stopped at a check whose decrease was {decreases[-1]:.3g} > tol {tol:g}"
+    for check, decrease in enumerate(decreases[:-1], start=1):
+        assert decrease > tol, f"check {check} had settled already ({decrease:.3g} <= {tol:g}) but it went on"
+
+
+@pytest.mark.parametrize("tol", [1e-3, 1e-4])
+def test_block_steps_stop_at_the_first_check_where_the_tv_norm_settled(problem, tol):
+    """The stopping rule of :mod:`solvers._numerics.pdhg`, as the block steps run it: every 25 steps the TV norm
+    of the iterate, against the check before (the start's norm before the first). Measured here: 125 steps at
+    ``tol = 1e-3`` (decreases 3.6e-4 at the last check, at least 1.1e-3 before it), 200 at 1e-4 (7.7e-5; at
+    least 1.04e-4)."""
     data, mask = problem
-    steps = []
-    tv.tv_recover(data, mask, callback=lambda k, x: steps.append(k) and False)
-    assert len(steps) % 25 == 0 and 25 <= len(steps) < 5000
+    start = tv.tv_norm(tv.push_pull_fill(data, mask))  # where TV starts (its dual_start's norm, the same bits)
+    steps, norms = [], [start]
+
+    def watch(k, x):
+        steps.append(k)
+        if k % CHECK_EVERY == 0:
+            norms.append(tv.tv_norm(x))
+        return False
+
+    out = tv.tv_recover(data, mask, tol=tol, maxiter=5000, callback=watch)
+    assert steps == list(range(1, len(steps) + 1))
+    assert len(steps) % CHECK_EVERY == 0  # it stopped at a check,
+    assert len(steps) < 5000  # by the rule, not the safety net
+    assert len(norms) == len(steps) // CHECK_EVERY + 1
+    assert tv.tv_norm(out) == pytest.approx(norms[-1], rel=1e-12)  # the iterate returned is the one checked
+    assert_stopped_at_the_first_settled_check(norms, tol)
+
+
+@pytest.mark.parametrize("check_every", [25, 10])
+def test_generic_pdhg_stops_at_the_first_check_where_the_objective_settled(problem, check_every):
+    """The same rule in :func:`pdhg.pdhg` (TV with ``eps > 0``, the CS methods), which evaluates ``objective``
+    once at the start and once every ``check_every`` steps. Measured at ``tol = 1e-4``: 200 steps (25 a check)
+    and 160 (10 a check)."""
+    data, mask = problem
+    seen = []
+
+    def objective(v):
+        seen.append(tv.tv_norm(v))
+        return seen[-1]
+
+    x, steps = generic_tv(data, mask, 5000, tol=1e-4, objective=objective, check_every=check_every)
+    assert steps < 5000
+    assert steps == check_every * (len(seen) - 1)  # the start, then one evaluation a check
+    assert tv.tv_norm(x) == seen[-1]  # at the iterate returned
+    assert_stopped_at_the_first_settled_check(seen, 1e-4)
+
+
+def test_a_tighter_tolerance_takes_more_steps_and_ends_nearer_the_minimum(problem):
+    """TV's minimisers are not unique, so "nearer" is in the objective: the TV norm above that of a long run
+    (900 steps, no stopping rule). Measured: 125, 200 and 450 steps at 1e-3, 1e-4, 1e-5, the TV norm above the
+    long run's by 0.40, 0.21 and 0.030 (of 561)."""
+    data, mask = problem
+    minimum = tv.tv_norm(tv.tv_recover(data, mask, tol=0.0, maxiter=900))
+    steps, excess = [], []
+    for tol in (1e-3, 1e-4, 1e-5):
+        count = []
+        out = tv.tv_recover(data, mask, tol=tol, callback=lambda k, x: count.append(k) and False)
+        steps.append(len(count))
+        excess.append(tv.tv_norm(out) - minimum)
+    assert steps[0] < steps[1] < steps[2] < 900
+    assert excess[0] > excess[1] > excess[2] > 0
+    assert excess[0] > 3 * excess[2]  # not by a rounding error
 
 
 @pytest.mark.parametrize("method, options", [("tv", {}), ("tv", {"eps": 1e-3})])
@@ -80,7 +156,8 @@ def test_ratio_moves_towards_how_far_the_iterates_moved():
     assert pdhg.next_ratio(0.04, 1.0, 100.0, smoothing=0.5) == pytest.approx(0.02)
     assert pdhg.next_ratio(0.04, 1.0, 100.0, smoothing=1.0) == pytest.approx(0.01)
     # nothing moved (a solved or constant image): the ratio stays
-    assert pdhg.next_ratio(0.04, 0.0, 3.0) == 0.04 and pdhg.next_ratio(0.04, 3.0, 0.0) == 0.04
+    assert pdhg.next_ratio(0.04, 0.0, 3.0) == 0.04
+    assert pdhg.next_ratio(0.04, 3.0, 0.0) == 0.04
 
 
 def test_moved_since_measures_and_catches_up():
@@ -88,7 +165,8 @@ def test_moved_since_measures_and_catches_up():
     then = (np.zeros((3, 4), np.float32), np.ones((2, 3), np.float32) * 3)
     expected = np.sqrt(np.sum(np.arange(12.0) ** 2) + 6 * 4.0)
     assert pdhg.moved_since(now, then) == pytest.approx(expected)
-    assert all(np.array_equal(n, t) for n, t in zip(now, then))
+    for k, (n, t) in enumerate(zip(now, then)):
+        np.testing.assert_array_equal(t, n, err_msg=f"part {k}")
 
 
 def test_moved_rule_converges_in_fewer_steps_than_the_adaptive_one(problem):
@@ -121,7 +199,8 @@ def test_dual_start_is_a_subgradient_of_the_tv_norm_of_the_fill(problem, norm):
     assert magnitude.max() <= 1 + 1e-6
     assert float(np.sum(y.astype(np.float64) * g)) == pytest.approx(tv.tv_norm(x, norm), rel=1e-5)
     flat = ~g.any(axis=(0, 1))
-    assert flat.any() and not y[..., flat].any()  # the isosurface's empty background: no direction there
+    assert flat.any()  # the isosurface's empty background:
+    assert not y[..., flat].any()  # no direction there
 
 
 def test_start_ratio_follows_the_values_scale_and_the_frame_size():

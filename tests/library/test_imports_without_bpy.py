@@ -1,3 +1,4 @@
+"""The layering: the library (cvr.solvers) and the cvr command (cvr_addon/cli.py) import without bpy."""
 import subprocess
 import sys
 

@@ -1,26 +1,9 @@
+"""Image files (solvers.io.image_io): EXR, PNG and TIFF round trips, masks, and unreadable files."""
 import numpy as np
 import pytest
 
 from cvr import solvers
 from cvr.solvers.io import image_io
-
-
-def test_psnr_and_ssim(volume):
-    assert solvers.psnr(volume, volume) == float("inf")
-    noisy = volume + 0.01
-    assert solvers.psnr(volume, noisy) == pytest.approx(40.0, abs=1e-3)
-    assert solvers.ssim(volume, volume) == pytest.approx(1.0)
-    assert solvers.ssim(volume, noisy[::-1]) < 0.9
-
-
-def test_cieluv_error_image(volume):
-    assert np.all(solvers.delta_e_luv(volume, volume) == 0)
-    shifted = volume.copy()
-    shifted[..., 0] *= 1.5
-    err = solvers.error_image(volume, shifted)
-    assert err.shape == volume.shape[:2] and 0 <= err.min() and err.max() <= 1 and err.mean() > 0.01
-    scores = solvers.evaluate(volume, shifted)
-    assert set(scores) == {"psnr", "ssim", "delta_e_luv_mean"} and scores["delta_e_luv_mean"] > 0.2
 
 
 def test_exr_round_trip_keeps_values_and_channel_names(tmp_path, rng):
@@ -58,12 +41,3 @@ def test_unreadable_files(tmp_path):
     (tmp_path / "bad.exr").write_bytes(b"not an image")
     with pytest.raises(image_io.ImageIOError, match="cannot read"):
         image_io.read_image(tmp_path / "bad.exr")
-
-
-def test_display_psnr_scores_what_a_display_shows():
-    reference = np.full((8, 8, 3), 0.25, np.float32)
-    brighter = reference * 1.1
-    expected = solvers.psnr(reference ** (1 / 2.2), brighter ** (1 / 2.2))
-    assert abs(solvers.display_psnr(reference, brighter) - expected) < 1e-4
-    # above white, nothing more is seen: an HDR difference there costs nothing
-    assert solvers.display_psnr(np.full((4, 4), 2.0), np.full((4, 4), 5.0)) == float("inf")
