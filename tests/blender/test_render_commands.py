@@ -67,6 +67,28 @@ def test_render_errors(blend, tmp_path, args, message):
     assert not out.exists()
 
 
+def test_render_refuses_an_upscale_too_large_for_memory_before_rendering(blend, tmp_path):
+    out = tmp_path / "huge.exr"
+    result = cvr("render", blend, "-o", out, "--scale", 2000)  # 80000x60000 from the 40x30 scene
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("cvr render: error: --scale 2000: 80000x60000 is too large")
+    assert "rendered" not in result.stdout  # refused before any pixel rendered
+    assert not out.exists()
+
+
+def test_output_paths_starting_with_slashes_are_relative_to_the_blend_file(tmp_path):
+    folder = tmp_path / "shot"
+    folder.mkdir()
+    blend = save_moving_camera_blend(folder / "scene.blend")
+    result = cvr("render", blend, "-o", "//frames/f_##.exr", "--frames", "1", "--keep-sparse", "//sparse",
+                 cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert (folder / "frames" / "f_01.exr").is_file()
+    assert (folder / "sparse" / "f_01.sparse.exr").is_file()
+
+
 def test_render_a_surface_with_the_albedo_guide(tmp_path):
     diffuse_checker_scene(width=48, height=28, samples=4)
     blend = tmp_path / "checker.blend"
