@@ -8,11 +8,15 @@ their albedo under ``Albedo.`` + the name; a full-resolution albedo guide
 (``cvr render --guides``) is stored under ``Guide.`` + the name. Header attributes ``cvr/...``: the format tag, the
 frame, the resolution, the camera and scene, the pixel selection (fraction,
 distribution, seed, back-end, scale, samples) and the recovery to run (method
-and its options), each value as JSON text. A farm node reads it with nothing but this library.
+and its options), each value as JSON text, and ``cvr/pixels_digest``, a checksum
+of the stored values that :func:`read_sparse` verifies, so a file damaged on
+shared storage fails with its name instead of becoming a wrong frame. A farm
+node reads it with nothing but this library.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +33,8 @@ GUIDE_PREFIX = "Guide."
 #: the parts a sparse render may carry besides its passes: (file prefix, attribute)
 EXTRAS = ((UNDENOISED_PREFIX, "undenoised"), (ALBEDO_PREFIX, "albedo"), (GUIDE_PREFIX, "guide"))
 _PREFIX = "cvr/"
+#: the header attribute (after the prefix) holding :func:`pixels_digest` of the stored channels
+DIGEST = "pixels_digest"
 
 
 class SparseFileError(image_io.ImageIOError):
@@ -73,12 +79,22 @@ def write_sparse(path, pixels: np.ndarray, channels, mask: np.ndarray, settings:
     if extras:
         raise TypeError(f"write_sparse() got unexpected parts {', '.join(sorted(extras))}")
     stacked = np.concatenate(parts, axis=-1)
-    attributes = {_PREFIX + "format": FORMAT}
+    attributes = {_PREFIX + "format": FORMAT, _PREFIX + DIGEST: pixels_digest(stacked, channels)}
     for key, value in settings.items():
         if value is None:
             continue
         attributes[_PREFIX + key] = json.dumps(value)  # text: exact (an EXR float attribute is float32)
     return image_io.write_image(path, stacked, channels, attributes)
+
+
+def pixels_digest(pixels: np.ndarray, channels) -> str:
+    """A checksum of every channel's values, taken channel by channel in name order (so a reader that orders
+    the channels otherwise computes the same digest)."""
+    digest = hashlib.blake2b(digest_size=16)
+    for name, index in sorted((name, i) for i, name in enumerate(channels)):
+        digest.update(name.encode())
+        digest.update(np.ascontiguousarray(pixels[..., index], dtype=np.float32).tobytes())
+    return "blake2b-128:" + digest.hexdigest()
 
 
 def is_sparse_attributes(attributes: dict) -> bool:
@@ -92,13 +108,17 @@ def read_sparse(path) -> SparseFile:
         raise SparseFileError(f"{path}: not a sparse render (no {_PREFIX}format header); give --mask or --scale")
     if MASK_CHANNEL not in channels:
         raise SparseFileError(f"{path}: the sparse render has no {MASK_CHANNEL} channel")
+    written = attributes.get(_PREFIX + DIGEST)
+    if written is not None and written != pixels_digest(pixels, channels):  # files before the digest have none
+        raise SparseFileError(f"{path}: damaged: its pixels do not match the checksum written with them; "
+                              "render this frame again")
     k = channels.index(MASK_CHANNEL)
     parts = {name: [i for i, channel in enumerate(channels) if channel.startswith(prefix)] for prefix, name in EXTRAS}
     extra = {i for part in parts.values() for i in part}
     keep = [i for i in range(len(channels)) if i != k and i not in extra]
     settings = {}
     for key, value in attributes.items():
-        if not key.startswith(_PREFIX) or key == _PREFIX + "format":
+        if not key.startswith(_PREFIX) or key in (_PREFIX + "format", _PREFIX + DIGEST):
             continue
         try:
             settings[key[len(_PREFIX):]] = json.loads(value) if isinstance(value, str) else value
