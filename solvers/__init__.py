@@ -20,13 +20,13 @@ Layout
 
 Examples
 --------
->>> import numpy as np
+Upscale a low-resolution frame by 2 and measure it against the full one:
+
 >>> from cvr import solvers
->>> image = solvers.synthetic.volume_image((48, 64))
->>> mask = solvers.make_mask(image.shape[:2], 0.25)
->>> recovered = solvers.recover(np.where(mask[..., None], image, np.nan), mask, "ss")
->>> bool(solvers.psnr(image, recovered) > 35)
-True
+>>> full = solvers.synthetic.volume_image((64, 96))
+>>> upscaled = solvers.upscale(full[::2, ::2], 2)
+>>> upscaled.shape == full.shape, bool(solvers.display_psnr(full, upscaled) > 30)
+(True, True)
 """
 
 from . import synthetic
