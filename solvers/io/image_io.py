@@ -19,6 +19,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -173,16 +174,28 @@ def write_image(path, pixels, channel_names=None, attributes=None, *, bit_depth:
         raise ImageIOError(f"{path}: no writer for '{suffix}' files ({io.geterror().strip()})")
     try:
         if not out.open(str(temporary), spec):
-            raise ImageIOError(f"{path}: cannot write ({out.geterror().strip()})")
+            raise ImageIOError(_write_failure(path, "cannot write", out.geterror(), pixels.nbytes))
         ok = out.write_image(np.ascontiguousarray(pixels))
         out.close()
         if not ok:
-            raise ImageIOError(f"{path}: writing failed ({out.geterror().strip()})")
+            raise ImageIOError(_write_failure(path, "writing failed", out.geterror(), pixels.nbytes))
         os.replace(temporary, path)
     finally:
         if temporary.exists():
             temporary.unlink()
     return path
+
+
+def _write_failure(path: Path, what: str, detail: str, size: int) -> str:
+    """One line for a failed write; a full disk is named as such (OpenImageIO reports it only as a failed write)."""
+    try:
+        free = shutil.disk_usage(path.parent).free
+    except OSError:
+        free = None
+    if free is not None and free < size:
+        return (f"{path}: not written, the disk holding {path.parent} is full "
+                f"({free / 2**20:.1f} MiB free, the image is {size / 2**20:.1f} MiB before compression)")
+    return f"{path}: {what} ({detail.strip()})"
 
 
 def frame_path(pattern, frame: int) -> Path:
