@@ -1,7 +1,9 @@
 """Is the frame better for the same time? Display PSNR against seconds, every render timed.
 
-    .venv/bin/python benchmarks/equal_time.py           # the full run (about 30 minutes); docs/evaluation/
+    .venv/bin/python benchmarks/equal_time.py           # the full run (long); writes docs/evaluation/
     .venv/bin/python benchmarks/equal_time.py --quick   # one small volume, one budget; bench_out/equal-time/
+    options: --out FOLDER, and --only WxH, --scene NAME, --budgets 32,64 to rerun a part and keep the
+    rest of the last run's rows (from equal_time.json in the output folder)
 
 A budget of ``s`` samples per pixel of the full frame is spent five ways:
 
@@ -17,7 +19,10 @@ A budget of ``s`` samples per pixel of the full frame is spent five ways:
 Each is scored against a reference of many samples and no denoising (the samples are in the
 table's heading). Seconds are wall time of the render and the recovery in this
 process, on the same machine one after the other. For each (b) the cheapest (e) at least as good
-in display PSNR is found and the ratio of their times printed.
+in display PSNR is found and the ratio of their times given.
+
+Writes equal_time.md (the header of ``report``, then the tables), equal_time.json and equal_time.png to
+the output folder.
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ from cvr import operators, solvers  # noqa: E402
 from cvr.operators import advice  # noqa: E402
 from paper import oiio_upscale, timed  # noqa: E402
 import paper_scenes  # noqa: E402
+import report  # noqa: E402
 
 #: (scene, width, height, budgets, reference samples)
 FULL = [
@@ -58,7 +64,7 @@ def reference(build, name, width, height, samples, cache: Path, log):
     path = cache / f"{name.replace(' ', '_')}-{width}x{height}-{samples}spp-{bpy.app.version_string}.npy"
     scene = build(width, height, samples)
     # as a user's scene: paper_scenes stores Cycles' denoising passes for benchmarks/paper.py, and every
-    # sparse render here would recover them too (1.7 s of (e)'s 2.4 s recovery at 960x540)
+    # sparse render here would recover them too (a large part of (e)'s recovery time)
     for layer in scene.view_layers:
         layer.cycles.denoising_store_passes = False
     if not path.exists():
@@ -69,10 +75,12 @@ def reference(build, name, width, height, samples, cache: Path, log):
     return scene, image
 
 
-def quick_run(description: str, argv=None):
-    """``(args, cache)`` of a benchmark whose one option is ``--quick``; ``cache`` holds the references."""
+def quick_run(description: str, name: str, argv=None):
+    """``(args, cache)`` of a benchmark whose options are ``--quick`` and ``--out`` (its Markdown, see
+    ``report.output_path``; ``name`` is the script's); ``cache`` holds the references."""
     parser = argparse.ArgumentParser(description=description.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--quick", action="store_true", help="a small run that only checks the script works")
+    report.add_out_option(parser, name)
     args = parser.parse_args(argv)
     cache = Path("bench_out/renders")
     cache.mkdir(parents=True, exist_ok=True)
@@ -195,6 +203,11 @@ def main(argv=None):
     parser.add_argument("--budgets", help="run only these budgets, comma-separated (e.g. 32,64)")
     # with any of the three, the rows of an earlier run's JSON in the output folder that are not rerun are kept
     args = parser.parse_args(argv)
+    run_report = report.Report(__file__, "Equal time: is the frame better for the same time?",
+                               "Display and linear PSNR against seconds of five ways (six on surfaces) to spend a "
+                               "budget of samples per full-frame pixel, every render timed in this process, and "
+                               "for each Cycles-denoised full frame the cheapest denoise-then-recover frame at "
+                               "least as good, as a ratio of their times.", argv)
     out = args.out or Path("bench_out/equal-time" if args.quick else "docs/evaluation")
     out.mkdir(parents=True, exist_ok=True)
     cache = Path("bench_out/renders")
@@ -218,7 +231,12 @@ def main(argv=None):
     rows.sort(key=lambda r: (order.get((r["scene"], r["size"]), len(order)), r["budget"]))
     ratios = against_b(rows)
     text = markdown(rows, ratios, scenes)
-    (out / "equal_time.md").write_text(text)
+    notes = []
+    if earlier:
+        notes.append("Rows rerun by this command: " + ", ".join(sorted({f"{r['scene']} {r['size']} s={r['budget']}"
+                                                                          for r in fresh}))
+                     + "; the others are kept from the earlier run's equal_time.json")
+    run_report.write(out / "equal_time.md", text, notes)
     (out / "equal_time.json").write_text(json.dumps({"blender": bpy.app.version_string, "rows": rows,
                                                      "against_b": ratios}, indent=1))
     plot(rows, out)

@@ -1,7 +1,8 @@
 """One lattice or a union of shifted lattices for the denoise mode? Display PSNR against seconds.
 
-    .venv/bin/python benchmarks/lattices.py           # the 960x540 volume, budgets 4, 16, 64 (about 7 minutes)
-    .venv/bin/python benchmarks/lattices.py --quick   # a 240x136 volume, one budget
+    .venv/bin/python benchmarks/lattices.py             # the 960x540 volume, budgets 4, 16, 64
+    .venv/bin/python benchmarks/lattices.py --quick     # a 240x136 volume, one budget: checks the script works
+    options: --out PATH
 
 A budget of ``s`` samples per pixel of the full frame, spent on a fraction ``f`` of the pixels at
 ``s / f`` samples each:
@@ -14,7 +15,9 @@ A budget of ``s`` samples per pixel of the full frame, spent on a fraction ``f``
 - 75%: three shifted lattices, each denoised, SS.
 
 Against the reference of benchmarks/equal_time.py (cached in bench_out/renders); seconds of the
-render(s) and the recovery.
+render(s) and the recovery, and their ratio to the 25% lattice's at the same budget (same process).
+
+Writes docs/benchmarks/lattices.md (with ``--quick``: bench_out/lattices.md; ``--out`` a file or folder).
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from cvr import operators, solvers  # noqa: E402
 import paper_scenes  # noqa: E402
+import report  # noqa: E402
 from equal_time import psnr_cells, quick_run, reference  # noqa: E402
 from paper import timed  # noqa: E402
 
@@ -42,22 +46,34 @@ OPTIONS = [
 
 
 def main(argv=None):
-    args, cache = quick_run(__doc__, argv)
+    args, cache = quick_run(__doc__, "lattices", argv)
+    run = report.Report(__file__, "One lattice or a union of shifted lattices for the denoise mode",
+                        "Display and linear PSNR against seconds for a budget of samples per full-frame pixel "
+                        "spent on one 2x2 lattice, two or three shifted lattices (each denoised by Cycles, then "
+                        "SS), or 50% as rendered, on the smooth volume.", argv)
     name, width, height, budgets, reference_samples = QUICK if args.quick else FULL
     scene, ref = reference(paper_scenes.SCENES[name], name, width, height, reference_samples, cache, print)
-    lines = [f"{name} {width}x{height}, reference {reference_samples} spp", "",
-             "| budget (spp) | pixels | samples each | seconds | display PSNR | PSNR |", "|---|---|---|---|---|---|"]
+    lines = [f"The {name} at {width}x{height}; PSNR against a {reference_samples}-spp reference (no denoising); "
+             "seconds of the render(s) and the recovery, and their ratio to the 25% lattice's at the same budget.",
+             "",
+             "| budget (spp) | pixels | samples each | seconds | time / 25% lattice | display PSNR | PSNR |",
+             "|---|---|---|---|---|---|---|"]
     for budget in budgets:
+        base = None
         for label, fraction, distribution, denoise, method in OPTIONS:
             samples = max(1, int(round(budget / fraction)))
             sparse = operators.render_sparse(scene, fraction, distribution=distribution, samples=samples,
                                              denoise=denoise)
             recovered, recovery = timed(solvers.recover_sparse, sparse, method)
             rgb = solvers.combined_rgb(recovered, sparse.channels)
-            lines.append(f"| {budget} | {label} | {samples} | {sparse.seconds + recovery:.1f} | "
+            seconds = sparse.seconds + recovery
+            base = seconds if base is None else base
+            lines.append(f"| {budget} | {label} | {samples} | {seconds:.1f} | {seconds / base:.2f} | "
                          f"{psnr_cells(ref, rgb)} |")
             print(lines[-1], flush=True)
-    print("\n".join(lines))
+    text = "\n".join(lines)
+    print(text)
+    run.write(report.output_path(args.out, args.quick, "lattices"), text)
 
 
 if __name__ == "__main__":

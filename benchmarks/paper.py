@@ -1,7 +1,8 @@
 """The paper's comparison, from Cycles renders made here, and an equal-time comparison.
 
-    .venv/bin/python benchmarks/paper.py            # about 10 minutes; writes docs/evaluation/
-    .venv/bin/python benchmarks/paper.py --quick    # under 3 minutes; writes bench_out/paper-quick/
+    .venv/bin/python benchmarks/paper.py            # the full run; writes docs/evaluation/
+    .venv/bin/python benchmarks/paper.py --quick    # tiny renders: checks the script; bench_out/paper-quick/
+    options: --width W --height H --out FOLDER
 
 Scenes (benchmarks/paper_scenes.py): smooth volume, hard-edged, path traced,
 high-frequency texture. Each is rendered once to convergence (REFERENCE_SAMPLES
@@ -22,6 +23,9 @@ OpenImageDenoise, (c) half resolution at BASE_SAMPLES upscaled by
 OpenImageIO's lanczos3, (d) compressive with SS and with TV, (e) compressive
 with SS then OpenImageDenoise on the recovered frame guided by the recovered
 albedo and normal. PSNR and SSIM against the reference; seconds measured.
+
+Writes results.md (the header of ``report``, then the tables), results.json, the reference PNGs and the
+figures (fig5_psnr.png, fig9_time.png, fig6_error.png, fig10_upscale.png) to the output folder.
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import paper_scenes  # noqa: E402
+import report  # noqa: E402
 from recovery import mask_for  # noqa: E402
 
 from cvr import operators, solvers  # noqa: E402
@@ -209,7 +214,7 @@ def plot_fig10(rows, out):
 
 
 def markdown(rows, upscale_rows, equal_rows, references, size, fractions_missing):
-    lines = [f"Renders: {size[0]}x{size[1]}, Cycles on the CPU (2 cores). References (no denoising): "
+    lines = [f"Renders: {size[0]}x{size[1]}, Cycles on the CPU. References (no denoising): "
              + ", ".join(f"{name} {REFERENCE_SAMPLES[name]} samples ({references[name]['seconds']:.0f} s)"
                          for name in references) + ".", ""]
     lines += ["### Table 3: mean PSNR (dB) per category, over " + ", ".join(f"{m:.0%}" for m in fractions_missing)
@@ -253,6 +258,10 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="tiny renders and two fractions: checks the script")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args(argv)
+    run_report = report.Report(__file__, "The paper's comparison on Cycles renders, and an equal-time comparison",
+                               "PSNR and recovery seconds of CS-Wavelet, CS-Gradient, TV and SS against the "
+                               "fraction of missing pixels on converged Cycles renders, upscaling from a lattice, "
+                               "and what the same render budget gives spent in other ways.", argv)
     fractions_missing = [0.3, 0.5, 0.7, 0.9]
     factors = [2, 4]
     reference_samples, base_samples = dict(REFERENCE_SAMPLES), dict(BASE_SAMPLES)
@@ -284,7 +293,7 @@ def main(argv=None):
     plot_fig6(references, out)
     plot_fig10(upscale_rows, out)
     text = markdown(rows, upscale_rows, equal_rows, reference_info, size, fractions_missing)
-    (out / "results.md").write_text(text)
+    run_report.write(out / "results.md", text)
     (out / "results.json").write_text(json.dumps({"recovery": rows, "upscale": upscale_rows, "equal_time": equal_rows,
                                                   "references": reference_info}, indent=1))
     print(text)

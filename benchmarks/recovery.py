@@ -1,9 +1,12 @@
 """Recovery benchmark: PSNR and seconds per method x distribution x fraction kept.
 
-    .venv/bin/python benchmarks/recovery.py [--size 160] [--skip-1080p] [--skip-cycles] [--only-noise] [--only-1080p]
-        [--only-limits] [--only-step-rules]
+    .venv/bin/python benchmarks/recovery.py             # every part below
+    .venv/bin/python benchmarks/recovery.py --quick     # the synthetic table on tiny images: checks the script
+    parts: --skip-cycles --skip-synthetic --skip-1080p --skip-memory, or one alone: --only-noise
+        --only-1080p --only-limits --only-step-rules; options: --size N --cs-maxiter N --cycles-size WxH
+        --out PATH
 
-Three tables and their companions. (1) Cycles renders (``benchmarks/cycles_renders.py``, rendered and
+Parts, each a section of the output. (1) Cycles renders (``benchmarks/cycles_renders.py``, rendered and
 cached by this script, needs ``bpy``): a cloud and a CT-like volume, hard-edged
 surfaces, a path-traced room and a fine texture at 400x300, LPS masks, the
 samples taken from the converged reference (and, in the last rows, from a
@@ -11,6 +14,7 @@ samples taken from the converged reference (and, in the last rows, from a
 2.2: what people see) and in linear values (peak = the reference's maximum);
 the auto column (the default) says which method it chose, and a line after
 the table counts the cases where it is within 0.3 dB of the better of SS and TV.
+TV's steps to its stopping rule under each PDHG step-size rule on the same renders.
 (1b) Noisy samples at the demo's count (32 spp) of the smooth volume at
 960x540 and the surface scenes at 480x270 against their converged references:
 SS interpolating (``lam=1e-2``), with the weight chosen by cross-validation,
@@ -23,16 +27,19 @@ render with another seed).
 paper's setting): two smooth volume renderings and a hard-edged isosurface
 (noise-free), and two photos from scikit-image. (3) 1920x1080 RGB at 25% LPS:
 time, iterations and seconds per iteration of each method on the synthetic
-volume, and on the 1080p Cycles volume (display PSNR against its 128-spp render),
-then the whole ``cvr recover`` of that frame, the default against one spline
-with its weight given.
+volume, TV's block steps against the generic PDHG, and on the 1080p Cycles volume
+(display PSNR against its 128-spp render), then the whole ``cvr recover`` of that
+frame, the default against one spline with its weight given. (4) The peak memory
+of the default recovery of a 3840x2160 frame.
 
 Peers run in the same process on the same inputs: scikit-image's
 ``inpaint_biharmonic`` (on linear values, as a user would call it), a
 nearest-neighbour fill and, if OpenCV is installed, Telea inpainting.
 CS-Gradient is given masks of sample locations plus their right and lower
-neighbours (the pixels it needs), at the same total fraction. Prints Markdown
-tables (also written to bench_out/recovery.md).
+neighbours (the pixels it needs), at the same total fraction.
+
+Writes docs/benchmarks/recovery.md, whose header names the parts it holds (with ``--quick``:
+bench_out/recovery.md; ``--out`` a file or folder).
 """
 
 from __future__ import annotations
@@ -52,7 +59,9 @@ from cvr.solvers.methods import cs_gradient
 from cvr.solvers._numerics import fill
 from cvr.solvers import masks, synthetic
 
-sys.path.insert(0, str(Path(__file__).parent))  # cycles_renders, paper_scenes
+sys.path.insert(0, str(Path(__file__).parent))  # cycles_renders, paper_scenes, report
+
+import report  # noqa: E402
 
 try:
     import cv2
@@ -104,10 +113,13 @@ def peers(image, mask):
     return out
 
 
-def run_table(size, cs_maxiter):
+def run_table(size, cs_maxiter, names=None):
+    """The synthetic table's rows: every image of ``images`` (or those in ``names``)."""
     rows = []
     columns = METHODS + ["biharmonic", "nearest"] + (["telea"] if cv2 is not None else [])
     for name, image in images(size).items():
+        if names is not None and name not in names:
+            continue
         for distribution in DISTRIBUTIONS:
             for fraction in FRACTIONS:
                 cells = {}
@@ -468,7 +480,67 @@ def peak_memory_4k():
             f"{peak / 2**30:.2f} GiB above the input ({sparse.nbytes / 2**20:.0f} MiB), {seconds:.1f} s.")
 
 
-def main():
+#: the parts of a run, in the order of the output: (name, title)
+PARTS = [
+    ("cycles", "Cycles renders"),
+    ("step-rules", "TV's step-size rules"),
+    ("limits", "What is left above biharmonic"),
+    ("noise", "Noisy samples"),
+    ("synthetic", "Synthetic images"),
+    ("1080p", "1920x1080"),
+    ("memory", "Peak memory at 3840x2160"),
+]
+
+
+def selected_parts(args) -> list[str]:
+    """The parts this run makes, from the ``--only-*`` and ``--skip-*`` options."""
+    if args.quick:
+        return ["synthetic"]
+    alone = [name for name, flag in (("noise", args.only_noise), ("step-rules", args.only_step_rules),
+                                     ("limits", args.only_limits), ("1080p", args.only_1080p)) if flag]
+    if alone:
+        return alone[:1]
+    skipped = set()
+    if args.skip_cycles:
+        skipped |= {"cycles", "step-rules", "limits", "noise"}
+    if args.skip_synthetic:
+        skipped.add("synthetic")
+    if args.skip_1080p:
+        skipped.add("1080p")
+    if args.skip_memory:
+        skipped.add("memory")
+    return [name for name, _ in PARTS if name not in skipped]
+
+
+def section(name, args) -> str:
+    """The Markdown of one part: a heading, a caption, its tables."""
+    width, height = (int(v) for v in args.cycles_size.split("x"))
+    title = dict(PARTS)[name]
+    if name == "cycles":
+        body = ["Display PSNR / linear PSNR (dB) / seconds of each recovery, LPS masks, Cycles renders at "
+                f"{width}x{height}; best display PSNR of a row in bold.", "", cycles_table(width, height)]
+    elif name == "step-rules":
+        body = ["TV's steps to its stopping rule under each step-size rule of solvers._numerics.pdhg, the same "
+                "generic PDHG otherwise, and TV as it runs; display PSNR and seconds beside.", "",
+                step_rules_table(width, height)]
+    elif name == "limits":
+        body = ["What is left above biharmonic on the smooth renders (display PSNR, dB): the default beside a bound "
+                "on any local choice between five models and the noise ceiling.", "", limits_table(width, height)]
+    elif name == "noise":
+        body = ["Noisy samples at the demo's count, 25% LPS: display PSNR (dB) against the converged reference.",
+                "", noise_table()]
+    elif name == "synthetic":
+        body = synthetic_text(args)
+    elif name == "1080p":
+        body = ["1920x1080 RGB at 25% LPS: PSNR, seconds, iterations and seconds per iteration of each method"
+                + ("" if args.skip_cycles else ", on the synthetic volume and on the Cycles volume") + ".", "",
+                full_hd(cycles=not args.skip_cycles)]
+    else:
+        body = [peak_memory_4k()]
+    return "\n".join([f"## {title}", ""] + body)
+
+
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--size", type=int, default=160)
     parser.add_argument("--cs-maxiter", type=int, default=400)
@@ -481,45 +553,37 @@ def main():
     parser.add_argument("--only-limits", action="store_true",
                         help="only the table of what is left above biharmonic on the smooth renders")
     parser.add_argument("--skip-synthetic", action="store_true", help="no synthetic-image table")
-    args = parser.parse_args()
-    text = []
-    if args.only_noise:
-        print(noise_table())
-        return
-    if args.only_step_rules:
-        print(step_rules_table(*(int(v) for v in args.cycles_size.split("x"))))
-        return
-    if args.only_limits:
-        print(limits_table(*(int(v) for v in args.cycles_size.split("x"))))
-        return
-    if args.only_1080p:
-        print(full_hd(cycles=not args.skip_cycles))
-        return
-    if not args.skip_cycles:
-        width, height = (int(v) for v in args.cycles_size.split("x"))
-        text += ["Display PSNR / linear PSNR (dB) / seconds; best display PSNR of a row in bold.", "",
-                 cycles_table(width, height), "",
-                 "TV's step-size rules (solvers._numerics.pdhg), the same generic PDHG otherwise.", "",
-                 step_rules_table(width, height), "",
-                 "What is left above biharmonic on the smooth renders (display PSNR, dB).", "",
-                 limits_table(width, height), "",
-                 "Noisy samples: display PSNR (dB) against the converged reference.", "", noise_table(), ""]
-    if not args.skip_synthetic:
-        text += synthetic_text(args)
-    if not args.skip_1080p:
-        text += ["", full_hd(cycles=not args.skip_cycles)]
-    text += ["", peak_memory_4k()]
-    report = "\n".join(text)
-    print(report)
-    out = Path("bench_out")
-    out.mkdir(exist_ok=True)
-    (out / "recovery.md").write_text(report + "\n")
+    parser.add_argument("--skip-memory", action="store_true", help="no peak memory of a 3840x2160 recovery")
+    parser.add_argument("--quick", action="store_true",
+                        help="only the synthetic table, on tiny images with CS capped: checks the script works")
+    report.add_out_option(parser, "recovery")
+    args = parser.parse_args(argv)
+    if args.quick:
+        args.size, args.cs_maxiter = 24, 10
+    run = report.Report(__file__, "Recovery: PSNR and seconds per method, distribution and fraction kept",
+                        "The quality (display and linear PSNR) and seconds of every recovery method and of "
+                        "peers (biharmonic, nearest, Telea) on Cycles renders and synthetic images, and the time "
+                        "and memory of recovering large frames; the parts this file holds are listed below.",
+                        argv)
+    parts = selected_parts(args)
+    sections = []
+    for name in parts:
+        sections.append(section(name, args))
+        print(sections[-1] + "\n", flush=True)
+    titles = dict(PARTS)
+    held = [titles[name] + (" (the synthetic volume only)" if name == "1080p" and args.skip_cycles else "")
+            for name in parts]
+    missing = [title for name, title in PARTS if name not in parts]
+    notes = ["Parts held: " + "; ".join(held) + ("; not run: " + "; ".join(missing) if missing else "")]
+    run.write(report.output_path(args.out, args.quick, "recovery"), "\n\n".join(sections), notes)
 
 
 def synthetic_text(args):
-    columns, rows = run_table(args.size, args.cs_maxiter)
+    # --quick: one smooth and one hard-edged image
+    columns, rows = run_table(args.size, args.cs_maxiter,
+                              ("volume A (smooth)", "isosurface (edges)") if args.quick else None)
     return ["Synthetic images, linear PSNR (dB) / seconds, every method in the linear domain; best PSNR of a "
-             f"row in bold. CS methods capped at {args.cs_maxiter} iterations.", "", markdown(columns, rows, args.size)]
+            f"row in bold. CS methods capped at {args.cs_maxiter} iterations.", "", markdown(columns, rows, args.size)]
 
 
 if __name__ == "__main__":

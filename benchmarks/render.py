@@ -1,23 +1,28 @@
 """Render benchmark: does a sparse Cycles render cost the fraction of the pixels it traces?
 
-    .venv/bin/python benchmarks/render.py [--width 640 --height 360 --samples 64] [--quick]
+    .venv/bin/python benchmarks/render.py             # the demo volume at 640x360, 64 samples
+    .venv/bin/python benchmarks/render.py --quick     # 96x54: checks the script works
+    options: --width W --height H --samples S --reference-factor K --out PATH
 
 The demo's procedural volume (biased ray marching, short steps: tracing
 dominates) is rendered in full and with 10%, 25% and 50% of its pixels (LPS,
 camera back-end), all in this process, and the whole ``render_sparse`` call is
-timed (shader compile, mapping texture, render, EXR read and scatter included).
-The recovered frames are scored against a reference with ``--reference-factor``
-times the samples; the reference's own noise is printed beside them (it must
-sit well below the errors measured). A regular lattice is also rendered through
-the camera back-end twice, with the mapping read from a texture and computed
-in the shader, to measure what the texture lookup costs. Prints a Markdown
-table and writes it to bench_out/render.md.
+timed (shader compile, mapping texture, render, EXR read and scatter included),
+each as a ratio to the full render. The recovered frames are scored against a
+reference with ``--reference-factor`` times the samples; the reference's own
+noise is given beside them (it must sit well below the errors measured). A
+regular lattice is also rendered through the camera back-end twice, with the
+mapping read from a texture and computed in the shader, to measure what the
+texture lookup costs; and the sparse camera's calibration render is checked.
+
+Writes docs/benchmarks/render.md (with ``--quick``: bench_out/render.md; ``--out`` a file or folder).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -28,6 +33,10 @@ from cvr.operators.render import calibration, camera_backend, grid_backend
 from cvr.operators import demo_scene
 from cvr.operators.render.scene_state import render_copy
 from cvr.solvers import masks
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+import report  # noqa: E402
 
 FRACTIONS = (0.10, 0.25, 0.50)
 
@@ -50,8 +59,13 @@ def main(argv=None):
     parser.add_argument("--samples", type=int, default=64)
     parser.add_argument("--reference-factor", type=int, default=4)
     parser.add_argument("--quick", action="store_true", help="a small run that only checks the script works")
-    parser.add_argument("--out", type=Path, default=Path("bench_out"))
+    report.add_out_option(parser, "render")
     args = parser.parse_args(argv)
+    run = report.Report(__file__, "Render cost: does a sparse render cost the fraction of the pixels it traces?",
+                        "Seconds of the whole `render_sparse` call for 10%, 25% and 50% of the demo volume's "
+                        "pixels (LPS, sparse camera) against the full frame in the same process, and the PSNR "
+                        "of their recoveries; the cost of the camera back-end's mapping texture; the sparse "
+                        "camera's calibration.", argv)
     if args.quick:
         args.width, args.height, args.samples, args.reference_factor = 96, 54, 4, 2
 
@@ -97,7 +111,7 @@ def main(argv=None):
     computed_error = float(np.abs(computed_values[:, :3] - lattice_pixels).mean())
 
     lines = [
-        f"{blender}. Demo volume {args.width}x{args.height}, {args.samples} samples per pixel, CPU (2 cores). "
+        f"Demo volume {args.width}x{args.height}, {args.samples} samples per pixel, Cycles on the CPU. "
         f"Reference: {args.samples * args.reference_factor} samples; its own noise is at "
         f"{reference_noise_psnr:.1f} dB PSNR.",
         "",
@@ -111,18 +125,19 @@ def main(argv=None):
     lines += [
         "",
         f"Target at 25%: time / full <= 0.30 -> {ratio25:.3f} ({'met' if ratio25 <= 0.30 else 'NOT met'}).",
+        "",
         f"Mapping for a 1/{factor * factor} lattice through the camera back-end: texture {texture_s:.1f} s "
         f"(again: {texture_again_s:.1f} s), computed in the shader {computed_s:.1f} s "
         f"(ratio {computed_s / min(texture_s, texture_again_s):.3f}); mean difference from the full render "
         f"at those pixels: texture {texture_error:.2g}, computed {computed_error:.2g} (Monte-Carlo noise).",
+        "",
         f"The sparse camera's calibration render (once per Blender build): {check.seconds:.2f} s, "
         f"{check.misplaced} of {check.checked} pixels misplaced.",
     ]
     text = "\n".join(lines)
     print()
     print(text)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "render.md").write_text(text + "\n")
+    run.write(report.output_path(args.out, args.quick, "render"), text)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,11 @@
-"""The benchmark scripts still run (their --quick modes) and write their outputs. Not their numbers."""
+"""The benchmark scripts still run (their --quick modes) and write their Markdown: the header (what, the command,
+date, Blender, machine) and the tables, to the path given, never to the docs. Not their numbers."""
 
+import importlib.util
 import json
 import math
 import re
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +15,11 @@ import pytest
 pytest.importorskip("bpy")
 
 BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
+#: modules of benchmarks/ that the scripts import, not benchmarks themselves
+HELPERS = {"cycles_renders.py", "paper_scenes.py", "report.py"}
+#: every benchmark script, each checked by a test below
+SCRIPTS = {"adaptive.py", "equal_time.py", "guides.py", "lattices.py", "paper.py", "recovery.py", "render.py",
+           "render_cost.py", "temporal.py"}
 
 
 def run(script, *args, timeout=300):
@@ -21,11 +29,54 @@ def run(script, *args, timeout=300):
     return result
 
 
+def quick(script, out, *extra, timeout=300):
+    """Run ``script --quick --out out``; the Markdown it wrote, its header checked."""
+    run(script, "--quick", "--out", out, *extra, timeout=timeout)
+    path = out if out.suffix == ".md" else out / script.replace(".py", ".md")
+    return checked(path, script, ["--quick", "--out", str(out), *map(str, extra)])
+
+
+def checked(path, script, args):
+    """The text of ``path``, after checking it starts with the header and holds a Markdown table."""
+    import bpy
+
+    text = path.read_text()
+    lines = text.splitlines()
+    assert lines[0].startswith("# "), lines[0]
+    command = next(line for line in lines if line.startswith("- Command: `"))
+    assert command.endswith(f"benchmarks/{script} {shlex.join(args)}`"), command
+    assert any(line.startswith("- Date: 20") for line in lines)
+    assert f"- Blender: {bpy.app.version_string}" in text
+    assert any(line.startswith("- Machine: ") and "logical cores" in line for line in lines)
+    assert any(line.startswith("|---|") for line in lines), "no Markdown table"
+    return text
+
+
+def rows(text, start):
+    return [line.split(" | ") for line in text.splitlines() if line.startswith(start)]
+
+
+def test_every_benchmark_script_is_checked_here():
+    assert {path.name for path in BENCHMARKS.glob("*.py")} == SCRIPTS | HELPERS
+
+
+def test_output_paths_keep_quick_runs_out_of_the_docs(tmp_path):
+    spec = importlib.util.spec_from_file_location("report", BENCHMARKS / "report.py")
+    report = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(report)
+    root = BENCHMARKS.parent
+    assert report.output_path(None, False, "lattices") == root / "docs" / "benchmarks" / "lattices.md"
+    assert report.output_path(None, True, "lattices") == root / "bench_out" / "lattices.md"
+    assert report.output_path(tmp_path, True, "lattices") == tmp_path / "lattices.md"
+    assert report.output_path(tmp_path / "x.md", False, "lattices") == tmp_path / "x.md"
+
+
 def test_paper_evaluation_quick(tmp_path):
-    run("paper.py", "--quick", "--out", tmp_path, timeout=180)
+    run("paper.py", "--quick", "--out", tmp_path)
     for name in ("results.md", "results.json", "fig5_psnr.png", "fig9_time.png", "fig6_error.png",
                  "fig10_upscale.png"):
         assert (tmp_path / name).stat().st_size > 0, name
+    checked(tmp_path / "results.md", "paper.py", ["--quick", "--out", str(tmp_path)])
     results = json.loads((tmp_path / "results.json").read_text())
     assert {r["method"] for r in results["recovery"]} == {"cs-wavelet", "cs-gradient", "tv", "ss"}
     assert len(results["equal_time"]) == 4
@@ -34,42 +85,60 @@ def test_paper_evaluation_quick(tmp_path):
     assert all(math.isfinite(r["psnr"]) for r in results["recovery"])
 
 
-def test_render_and_temporal_benchmarks_quick(tmp_path):
-    run("render.py", "--quick", "--out", tmp_path)
-    table = (tmp_path / "render.md").read_text()
-    assert "time / full" in table
-    import bpy
-
-    assert f"Blender {bpy.app.version_string}." in table
-    assert re.search(r" 0 of \d+ pixels misplaced", table)  # the calibration render found every pixel in place
-    run("temporal.py", "--quick", "--out", tmp_path)
-    assert "flicker" in (tmp_path / "temporal.md").read_text()
-
-
 def test_equal_time_quick(tmp_path):
     run("equal_time.py", "--quick", "--out", tmp_path)
     results = json.loads((tmp_path / "equal_time.json").read_text())
     assert [r["option"][:3] for r in results["rows"]] == ["(a)", "(b)", "(c)", "(d)", "(e)"]
     assert all(math.isfinite(r["display_psnr"]) and r["seconds"] > 0 for r in results["rows"])
     assert len(results["against_b"]) == 1
-    assert (tmp_path / "equal_time.png").stat().st_size > 0 and "(e) / (b) time" in (tmp_path / "equal_time.md").read_text()
+    text = checked(tmp_path / "equal_time.md", "equal_time.py", ["--quick", "--out", str(tmp_path)])
+    assert (tmp_path / "equal_time.png").stat().st_size > 0 and "(e) / (b) time" in text
 
 
-def test_lattices_quick():
-    result = run("lattices.py", "--quick")
-    rows = [line for line in result.stdout.splitlines() if line.startswith("| 4 |")]
-    assert [row.split(" | ")[1] for row in rows[-5:]] == [
+def test_render_quick(tmp_path):
+    text = quick("render.py", tmp_path)  # a folder: render.md in it
+    assert "time / full" in text
+    assert re.search(r" 0 of \d+ pixels misplaced", text)  # the calibration render found every pixel in place
+
+
+def test_temporal_quick(tmp_path):
+    text = quick("temporal.py", tmp_path / "stability.md")  # a file
+    assert "flicker" in text
+    assert rows(text, "| full render |")[0][-1] == "1.00 |"
+
+
+def test_render_cost_quick(tmp_path):
+    found = rows(quick("render_cost.py", tmp_path / "cost.md"), "| 192x108")
+    assert [row[1] for row in found] == ["full frame", "25% lattice, grid back-end", "25% LPS, sparse camera"]
+    assert found[0][-1] == "1.000 |"
+
+
+def test_lattices_quick(tmp_path):
+    found = rows(quick("lattices.py", tmp_path / "lattices.md"), "| 4 |")
+    assert [row[1] for row in found] == [
         "25%, one lattice, denoised", "50%, two lattices, denoised", "50%, two lattices as rendered",
         "50% LPS as rendered", "75%, three lattices, denoised"]
-    assert all(math.isfinite(float(row.split(" | ")[4])) for row in rows[-5:])
+    assert found[0][4] == "1.00"  # time against the 25% lattice's
+    assert all(math.isfinite(float(row[5])) for row in found)
 
 
-def test_guides_and_render_cost_quick():
-    rows = [line for line in run("guides.py", "--quick").stdout.splitlines() if line.startswith("| diffuse")]
-    assert [row.split(" | ")[2] for row in rows[-4:]] == [
+def test_guides_quick(tmp_path):
+    found = rows(quick("guides.py", tmp_path / "guides.md"), "| diffuse")
+    assert [row[2] for row in found] == [
         "(b) full frame + OIDN", "(e) 25% lattice, OIDN, SS", "(e) 25% lattice, OIDN, SS + 4-spp albedo guide",
         "(e) 25% lattice, OIDN, SS + 16-spp albedo guide"]
-    rows = [line for line in run("render_cost.py", "--quick").stdout.splitlines() if line.startswith("| 192x108")]
-    assert [row.split(" | ")[1] for row in rows[-3:]] == [
-        "full frame", "25% lattice, grid back-end", "25% LPS, sparse camera"]
-    assert rows[-3].endswith("| 1.000 |")
+    assert found[0][4] == "1.00"  # time against (b)'s
+
+
+def test_adaptive_quick(tmp_path):
+    found = rows(quick("adaptive.py", tmp_path / "adaptive.md"), "| hard-edged")
+    assert [row[1] for row in found] == ["25% LPS", "20% LPS + 5% adaptive", "15% LPS + 10% adaptive"]
+    assert found[0][-1] == "1.00 |"  # time against the one pass
+    assert all(math.isfinite(float(row[2])) for row in found)
+
+
+def test_recovery_quick(tmp_path):
+    text = quick("recovery.py", tmp_path / "recovery.md")
+    assert "- Parts held: Synthetic images; not run: Cycles renders" in text
+    found = rows(text, "| volume A (smooth) |")
+    assert len(found) == 6 and "| image (24x24) | dist. | kept | ss | auto |" in text
