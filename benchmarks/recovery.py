@@ -38,8 +38,9 @@ nearest-neighbour fill and, if OpenCV is installed, Telea inpainting.
 CS-Gradient is given masks of sample locations plus their right and lower
 neighbours (the pixels it needs), at the same total fraction.
 
-Writes docs/benchmarks/recovery.md, whose header names the parts it holds (with ``--quick``:
-bench_out/recovery.md; ``--out`` a file or folder).
+Writes docs/benchmarks/recovery.md (with ``--quick``: bench_out/recovery.md; ``--out`` a file or folder):
+the parts this run made, and those of the file's earlier runs that this one did not make, each part
+naming its own run; the header lists which.
 """
 
 from __future__ import annotations
@@ -513,9 +514,8 @@ def selected_parts(args) -> list[str]:
 
 
 def section(name, args) -> str:
-    """The Markdown of one part: a heading, a caption, its tables."""
+    """The Markdown of one part: a caption and its tables."""
     width, height = (int(v) for v in args.cycles_size.split("x"))
-    title = dict(PARTS)[name]
     if name == "cycles":
         body = ["Display PSNR / linear PSNR (dB) / seconds of each recovery, LPS masks, Cycles renders at "
                 f"{width}x{height}; best display PSNR of a row in bold.", "", cycles_table(width, height)]
@@ -537,7 +537,7 @@ def section(name, args) -> str:
                 full_hd(cycles=not args.skip_cycles)]
     else:
         body = [peak_memory_4k()]
-    return "\n".join([f"## {title}", ""] + body)
+    return "\n".join(body)
 
 
 def main(argv=None):
@@ -563,19 +563,14 @@ def main(argv=None):
     run = report.Report(__file__, "Recovery: PSNR and seconds per method, distribution and fraction kept",
                         "The quality (display and linear PSNR) and seconds of every recovery method and of "
                         "peers (biharmonic, nearest, Telea) on Cycles renders and synthetic images, and the time "
-                        "and memory of recovering large frames; the parts this file holds are listed below.",
+                        "and memory of recovering large frames; the header lists the parts this file holds.",
                         argv)
-    parts = selected_parts(args)
-    sections = []
-    for name in parts:
-        sections.append(section(name, args))
-        print(sections[-1] + "\n", flush=True)
     titles = dict(PARTS)
-    held = [titles[name] + (" (the synthetic volume only)" if name == "1080p" and args.skip_cycles else "")
-            for name in parts]
-    missing = [title for name, title in PARTS if name not in parts]
-    notes = ["Parts held: " + "; ".join(held) + ("; not run: " + "; ".join(missing) if missing else "")]
-    run.write(report.output_path(args.out, args.quick, "recovery"), "\n\n".join(sections), notes)
+    made = {}
+    for name in selected_parts(args):
+        made[titles[name]] = section(name, args)
+        print(f"## {titles[name]}\n\n{made[titles[name]]}\n", flush=True)
+    report.write_parts(run, report.output_path(args.out, args.quick, "recovery"), [t for _, t in PARTS], made)
 
 
 def synthetic_text(args):

@@ -5,6 +5,9 @@ file, the date and the run's wall time, the Blender version, and the machine (CP
 Then the script's tables. A full run writes ``docs/benchmarks/<script>.md``; a ``--quick`` run writes
 ``bench_out/<script>.md`` (gitignored), so the checks of the quick modes never touch the docs; ``--out``
 names another file, or a folder to write ``<script>.md`` into.
+
+A script made of parts that can be run alone (``recovery.py``) writes each part as a ``## `` section that
+names its own run, and ``write_parts`` keeps the sections of the earlier file that this run did not make.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import os
 import platform
 import shlex
 import sys
+import re
 import time
 from pathlib import Path
 
@@ -116,3 +120,35 @@ class Report:
         path.write_text(self.header(notes) + "\n" + body.strip("\n") + "\n")
         print(f"wrote {path}", flush=True)
         return path
+
+
+def _sections(text: str) -> dict[str, str]:
+    """``{title: section}`` of the ``## `` sections of a file ``write_parts`` wrote (the header left out)."""
+    return {match.group(1): match.group(0).strip("\n")
+            for match in re.finditer(r"^## (.+?)\n.*?(?=^## |\Z)", text, flags=re.M | re.S)}
+
+
+def write_parts(run: Report, path: Path, titles: list[str], made: dict[str, str]) -> Path:
+    """Write the parts in ``made`` (``{title: Markdown body}``) and keep the other ``titles`` from ``path``.
+
+    Each part made here gets a line naming this run (date and command), so a part kept from an earlier
+    run still says when and how it was measured; the header lists the parts made, kept and missing.
+    """
+    path = Path(path)
+    earlier = _sections(path.read_text()) if path.exists() else {}
+    stamp = f"_This part: {run.date:%Y-%m-%d %H:%M %Z}, `{run.command}`._"
+    sections, kept, missing = [], [], []
+    for title in titles:
+        if title in made:
+            sections.append(f"## {title}\n\n{stamp}\n\n{made[title].strip(chr(10))}")
+        elif title in earlier:
+            sections.append(earlier[title])
+            kept.append(title)
+        else:
+            missing.append(title)
+    notes = ["Parts made by this run: " + "; ".join(t for t in titles if t in made)]
+    if kept:
+        notes.append("Parts kept from earlier runs (each names its own): " + "; ".join(kept))
+    if missing:
+        notes.append("Parts not run yet: " + "; ".join(missing))
+    return run.write(path, "\n\n".join(sections), notes)

@@ -137,8 +137,18 @@ def test_adaptive_quick(tmp_path):
     assert all(math.isfinite(float(row[2])) for row in found)
 
 
-def test_recovery_quick(tmp_path):
-    text = quick("recovery.py", tmp_path / "recovery.md")
-    assert "- Parts held: Synthetic images; not run: Cycles renders" in text
+def test_recovery_quick_keeps_the_parts_it_did_not_run(tmp_path):
+    out = tmp_path / "recovery.md"
+    earlier = "| an earlier run's Cycles table |"
+    out.write_text(f"# old header\n\n- Command: `old`\n\n## Cycles renders\n\n_This part: old._\n\n{earlier}\n\n"
+                   "## Synthetic images\n\n| stale synthetic row |\n")
+    text = quick("recovery.py", out)
+    assert "- Parts made by this run: Synthetic images" in text
+    assert "- Parts kept from earlier runs (each names its own): Cycles renders" in text
+    assert "- Parts not run yet: TV's step-size rules;" in text
+    assert earlier in text and "stale synthetic row" not in text and "# old header" not in text
+    assert text.index("## Cycles renders") < text.index("## Synthetic images")
+    synthetic = text[text.index("## Synthetic images"):]
+    assert synthetic.splitlines()[2].startswith("_This part: 20") and "recovery.py --quick" in synthetic
     found = rows(text, "| volume A (smooth) |")
     assert len(found) == 6 and "| image (24x24) | dist. | kept | ss | auto |" in text
