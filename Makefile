@@ -35,11 +35,11 @@ demo: $(VENV)/.installed
 
 test: $(VENV)/.installed $(VENV_4_5)/.installed $(VENV_5_2)/.installed
 	@echo "== Blender 5.3, Python 3.13: the whole suite"
-	$(VENV)/bin/python -m pytest -n 2 -q
+	$(VENV)/bin/python -m pytest -n 2 --dist loadgroup -q
 	@echo "== Blender 4.5 LTS, Python 3.11: the whole suite"
-	$(VENV_4_5)/bin/python -m pytest -n 2 -q
+	$(VENV_4_5)/bin/python -m pytest -n 2 --dist loadgroup -q
 	@echo "== Blender 5.2 LTS, Python 3.13: the Blender floor (tests/blender)"
-	$(VENV_5_2)/bin/python -m pytest -n 2 -q -m blender
+	$(VENV_5_2)/bin/python -m pytest -n 2 --dist loadgroup -q -m blender
 
 bench: $(VENV)/.installed
 	$(VENV)/bin/python benchmarks/recovery.py

@@ -137,10 +137,13 @@ def command_render(args, method_options: dict) -> None:
         path = solvers.io.image_io.frame_path(args.output, number)
         path.parent.mkdir(parents=True, exist_ok=True)  # as Blender does for its render output
         if path.exists() and not args.overwrite:
-            print(f"frame {number}: {path} exists, skipped (--overwrite to render it again)", flush=True)
-            if args.progress_lines:
-                print(f"Skipping existing frame {number}", flush=True)
-            continue
+            damage = _damage(path) if args.sparse_only else None
+            if damage is None:
+                print(f"frame {number}: {path} exists, skipped (--overwrite to render it again)", flush=True)
+                if args.progress_lines:
+                    print(f"Skipping existing frame {number}", flush=True)
+                continue
+            print(f"frame {number}: the existing file cannot be used ({damage}); rendering it again", flush=True)
         scene.frame_set(number)
         render_options = dict(fraction=fraction, distribution=distribution, seed=args.seed, backend=args.backend,
                               samples=args.samples, scale=args.scale, denoise=denoise)
@@ -179,6 +182,15 @@ def command_render(args, method_options: dict) -> None:
             print(f"  note: {note}")
         if args.progress_lines:
             print(blender_time(frame.render_seconds + frame.recovery_seconds), flush=True)
+
+
+def _damage(path) -> str | None:
+    """Why the sparse-render file at ``path`` cannot be recovered (damaged, truncated, no sparse render), or None."""
+    try:
+        solvers.read_sparse(path)
+    except image_io.ImageIOError as error:
+        return str(error).removeprefix(f"{path}: ")
+    return None
 
 
 def command_demo(args) -> None:

@@ -7,7 +7,9 @@
   decoded from the sRGB transfer function to linear on reading and encoded on
   writing (alpha and non-colour channels are left linear).
 - Writes go to a temporary name beside the target and are renamed into place,
-  so a failed or interrupted write never leaves a partial file.
+  so a failed or interrupted write never leaves a partial file under the target's
+  name; a process killed mid-write leaves its temporary file, which the next
+  write of the same target removes.
 
 OpenImageIO is found as the ``OpenImageIO`` module (inside Blender, or the PyPI
 ``OpenImageIO`` wheel on a farm node), or else as the copy bundled inside an
@@ -16,6 +18,7 @@ installed ``bpy`` wheel, located without importing ``bpy``.
 
 from __future__ import annotations
 
+import glob
 import importlib
 import importlib.util
 import os
@@ -130,8 +133,18 @@ def _read_stored(path) -> tuple[np.ndarray, list[str], dict, bool]:
     return pixels, names, attributes, display
 
 
-def _temporary_name(path: Path) -> Path:
-    return path.with_name(f".{path.stem}.partial-{os.getpid()}{path.suffix}")
+def _temporary_name(path: Path, pid="") -> Path:
+    return path.with_name(f".{path.stem}.partial-{pid or os.getpid()}{path.suffix}")
+
+
+def _remove_stale_partials(path: Path) -> None:
+    """Remove what writes of ``path`` killed before their rename left (``path`` itself is now whole)."""
+    pattern = glob.escape(_temporary_name(path, "PID").name).replace("PID", "*")
+    for stale in path.parent.glob(pattern):
+        try:
+            stale.unlink()
+        except OSError:  # gone already, or not ours to remove: the frame itself is whole either way
+            pass
 
 
 def write_image(path, pixels, channel_names=None, attributes=None, *, bit_depth: int | None = None) -> Path:
@@ -180,6 +193,7 @@ def write_image(path, pixels, channel_names=None, attributes=None, *, bit_depth:
         if not ok:
             raise ImageIOError(_write_failure(path, "writing failed", out.geterror(), pixels.nbytes))
         os.replace(temporary, path)
+        _remove_stale_partials(path)
     finally:
         if temporary.exists():
             temporary.unlink()

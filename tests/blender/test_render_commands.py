@@ -9,6 +9,7 @@ bpy = pytest.importorskip("bpy")
 
 from blender_scenes import diffuse_checker_scene, save_moving_camera_blend  # noqa: E402
 from commands import cvr  # noqa: E402
+from cvr import solvers  # noqa: E402
 from cvr.solvers.io import image_io
 from cvr.solvers import masks  # noqa: E402
 
@@ -114,3 +115,22 @@ def test_render_a_surface_with_the_albedo_guide(tmp_path):
     quiet = cvr("render", blend, "-o", tmp_path / "plain.exr", "--denoise", "off")
     assert quiet.returncode == 0, quiet.stderr
     assert "albedo guide" not in quiet.stdout  # nothing to say when it is neither asked for nor on
+
+
+def test_a_damaged_sparse_file_is_rendered_again_on_resume_and_whole_ones_are_kept(blend, tmp_path):
+    out = tmp_path / "sparse" / "f_#.sparse.exr"
+    first = cvr("render", blend, "--sparse-only", "-o", out, "--frames", "1-3", "--fraction", 0.3)
+    assert first.returncode == 0, first.stderr
+    files = [tmp_path / "sparse" / f"f_{n}.sparse.exr" for n in (1, 2, 3)]
+    whole = solvers.read_sparse(files[1])
+    files[1].write_bytes(files[1].read_bytes()[: files[1].stat().st_size // 2])  # truncated on the way to shared storage
+    kept = {path: path.stat().st_mtime_ns for path in (files[0], files[2])}
+
+    again = cvr("render", blend, "--sparse-only", "-o", out, "--frames", "1-3", "--fraction", 0.3)
+    assert again.returncode == 0, again.stderr
+    assert f"frame 1: {files[0]} exists, skipped" in again.stdout
+    assert "frame 2: the existing file cannot be used (the file is damaged or truncated" in again.stdout
+    assert "frame 2: rendered 360 of 40x30 pixels" in again.stdout
+    assert {path: path.stat().st_mtime_ns for path in kept} == kept
+    redone = solvers.read_sparse(files[1])  # whole again: the same samples as the first time
+    assert np.array_equal(redone.pixels, whole.pixels) and np.array_equal(redone.mask, whole.mask)

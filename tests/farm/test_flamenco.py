@@ -12,11 +12,12 @@ import time
 import numpy as np
 import pytest
 
-from flamenco_farm import Farm, FlamencoError, missing_binaries
+from flamenco_farm import Farm, FlamencoError, frames_in, job_settings as settings, missing_binaries, save_scene
 from commands import cvr
 from cvr.solvers.io import image_io
 
-pytestmark = pytest.mark.skipif(missing_binaries() is not None, reason=f"Flamenco: {missing_binaries()}")
+pytestmark = [pytest.mark.skipif(missing_binaries() is not None, reason=f"Flamenco: {missing_binaries()}"),
+              pytest.mark.xdist_group("flamenco")]  # one Manager for the module: one pytest worker
 
 
 @pytest.fixture(scope="module")
@@ -27,35 +28,6 @@ def farm(tmp_path_factory):
         yield farm.start()
     finally:
         farm.stop()
-
-
-def save_scene(path, broken_frame=None):
-    """The demo volume at 48x27, 2 samples; with ``broken_frame``, a timeline marker there binds an Empty."""
-    import bpy
-
-    from cvr.operators import demo_scene
-
-    scene = demo_scene.build_demo_scene(width=48, height=27, samples=2)
-    scene.frame_start, scene.frame_end = 1, 50
-    if broken_frame is not None:
-        camera = scene.camera
-        empty = bpy.data.objects.new("Not a camera", None)
-        scene.collection.objects.link(empty)
-        for frame, target in ((1, camera), (broken_frame, empty), (broken_frame + 1, camera)):
-            scene.timeline_markers.new(f"F_{frame}", frame=frame).camera = target
-    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
-    return path
-
-
-def settings(blend, out, frames, chunk, **extra):
-    return {"frames": frames, "chunk_size": chunk, "fraction": 0.30000001192092896, "distribution": "lps",
-            "method": "auto", "backend": "auto", "samples": 0,
-            "addon_module": "bl_ext.user_default.compressive_rendering", "render_output_root": str(out),
-            "add_path_components": 0, "render_output_path": str(out / "######"), "blendfile": str(blend), **extra}
-
-
-def frames_in(folder, suffix):
-    return sorted(int(p.name.split(".")[0]) for p in folder.glob(f"*{suffix}") if p.is_file())
 
 
 def test_job_type_refuses_bad_settings(farm, tmp_path):

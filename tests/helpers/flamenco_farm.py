@@ -3,9 +3,15 @@
 The Manager runs in a temporary folder holding a copy of its executable, a
 ``scripts/`` folder with the project's job type and a configuration whose
 ``blender`` variable is ``bpy-blender``, a script that runs tests/helpers/bpy_blender.py
-(the bpy module behind Blender's command line) with this Python. The Worker runs
-in its own folder with ``HOME`` in a temporary folder. Both are stopped by their
-own process ids.
+(the bpy module behind Blender's command line) with this Python. Each Worker runs
+in its own folder with ``HOME`` in a temporary folder of its own (its credentials).
+All are stopped by their own process ids; a Worker can also be killed as a machine
+dies (SIGKILL to it and everything it started) and started again.
+
+A Worker started with ``disk_kib`` runs in a private user and mount namespace
+(``unshare -rm``) where a tmpfs of that size is mounted over ``shared/small-disk``:
+that Worker alone sees the small disk, and the test reads and changes it through
+``/proc/<pid>/root`` (``Farm.small_disk``).
 """
 
 from __future__ import annotations
@@ -51,23 +57,30 @@ class FlamencoError(RuntimeError):
 
 
 class Farm:
-    def __init__(self, folder: Path):
+    """A Manager and ``workers`` Workers; ``worker_timeout`` is how long the Manager waits for a silent Worker
+    before it gives the Worker's task to another (its timeout checker starts 5 minutes after the Manager)."""
+
+    def __init__(self, folder: Path, workers: int = 1, worker_timeout: str = "1m0s", disk_kib: int | None = None):
         self.folder = folder
         self.port = free_port()
         self.base = f"http://127.0.0.1:{self.port}/api/v3"
         self.processes = []
         self.shared = folder / "shared"
+        self.worker_count = workers
+        self.worker_timeout = worker_timeout
+        self.disk_kib = disk_kib
+        self.workers = {}  # name -> the Worker's process
+        self.started = None
 
     # -- the farm --------------------------------------------------------------------------------
 
     def start(self) -> "Farm":
-        manager, worker, home = (self.folder / name for name in ("manager", "worker", "home"))
-        for path in (manager / "scripts", worker, home, self.shared):
+        manager = self.folder / "manager"
+        for path in (manager / "scripts", self.shared):
             path.mkdir(parents=True)
-        for name, where in (("flamenco-manager", manager), ("flamenco-worker", worker)):
-            # a copy: the Manager looks for scripts/ beside its own (resolved) executable
-            shutil.copy(BINARIES / name, where / name)
-            (where / name).chmod(0o755)
+        # a copy: the Manager looks for scripts/ beside its own (resolved) executable
+        shutil.copy(BINARIES / "flamenco-manager", manager / "flamenco-manager")
+        (manager / "flamenco-manager").chmod(0o755)
         shutil.copy(ROOT / "flamenco" / "compressive_render.js", manager / "scripts")
         blender = write_wrapper(self.folder)
         (manager / "flamenco-manager.yaml").write_text(f"""_meta:
@@ -81,7 +94,7 @@ shared_storage_path: {self.shared}
 shaman:
   enabled: false
 task_timeout: 10m0s
-worker_timeout: 1m0s
+worker_timeout: {self.worker_timeout}
 blocklist_threshold: 3
 task_fail_after_softfail_count: 3
 variables:
@@ -94,11 +107,7 @@ variables:
       - platform: all
         value: -b -y
 """)
-        (worker / "flamenco-worker.yaml").write_text(f"""worker_name: cvr-test-worker
-manager_url: http://127.0.0.1:{self.port}/
-task_types: [blender, ffmpeg, file-management, misc]
-restart_exit_code: 0
-""")
+        self.started = time.monotonic()
         self._spawn(manager, "flamenco-manager", dict(os.environ))
         deadline = time.monotonic() + 60
         while True:
@@ -109,21 +118,76 @@ restart_exit_code: 0
                 if time.monotonic() > deadline:
                     raise FlamencoError("the Manager did not answer within 60 s: " + self.log("manager")[-2000:])
                 time.sleep(0.3)
-        self._spawn(worker, "flamenco-worker", dict(os.environ, HOME=str(home)))
+        for number in range(1, self.worker_count + 1):
+            self.start_worker(self.worker_name(number))
         return self
 
-    def _spawn(self, folder: Path, name: str, env: dict) -> None:
-        log = open(self.folder / f"{name}.log", "wb")
-        process = subprocess.Popen([str(folder / name)], cwd=folder, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                   start_new_session=True)
+    def worker_name(self, number: int) -> str:
+        return "cvr-test-worker" if self.worker_count == 1 else f"cvr-test-worker-{number}"
+
+    def start_worker(self, name: str) -> None:
+        """Start the Worker ``name`` (again, after a kill: the same folder and credentials)."""
+        worker, home = self.folder / name, self.folder / f"{name}-home"
+        if not worker.exists():
+            for path in (worker, home):
+                path.mkdir(parents=True)
+            shutil.copy(BINARIES / "flamenco-worker", worker / "flamenco-worker")
+            (worker / "flamenco-worker").chmod(0o755)
+            (worker / "flamenco-worker.yaml").write_text(f"""worker_name: {name}
+manager_url: http://127.0.0.1:{self.port}/
+task_types: [blender, ffmpeg, file-management, misc]
+restart_exit_code: 0
+""")
+        command = [str(worker / "flamenco-worker")]
+        if self.disk_kib is not None:
+            disk = self.shared / "small-disk"
+            disk.mkdir(exist_ok=True)
+            command = ["unshare", "-rm", "sh", "-c",
+                       f"mount -t tmpfs -o size={int(self.disk_kib)}k tmpfs '{disk}' && exec '{command[0]}'"]
+        self.workers[name] = self._spawn(worker, name, dict(os.environ, HOME=str(home)), command)
+
+    def kill_worker(self, name: str) -> list[int]:
+        """SIGKILL the Worker ``name`` and every process it started, as when its machine dies; their ids."""
+        process = self.workers[name]
+        victims = [process.pid, *descendants(process.pid)]
+        for pid in victims:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        try:
+            os.killpg(process.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        process.wait()
+        return victims
+
+    def small_disk(self) -> Path:
+        """The small disk as its Worker sees it (``shared/small-disk`` in the Worker's mount namespace)."""
+        (process,) = self.workers.values()  # unshare and sh exec the Worker: the same process, in the namespace
+        return Path(f"/proc/{process.pid}/root") / str(self.shared / "small-disk").lstrip("/")
+
+    def _spawn(self, folder: Path, name: str, env: dict, command=None):
+        log = open(self.folder / f"{name}.log", "ab")
+        process = subprocess.Popen(command or [str(folder / name)], cwd=folder, env=env, stdout=log,
+                                   stderr=subprocess.STDOUT, start_new_session=True)
         self.processes.append((process, log))
+        return process
 
     def log(self, which: str) -> str:
-        path = self.folder / f"flamenco-{which}.log"
+        """The output of the Manager (``"manager"``), of the one Worker (``"worker"``) or of the Worker named."""
+        name = {"manager": "flamenco-manager", "worker": self.worker_name(1)}.get(which, which)
+        path = self.folder / f"{name}.log"
         return path.read_text(errors="replace") if path.exists() else ""
 
     def stop(self) -> None:
         for process, log in reversed(self.processes):
+            if process.poll() is None and process in self.workers.values():
+                for pid in descendants(process.pid):  # a Blender still running a task
+                    try:
+                        os.kill(pid, signal.SIGTERM)
+                    except ProcessLookupError:
+                        pass
             if process.poll() is None:
                 process.send_signal(signal.SIGTERM)
                 try:
@@ -187,5 +251,69 @@ restart_exit_code: 0
                                     + self.log("worker")[-3000:])
             time.sleep(1.0)
 
+    def set_job_status(self, job_id: str, status: str, reason: str) -> None:
+        self.call("POST", f"/jobs/{job_id}/setstatus", {"status": status, "reason": reason})
+
     def requeue(self, job_id: str, reason: str) -> None:
-        self.call("POST", f"/jobs/{job_id}/setstatus", {"status": "requeueing", "reason": reason})
+        self.set_job_status(job_id, "requeueing", reason)
+
+    def requeue_task(self, task_id: str, reason: str) -> None:
+        """Queue one task again, as the web interface's Requeue button does; return once the Manager has."""
+        self.call("POST", f"/tasks/{task_id}/setstatus", {"status": "queued", "reason": reason})
+        deadline = time.monotonic() + 30
+        while self.call("GET", f"/tasks/{task_id}")["status"] in ("completed", "failed"):
+            if time.monotonic() > deadline:
+                raise FlamencoError(f"task {task_id} was not queued again within 30 s")
+            time.sleep(0.05)
+
+    def cancel(self, job_id: str, reason: str) -> None:
+        self.set_job_status(job_id, "cancel-requested", reason)
+
+
+def descendants(pid: int) -> list[int]:
+    """The ids of every living process below ``pid`` (children first), read from /proc."""
+    children = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                parent = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(parent, []).append(int(entry.name))
+    found, queue = [], [pid]
+    while queue:
+        for child in children.get(queue.pop(0), []):
+            found.append(child)
+            queue.append(child)
+    return found
+
+
+def save_scene(path, width=48, height=27, samples=2, broken_frame=None):
+    """The demo volume (frames 1-50); with ``broken_frame``, a timeline marker there binds an Empty as camera."""
+    import bpy
+
+    from cvr.operators import demo_scene
+
+    scene = demo_scene.build_demo_scene(width=width, height=height, samples=samples)
+    scene.frame_start, scene.frame_end = 1, 50
+    if broken_frame is not None:
+        camera = scene.camera
+        empty = bpy.data.objects.new("Not a camera", None)
+        scene.collection.objects.link(empty)
+        for frame, target in ((1, camera), (broken_frame, empty), (broken_frame + 1, camera)):
+            scene.timeline_markers.new(f"F_{frame}", frame=frame).camera = target
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    return path
+
+
+def job_settings(blend, out, frames, chunk, **extra):
+    """The job type's settings for ``frames`` of ``blend`` by ``chunk``, written under ``out`` (30%, LPS, auto)."""
+    return {"frames": frames, "chunk_size": chunk, "fraction": 0.30000001192092896, "distribution": "lps",
+            "method": "auto", "backend": "auto", "samples": 0,
+            "addon_module": "bl_ext.user_default.compressive_rendering", "render_output_root": str(out),
+            "add_path_components": 0, "render_output_path": str(out / "######"), "blendfile": str(blend), **extra}
+
+
+def frames_in(folder, suffix):
+    """The frame numbers of the files ``NNNNNN<suffix>`` in ``folder``."""
+    return sorted(int(p.name.split(".")[0]) for p in Path(folder).glob(f"*{suffix}") if p.is_file())

@@ -17,6 +17,20 @@ def test_exr_round_trip_keeps_values_and_channel_names(tmp_path, rng):
     assert not list(tmp_path.glob(".*partial*"))
 
 
+def test_a_write_removes_what_killed_writes_of_the_same_file_left(tmp_path, rng):
+    """A writer killed between opening its temporary file and the rename leaves that file; the next
+    write of the same target removes it, and leaves the temporary files of other targets alone."""
+    pixels = rng.random((6, 7, 3)).astype(np.float32)
+    left = [tmp_path / ".000003.partial-4242.exr", tmp_path / ".000003.partial-77.exr"]
+    other = tmp_path / ".000004.partial-4242.exr"
+    for path in (*left, other):
+        path.write_bytes(b"half an EXR")
+    image_io.write_image(tmp_path / "000003.exr", pixels)
+    assert not any(path.exists() for path in left)
+    assert other.exists()
+    np.testing.assert_array_equal(image_io.read_image(tmp_path / "000003.exr")[0], pixels)
+
+
 def test_png_round_trip_is_linear(tmp_path, volume):
     path = image_io.write_image(tmp_path / "x.png", volume)
     back, names, _ = image_io.read_image(path)

@@ -1,0 +1,339 @@
+"""The farm under faults, on a real Flamenco 3.9 Manager and two real Workers (tests/helpers/flamenco_farm.py).
+
+What a studio may lose to a fault is time; what it must never get is a half-written frame, a silently wrong
+one, or a finished frame rendered again. Each case injects one fault and compares the frames with a clean
+local run of the same scene (`cvr render`, one step), counts the renders in the tasks' logs, and looks for
+temporary files left on the shared storage.
+
+One Manager serves the cases here, with the Worker timeout shortened. Its timeout checker starts five
+minutes after the Manager and then looks once a minute, so the cases that kill a Worker come last and their
+wait overlaps the others'. The full disk has a farm of its own, whose one Worker sees a small disk.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from collections import Counter
+
+import numpy as np
+import pytest
+
+import full_disk
+from commands import cvr
+from cvr.solvers.io import image_io
+from cvr.solvers.io.sparse_file import read_sparse
+from flamenco_farm import Farm, descendants, frames_in, job_settings, missing_binaries, save_scene
+
+pytestmark = [pytest.mark.skipif(missing_binaries() is not None, reason=f"Flamenco: {missing_binaries()}"),
+              pytest.mark.xdist_group("flamenco-faults")]  # one Manager for every case: one pytest worker
+
+WORKERS = ("cvr-test-worker-1", "cvr-test-worker-2")
+#: the Worker timeout of the Manager here: above the longest silence of a healthy Worker between its calls
+WORKER_TIMEOUT_S = 20
+SMALL = dict(width=48, height=27, samples=2)  # frames that render in a tenth of a second
+MID = dict(width=320, height=180, samples=4)  # about half a second to render and half to recover
+
+
+@pytest.fixture(scope="module")
+def farm(tmp_path_factory):
+    pytest.importorskip("bpy")
+    farm = Farm(tmp_path_factory.mktemp("faults"), workers=2, worker_timeout=f"{WORKER_TIMEOUT_S}s")
+    try:
+        yield farm.start()
+    finally:
+        farm.stop()
+
+
+class Scene:
+    """A scene on the shared storage and its frames from a clean local run, recovered in one step."""
+
+    def __init__(self, farm, tmp_path_factory, name, frames, size):
+        self.blend = save_scene(farm.shared / f"{name}.blend", **size)
+        self.frames = frames
+        local = tmp_path_factory.mktemp(f"clean-{name}")
+        result = cvr("render", self.blend, "-o", local / "######.exr", "--frames", f"1-{frames}",
+                     "--fraction", 0.3)
+        assert result.returncode == 0, result.stderr
+        self.clean = {n: image_io.read_image(local / f"{n:06d}.exr")[0] for n in range(1, frames + 1)}
+
+    def assert_equal_to_clean(self, out, frames=None):
+        for n in frames or range(1, self.frames + 1):
+            farm_frame = image_io.read_image(out / f"{n:06d}.exr")[0]
+            assert np.abs(farm_frame - self.clean[n]).max() < 1e-5, f"frame {n} differs from the clean run"
+
+
+@pytest.fixture(scope="module")
+def small(farm, tmp_path_factory):
+    return Scene(farm, tmp_path_factory, "small", 48, SMALL)
+
+
+@pytest.fixture(scope="module")
+def mid(farm, tmp_path_factory):
+    return Scene(farm, tmp_path_factory, "mid", 16, MID)
+
+
+def logs_of(farm, job) -> dict[str, str]:
+    return {task["name"]: farm.task_log(task["id"]) for task in farm.tasks(job)}
+
+
+def renders(logs) -> Counter:
+    """How many times each frame was rendered, from the render tasks' logs (every run of every task)."""
+    return Counter(int(n) for log in logs.values() for n in re.findall(r"> frame (\d+): rendered ", log))
+
+
+def recoveries(logs) -> Counter:
+    return Counter(int(n) for log in logs.values() for n in re.findall(r"/(\d+)\.exr: recovered$", log, re.M))
+
+
+def runs(logs) -> dict[str, int]:
+    """How many times the Manager gave each task to a Worker."""
+    return {name: log.count("going to run") for name, log in logs.items()}
+
+
+def left_behind(out) -> list[str]:
+    """Temporary files of interrupted writes under ``out``."""
+    return sorted(str(p.relative_to(out)) for p in out.rglob("*") if ".partial-" in p.name)
+
+
+def stamps(*folders) -> dict:
+    return {p: p.stat().st_mtime_ns for folder in folders for p in folder.glob("*.exr")}
+
+
+def wait_for(condition, what, timeout=300, every=0.02):
+    deadline = time.monotonic() + timeout
+    while True:
+        found = condition()
+        if found:
+            return found
+        if time.monotonic() > deadline:
+            raise AssertionError(f"not seen within {timeout} s: {what}")
+        time.sleep(every)
+
+
+def workers_awake(farm):
+    return {w["name"] for w in farm.call("GET", "/worker-mgt/workers")["workers"] if w["status"] == "awake"}
+
+
+def test_two_workers_render_and_recover_every_frame_exactly_once(farm, small):
+    out = farm.shared / "two-workers"
+    start = time.monotonic()
+    job = farm.submit(job_settings(small.blend, out, "1-24", 4))
+    assert farm.wait(job)["status"] == "completed"
+    seconds = time.monotonic() - start
+    tasks = farm.tasks(job)
+    logs = logs_of(farm, job)
+    assert len(tasks) == 12 and set(runs(logs).values()) == {1}
+    assert {t["worker"]["name"] for t in tasks if t["name"].startswith("render")} == set(WORKERS)
+    assert renders(logs) == Counter(range(1, 25)) and recoveries(logs) == Counter(range(1, 25))
+    small.assert_equal_to_clean(out, range(1, 25))
+    assert not left_behind(out)
+    print(f"two Workers, 24 frames by 4: {seconds:.0f} s")
+
+
+def test_a_damaged_sparse_file_is_named_the_others_are_recovered_and_a_rerender_finishes(farm, small):
+    """Truncated, bytes flipped in the compressed pixels, values changed under an intact header: each is named
+    by the recovery and none becomes a frame; the chunk's other frames are recovered. Requeueing the chunk's
+    render task renders exactly the damaged frames again (a render task checks the files it would skip), and
+    the recovery task then finishes the job."""
+    out = farm.shared / "damaged"
+    job = farm.submit(job_settings(small.blend, out, "1-6", 6))
+    # paused once the render task runs: the recovery waits while the files are damaged on the shared storage
+    wait_for(lambda: farm.tasks(job)[0]["status"] == "active", "the render task under way", every=0.05)
+    farm.set_job_status(job, "pause-requested", "damage the files")
+    assert farm.wait(job, ("paused",))["status"] == "paused"
+    assert [t["status"] for t in farm.tasks(job)] == ["completed", "paused"]
+    sparse = {n: out / "sparse" / f"{n:06d}.sparse.exr" for n in range(1, 7)}
+    sparse[2].write_bytes(sparse[2].read_bytes()[: sparse[2].stat().st_size // 2])
+    data = bytearray(sparse[3].read_bytes())
+    for offset in range(len(data) - 400, len(data) - 300):  # inside the compressed pixels, not the header
+        data[offset] ^= 0x5A
+    sparse[3].write_bytes(bytes(data))
+    pixels, names, attributes = image_io.read_image(sparse[5])
+    image_io.write_image(sparse[5], pixels * 1.01, names, attributes)  # decodes, but its checksum does not match
+
+    farm.requeue(job, "resume")  # a paused job's requeue queues its paused tasks, not the completed ones
+    assert farm.wait(job)["status"] == "failed"
+    tasks = {t["name"]: t for t in farm.tasks(job)}
+    log = farm.task_log(tasks["recover-1-6"]["id"]).split("going to run")[-1]
+    errors = [line.split("> ", 1)[1] for line in log.splitlines() if "cvr recover: error:" in line]
+    assert len(errors) == 3, log
+    assert re.search(r"000002\.sparse\.exr: the file is damaged or truncated", errors[0])
+    assert re.search(r"000003\.sparse\.exr: the file is damaged or truncated", errors[1])
+    assert re.search(r"000005\.sparse\.exr: damaged: its pixels do not match the checksum", errors[2])
+    assert frames_in(out, ".exr") == [1, 4, 6]  # the others recovered; the damaged ones not at all
+    small.assert_equal_to_clean(out, (1, 4, 6))
+    kept = stamps(out)
+    whole = stamps(out / "sparse")
+
+    # as the operator would in Flamenco's web interface: the chunk's render task queued again, then the job
+    farm.requeue_task(tasks["render-1-6"]["id"], "render the damaged frames again")
+    farm.requeue(job, "recover them")
+    assert farm.wait(job)["status"] == "completed"
+    small.assert_equal_to_clean(out, range(1, 7))
+    assert {p: t for p, t in stamps(out).items() if p in kept} == kept  # frames 1, 4, 6 were not written again
+    rerun = farm.task_log(tasks["render-1-6"]["id"]).split("going to run")[-1]
+    assert re.findall(r"> frame (\d+): rendered ", rerun) == ["2", "3", "5"]
+    assert {p for p, t in stamps(out / "sparse").items() if whole[p] == t} == {sparse[n] for n in (1, 4, 6)}
+    assert not left_behind(out)
+
+
+def test_a_cancelled_job_requeued_redoes_only_what_is_missing(farm, small):
+    out = farm.shared / "cancelled"
+    job = farm.submit(job_settings(small.blend, out, "1-48", 4))
+    wait_for(lambda: len(frames_in(out, ".exr")) >= 8, "8 recovered frames", every=0.1)
+    farm.cancel(job, "the test cancels")
+    assert farm.wait(job, ("canceled",))["status"] == "canceled"
+    wait_for(lambda: not any(descendants(farm.workers[w].pid) for w in WORKERS), "the Workers' Blenders stopped",
+             timeout=60, every=0.2)
+    done = stamps(out, out / "sparse")
+    assert 8 <= len(frames_in(out, ".exr")) < 48
+
+    farm.requeue(job, "resume")
+    assert farm.wait(job)["status"] == "completed"
+    small.assert_equal_to_clean(out, range(1, 49))
+    assert {p: t for p, t in stamps(out, out / "sparse").items() if p in done} == done
+    logs = logs_of(farm, job)
+    assert max(renders(logs).values()) == 1 and set(renders(logs)) == set(range(1, 49))
+    assert max(recoveries(logs).values()) == 1 and set(recoveries(logs)) == set(range(1, 49))
+    assert not left_behind(out)
+
+
+def test_load_two_workers_48_frames(farm, small):
+    """Frames per minute, peak memory per Worker's Blender, and the Manager's retries (none)."""
+    out = farm.shared / "load"
+    peaks = {name: 0 for name in WORKERS}
+    start = time.monotonic()
+    job = farm.submit(job_settings(small.blend, out, "1-48", 4))
+    while farm.call("GET", f"/jobs/{job}")["status"] not in ("completed", "failed"):
+        for name in WORKERS:
+            for pid in descendants(farm.workers[name].pid):
+                try:
+                    status = open(f"/proc/{pid}/status").read()
+                except OSError:
+                    continue
+                found = re.search(r"VmHWM:\s+(\d+) kB", status)
+                if found:
+                    peaks[name] = max(peaks[name], int(found.group(1)))
+        time.sleep(0.05)
+    seconds = time.monotonic() - start
+    assert farm.call("GET", f"/jobs/{job}")["status"] == "completed"
+    logs = logs_of(farm, job)
+    retries = sum(count - 1 for count in runs(logs).values())
+    print(f"load: 48 frames on two Workers in {seconds:.0f} s, {48 / seconds * 60:.0f} frames per minute; "
+          f"peak memory of a Blender: " + ", ".join(f"{n} {p / 1024:.0f} MiB" for n, p in peaks.items())
+          + f"; retries: {retries}")
+    assert retries == 0
+    assert all(peaks.values())  # both Workers ran Blenders
+    assert renders(logs) == Counter(range(1, 49))
+    small.assert_equal_to_clean(out, range(1, 49))
+
+
+def kill_mid_task(farm, job, task_prefix, started, finished):
+    """Kill the Worker that runs the ``task_prefix`` task once ``started()`` and before ``finished()``."""
+    def running():
+        for task in farm.tasks(job):
+            if task["name"].startswith(task_prefix) and task["status"] == "active" and started():
+                return task
+        return None
+
+    task = wait_for(running, f"a {task_prefix} task under way")
+    assert not finished(), "the task finished before the kill: make its frames slower"
+    victim = task["worker"]["name"]
+    killed = farm.kill_worker(victim)
+    assert len(killed) >= 2  # the Worker and the Blender it ran
+    return task, victim, time.monotonic()
+
+
+def finish_after_kill(farm, job, task, victim, killed_at):
+    """Wait for the job; the killed task must have been finished by the other Worker. Start the victim again."""
+    assert farm.wait(job, timeout=600)["status"] == "completed"
+    recovered_in = time.monotonic() - killed_at
+    again = next(t for t in farm.tasks(job) if t["id"] == task["id"])
+    assert again["worker"]["name"] != victim
+    farm.start_worker(victim)
+    wait_for(lambda: workers_awake(farm) == set(WORKERS), "the killed Worker back", timeout=120, every=0.5)
+    return recovered_in
+
+
+def test_a_worker_killed_mid_render_loses_no_frame_and_redoes_none(farm, mid):
+    out = farm.shared / "killed-render"
+    job = farm.submit(job_settings(mid.blend, out, "1-16", 8))
+    sparse = out / "sparse"
+    task, victim, killed_at = kill_mid_task(
+        farm, job, "render-", started=lambda: any(sparse.glob("*.sparse.exr")),
+        finished=lambda: len(frames_in(sparse, ".sparse.exr")) == 16)
+    before = stamps(sparse)
+    seconds = finish_after_kill(farm, job, task, victim, killed_at)
+    mid.assert_equal_to_clean(out)
+    assert {p: t for p, t in stamps(sparse).items() if p in before} == before  # no finished frame redone
+    logs = logs_of(farm, job)
+    assert runs(logs)[task["name"]] == 2 and max(renders(logs).values()) == 1
+    rerun = logs[task["name"]].split("going to run")[-1]
+    for n in (int(p.name.split(".")[0]) for p in before):  # the other Worker found them done
+        assert re.search(rf"> frame {n}: \S+ exists, skipped", rerun), rerun[-3000:]
+    assert not left_behind(out)
+    print(f"Worker killed mid-render: the job finished {seconds:.0f} s after the kill")
+
+
+def test_a_worker_killed_mid_recovery_loses_no_frame_and_redoes_none(farm, mid):
+    out = farm.shared / "killed-recovery"
+    job = farm.submit(job_settings(mid.blend, out, "1-16", 8))
+    task, victim, killed_at = kill_mid_task(
+        farm, job, "recover-", started=lambda: any(out.glob("*.exr")),
+        finished=lambda: len(frames_in(out, ".exr")) == 16)
+    before = stamps(out)
+    seconds = finish_after_kill(farm, job, task, victim, killed_at)
+    mid.assert_equal_to_clean(out)
+    assert {p: t for p, t in stamps(out).items() if p in before} == before
+    logs = logs_of(farm, job)
+    assert runs(logs)[task["name"]] == 2 and max(renders(logs).values()) == 1
+    assert max(recoveries(logs).values()) == 1
+    assert not left_behind(out)
+    print(f"Worker killed mid-recovery: the job finished {seconds:.0f} s after the kill")
+
+
+@pytest.fixture(scope="module")
+def small_disk_farm(tmp_path_factory):
+    pytest.importorskip("bpy")
+    reason = full_disk.available()
+    if reason:
+        pytest.skip(f"no small disk for the Worker: {reason}")
+    farm = Farm(tmp_path_factory.mktemp("full-disk"), workers=1, disk_kib=512)
+    try:
+        yield farm.start()
+    finally:
+        farm.stop()
+
+
+def test_a_full_shared_disk_fails_the_task_in_one_line_and_a_requeue_after_freeing_it_finishes(
+        small_disk_farm, small):
+    farm = small_disk_farm
+    blend = save_scene(farm.shared / "small.blend", **SMALL)
+    disk = wait_for(lambda: farm.small_disk() if farm.small_disk().is_dir() else None, "the Worker's small disk",
+                    timeout=30, every=0.1)
+    out_inside = farm.shared / "small-disk" / "out"  # the path as the Worker sees it
+    filler = disk / "filler"
+    filler.write_bytes(b"\0" * (512 - 40) * 1024)  # leaves room for about three small sparse files
+    job = farm.submit(job_settings(blend, out_inside, "1-8", 8))
+    assert farm.wait(job)["status"] == "failed"
+    (task,) = [t for t in farm.tasks(job) if t["name"] == "render-1-8"]
+    log = farm.task_log(task["id"])
+    errors = [line for line in log.splitlines() if "disk" in line and "full" in line]
+    assert errors, log[-3000:]
+    assert re.search(r"\.sparse\.exr: not written, the disk holding .*small-disk/out/sparse is full", errors[0])
+    assert "Traceback" not in log
+    out = disk / "out"
+    written = frames_in(out / "sparse", ".sparse.exr")
+    assert written and written == list(range(1, len(written) + 1)) and len(written) < 8
+    for n in written:  # whole: each reads back and passes its checksum
+        read_sparse(out / "sparse" / f"{n:06d}.sparse.exr")
+    assert not left_behind(out)
+    before = stamps(out / "sparse")
+
+    filler.unlink()
+    farm.requeue(job, "space freed")
+    assert farm.wait(job)["status"] == "completed"
+    small.assert_equal_to_clean(out, range(1, 9))
+    assert {p: t for p, t in stamps(out / "sparse").items() if p in before} == before
+    assert not left_behind(out)
