@@ -130,9 +130,17 @@ class BackgroundRender:
         """One line saying why the process failed, and where its log is kept."""
         self.keep_log()
         why = self.error_message
+        code = self.returncode
+        if not why and code is not None and code < 0:  # ended by a signal from outside, not by an error of its own
+            try:
+                name = signal.Signals(-code).name
+            except ValueError:
+                name = f"signal {-code}"
+            why = f"the background Blender was killed from outside ({name})" + (
+                ", as the system does when memory runs out" if -code == getattr(signal, "SIGKILL", 9) else "")
         if not why:
             lines = [line.strip() for line in self._log_text().splitlines() if line.strip()]
-            why = f"the background Blender ended with exit code {self.returncode}" + (
+            why = f"the background Blender ended with exit code {code}" + (
                 f": {lines[-1][:200]}" if lines else " and printed nothing")
         return f"{why} (log: {self.kept_log})"
 

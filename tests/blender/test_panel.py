@@ -190,6 +190,38 @@ def test_escape_ends_the_background_blender_at_once(tmp_path):
     assert results.scene_image(scene)[results.SUMMARY].startswith("preview ")
 
 
+def test_a_background_blender_killed_from_outside_is_one_line_and_the_scene_and_file_are_kept(tmp_path):
+    """As an out-of-memory kill would: SIGKILL to the background Blender while it renders."""
+    import signal
+
+    scene = demo_scene.build_demo_scene(width=320, height=180, samples=256)
+    scene.cvr.denoise = "off"
+    blend = tmp_path / "shot.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    saved = blend.read_bytes()
+    before = fingerprint(scene)
+    killed = []
+
+    def kill_once_previewed(driver):
+        if driver._previews and not killed:
+            process = driver._job.process._process
+            os.killpg(process.pid, signal.SIGKILL)
+            killed.append(process.pid)
+        return False
+
+    run = drive(bpy.types.CVR_OT_render_compressive, escape_when=kill_once_previewed)
+    assert killed and run.state == "CANCELLED"
+    kind, text = run.reports[-1]
+    assert kind == "ERROR" and "\n" not in text
+    assert text.startswith("Compressive render failed: the background Blender was killed from outside (SIGKILL), "
+                           "as the system does when memory runs out (log: ")
+    assert Path(text.rsplit("(log: ", 1)[1].rstrip(")")).is_file()
+    assert not run.job.process.folder.exists()  # its copy of the scene and its files are gone
+    assert blend.read_bytes() == saved and bpy.data.filepath == str(blend) and not bpy.data.is_dirty
+    assert diff(before, fingerprint(scene)) == [".images: [] -> ['CVR Recovered [Compressive demo]', " \
+                                                "'CVR Sparse [Compressive demo]']"]  # the preview it had shown
+
+
 def test_a_scene_the_background_blender_cannot_render_is_one_line_with_its_log():
     scene = small_scene()
     scene.camera = None

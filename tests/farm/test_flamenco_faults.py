@@ -87,8 +87,8 @@ def recoveries(logs) -> Counter:
 
 
 def runs(logs) -> dict[str, int]:
-    """How many times the Manager gave each task to a Worker."""
-    return {name: log.count("going to run") for name, log in logs.items()}
+    """How many times the Manager gave each task to a Worker (its own lines: a killed Worker's may be lost)."""
+    return {name: log.count("Task assigned to worker") for name, log in logs.items()}
 
 
 def left_behind(out) -> list[str]:
@@ -229,68 +229,68 @@ def test_load_two_workers_48_frames(farm, small):
     small.assert_equal_to_clean(out, range(1, 49))
 
 
-def kill_mid_task(farm, job, task_prefix, started, finished):
-    """Kill the Worker that runs the ``task_prefix`` task once ``started()`` and before ``finished()``."""
-    def running():
+def chunk_frames(task_name: str) -> list[int]:
+    """The frames of a task named ``render-A-B`` or ``recover-A-B``."""
+    first, last = task_name.split("-")[1:]
+    return list(range(int(first), int(last) + 1))
+
+
+def kill_mid_task(farm, job, prefix, folder, suffix):
+    """Kill the Worker running a ``prefix`` task once some, not all, of its frames are in ``folder``.
+
+    Returns the task, the Worker killed, the time of the kill and the files of that task's frames then."""
+    def under_way():
         for task in farm.tasks(job):
-            if task["name"].startswith(task_prefix) and task["status"] == "active" and started():
-                return task
+            if task["name"].startswith(prefix) and task["status"] == "active":
+                done = [n for n in chunk_frames(task["name"]) if (folder / f"{n:06d}{suffix}").exists()]
+                if done:
+                    return task
         return None
 
-    task = wait_for(running, f"a {task_prefix} task under way")
-    assert not finished(), "the task finished before the kill: make its frames slower"
+    task = wait_for(under_way, f"a {prefix} task half done")
     victim = task["worker"]["name"]
     killed = farm.kill_worker(victim)
+    killed_at = time.monotonic()
     assert len(killed) >= 2  # the Worker and the Blender it ran
-    return task, victim, time.monotonic()
+    files = {n: folder / f"{n:06d}{suffix}" for n in chunk_frames(task["name"])}
+    done = {path: path.stat().st_mtime_ns for path in files.values() if path.exists()}
+    assert len(done) < len(files), "the task finished before the kill: make its frames slower"
+    return task, victim, killed_at, done
 
 
 def finish_after_kill(farm, job, task, victim, killed_at):
     """Wait for the job; the killed task must have been finished by the other Worker. Start the victim again."""
     assert farm.wait(job, timeout=600)["status"] == "completed"
-    recovered_in = time.monotonic() - killed_at
+    seconds = time.monotonic() - killed_at
     again = next(t for t in farm.tasks(job) if t["id"] == task["id"])
     assert again["worker"]["name"] != victim
     farm.start_worker(victim)
     wait_for(lambda: workers_awake(farm) == set(WORKERS), "the killed Worker back", timeout=120, every=0.5)
-    return recovered_in
+    return seconds
 
 
-def test_a_worker_killed_mid_render_loses_no_frame_and_redoes_none(farm, mid):
-    out = farm.shared / "killed-render"
+@pytest.mark.parametrize("prefix", ["render-", "recover-"])
+def test_a_worker_killed_mid_task_loses_no_frame_and_redoes_none(farm, mid, prefix):
+    """SIGKILL to a Worker and its Blender halfway through a task: the Manager gives the task to the other
+    Worker once the first is past its timeout; the frames done before the kill are kept, not redone."""
+    out = farm.shared / f"killed-{prefix.rstrip('-')}"
     job = farm.submit(job_settings(mid.blend, out, "1-16", 8))
-    sparse = out / "sparse"
-    task, victim, killed_at = kill_mid_task(
-        farm, job, "render-", started=lambda: any(sparse.glob("*.sparse.exr")),
-        finished=lambda: len(frames_in(sparse, ".sparse.exr")) == 16)
-    before = stamps(sparse)
+    folder, suffix = (out / "sparse", ".sparse.exr") if prefix == "render-" else (out, ".exr")
+    task, victim, killed_at, done = kill_mid_task(farm, job, prefix, folder, suffix)
     seconds = finish_after_kill(farm, job, task, victim, killed_at)
     mid.assert_equal_to_clean(out)
-    assert {p: t for p, t in stamps(sparse).items() if p in before} == before  # no finished frame redone
+    assert {path: path.stat().st_mtime_ns for path in done} == done  # no finished frame written again
     logs = logs_of(farm, job)
-    assert runs(logs)[task["name"]] == 2 and max(renders(logs).values()) == 1
+    assert runs(logs)[task["name"]] == 2 and set(runs(logs).values()) <= {1, 2}
+    assert max(renders(logs).values()) == 1 and max(recoveries(logs).values()) == 1
     rerun = logs[task["name"]].split("going to run")[-1]
-    for n in (int(p.name.split(".")[0]) for p in before):  # the other Worker found them done
-        assert re.search(rf"> frame {n}: \S+ exists, skipped", rerun), rerun[-3000:]
+    for path in done:  # the other Worker found them done
+        n = int(path.name.split(".")[0])
+        skipped = rf"> frame {n}: \S+ exists, skipped" if prefix == "render-" else rf"> Skipping existing frame \S+/{n:06d}\.exr"
+        assert re.search(skipped, rerun), rerun[-3000:]
     assert not left_behind(out)
-    print(f"Worker killed mid-render: the job finished {seconds:.0f} s after the kill")
-
-
-def test_a_worker_killed_mid_recovery_loses_no_frame_and_redoes_none(farm, mid):
-    out = farm.shared / "killed-recovery"
-    job = farm.submit(job_settings(mid.blend, out, "1-16", 8))
-    task, victim, killed_at = kill_mid_task(
-        farm, job, "recover-", started=lambda: any(out.glob("*.exr")),
-        finished=lambda: len(frames_in(out, ".exr")) == 16)
-    before = stamps(out)
-    seconds = finish_after_kill(farm, job, task, victim, killed_at)
-    mid.assert_equal_to_clean(out)
-    assert {p: t for p, t in stamps(out).items() if p in before} == before
-    logs = logs_of(farm, job)
-    assert runs(logs)[task["name"]] == 2 and max(renders(logs).values()) == 1
-    assert max(recoveries(logs).values()) == 1
-    assert not left_behind(out)
-    print(f"Worker killed mid-recovery: the job finished {seconds:.0f} s after the kill")
+    print(f"Worker killed mid-{prefix.rstrip('-')}: {len(done)} of the task's frames kept; the job finished "
+          f"{seconds:.0f} s after the kill")
 
 
 @pytest.fixture(scope="module")
@@ -319,7 +319,7 @@ def test_a_full_shared_disk_fails_the_task_in_one_line_and_a_requeue_after_freei
     assert farm.wait(job)["status"] == "failed"
     (task,) = [t for t in farm.tasks(job) if t["name"] == "render-1-8"]
     log = farm.task_log(task["id"])
-    errors = [line for line in log.splitlines() if "disk" in line and "full" in line]
+    errors = [line.split("> ", 1)[1] for line in log.splitlines() if "not written" in line]
     assert errors, log[-3000:]
     assert re.search(r"\.sparse\.exr: not written, the disk holding .*small-disk/out/sparse is full", errors[0])
     assert "Traceback" not in log

@@ -315,5 +315,6 @@ def job_settings(blend, out, frames, chunk, **extra):
 
 
 def frames_in(folder, suffix):
-    """The frame numbers of the files ``NNNNNN<suffix>`` in ``folder``."""
-    return sorted(int(p.name.split(".")[0]) for p in Path(folder).glob(f"*{suffix}") if p.is_file())
+    """The frame numbers of the files ``NNNNNN<suffix>`` in ``folder`` (not the temporary files of writes)."""
+    return sorted(int(p.name.split(".")[0]) for p in Path(folder).glob(f"[0-9]*{suffix}")
+                  if p.is_file() and p.name.split(".")[0].isdigit())
