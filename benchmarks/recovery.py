@@ -2,9 +2,9 @@
 
     .venv/bin/python benchmarks/recovery.py             # every part below
     .venv/bin/python benchmarks/recovery.py --quick     # the synthetic table on tiny images: checks the script
-    parts: --skip-cycles --skip-synthetic --skip-1080p --skip-memory, or one alone: --only-noise
-        --only-1080p --only-limits --only-step-rules; options: --size N --cs-maxiter N --cycles-size WxH
-        --out PATH
+    parts: --skip-cycles --skip-synthetic --skip-1080p --skip-memory, or one alone: --only-cycles
+        --only-step-rules --only-limits --only-noise --only-synthetic --only-1080p --only-memory
+    options: --size N --cs-maxiter N --cycles-size WxH --out PATH
 
 Parts, each a section of the output. (1) Cycles renders (``benchmarks/cycles_renders.py``, rendered and
 cached by this script, needs ``bpy``): a cloud and a CT-like volume, hard-edged
@@ -497,8 +497,10 @@ def selected_parts(args) -> list[str]:
     """The parts this run makes, from the ``--only-*`` and ``--skip-*`` options."""
     if args.quick:
         return ["synthetic"]
-    alone = [name for name, flag in (("noise", args.only_noise), ("step-rules", args.only_step_rules),
-                                     ("limits", args.only_limits), ("1080p", args.only_1080p)) if flag]
+    alone = [name for name, flag in (("cycles", args.only_cycles), ("noise", args.only_noise),
+                                     ("step-rules", args.only_step_rules), ("limits", args.only_limits),
+                                     ("synthetic", args.only_synthetic), ("1080p", args.only_1080p),
+                                     ("memory", args.only_memory)) if flag]
     if alone:
         return alone[:1]
     skipped = set()
@@ -554,6 +556,9 @@ def main(argv=None):
                         help="only the table of what is left above biharmonic on the smooth renders")
     parser.add_argument("--skip-synthetic", action="store_true", help="no synthetic-image table")
     parser.add_argument("--skip-memory", action="store_true", help="no peak memory of a 3840x2160 recovery")
+    parser.add_argument("--only-cycles", action="store_true", help="only the table of methods on Cycles renders")
+    parser.add_argument("--only-synthetic", action="store_true", help="only the synthetic-image table")
+    parser.add_argument("--only-memory", action="store_true", help="only the peak memory of a 3840x2160 recovery")
     parser.add_argument("--quick", action="store_true",
                         help="only the synthetic table, on tiny images with CS capped: checks the script works")
     report.add_out_option(parser, "recovery")

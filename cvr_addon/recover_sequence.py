@@ -103,18 +103,6 @@ def recover_file(source, target, method=None, options=None, preview=False) -> fl
     return seconds
 
 
-def remove_stale_partials(target: Path) -> None:
-    """Temporary files of ``target`` left by a writer that was killed (its process is gone)."""
-    for partial in target.parent.glob(f".{target.stem}.partial-*{target.suffix}"):
-        pid = partial.name[len(f".{target.stem}.partial-"): -len(target.suffix) or None]
-        try:
-            os.kill(int(pid), 0)
-        except ProcessLookupError:
-            partial.unlink(missing_ok=True)
-        except (ValueError, PermissionError, OSError):
-            pass
-
-
 def _worker_init(threads: int) -> None:
     os.environ["CVR_THREADS"] = str(threads)
 
@@ -142,7 +130,6 @@ def recover_sequence(inputs, output=None, *, method=None, options=None, jobs=Non
                 announce("skipped", source, target, None)
         else:
             target.parent.mkdir(parents=True, exist_ok=True)
-            remove_stale_partials(target)
             todo.append((source, target))
     total = len(todo)
     if stream is not None and result.skipped:

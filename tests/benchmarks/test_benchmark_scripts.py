@@ -18,8 +18,8 @@ BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
 #: modules of benchmarks/ that the scripts import, not benchmarks themselves
 HELPERS = {"cycles_renders.py", "paper_scenes.py", "report.py"}
 #: every benchmark script, each checked by a test below
-SCRIPTS = {"adaptive.py", "equal_time.py", "guides.py", "lattices.py", "paper.py", "recovery.py", "render.py",
-           "render_cost.py", "temporal.py"}
+SCRIPTS = {"adaptive.py", "equal_time.py", "farm_faults.py", "guides.py", "lattices.py", "paper.py", "recovery.py",
+           "render.py", "render_cost.py", "temporal.py"}
 
 
 def run(script, *args, timeout=300):
@@ -152,3 +152,14 @@ def test_recovery_quick_keeps_the_parts_it_did_not_run(tmp_path):
     assert synthetic.splitlines()[2].startswith("_This part: 20") and "recovery.py --quick" in synthetic
     found = rows(text, "| volume A (smooth) |")
     assert len(found) == 6 and "| image (24x24) | dist. | kept | ss | auto |" in text
+
+
+def test_farm_faults_quick(tmp_path):
+    sys.path.insert(0, str(BENCHMARKS.parent / "tests" / "helpers"))
+    from flamenco_farm import missing_binaries
+
+    if missing_binaries():
+        pytest.skip(f"Flamenco: {missing_binaries()}")
+    found = rows(quick("farm_faults.py", tmp_path / "faults.md", timeout=600), "| none |")
+    assert [row[1:5] for row in found] == [["small 1-24 by 4", "24", "0", "0"]]  # no frame lost or redone
+    assert float(found[0][5]) > 0  # its seconds

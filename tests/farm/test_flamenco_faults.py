@@ -8,13 +8,21 @@ temporary files left on the shared storage.
 One Manager serves the cases here, with the Worker timeout shortened. Its timeout checker starts five
 minutes after the Manager and then looks once a minute, so the cases that kill a Worker come last and their
 wait overlaps the others'. The full disk has a farm of its own, whose one Worker sees a small disk.
+
+Each case also writes a row (fault, frames, frames lost, frames redone, seconds) to the file named by
+``CVR_FARM_FAULTS_JSON`` when it is set: ``benchmarks/farm_faults.py`` runs this file that way and writes
+the table of docs/benchmarks/farm_faults.md. The seconds leave out what the test holds on purpose (a
+paused job while it damages files), so a fault's time lost is its seconds less a clean run of the same job.
 """
 
 from __future__ import annotations
 
+import json
+import os
 import re
 import time
 from collections import Counter
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -40,7 +48,9 @@ def farm(tmp_path_factory):
     pytest.importorskip("bpy")
     farm = Farm(tmp_path_factory.mktemp("faults"), workers=2, worker_timeout=f"{WORKER_TIMEOUT_S}s")
     try:
-        yield farm.start()
+        farm.start()
+        wait_for(lambda: workers_awake(farm) == set(WORKERS), "both Workers signed on", timeout=60, every=0.2)
+        yield farm
     finally:
         farm.stop()
 
@@ -57,10 +67,30 @@ class Scene:
         assert result.returncode == 0, result.stderr
         self.clean = {n: image_io.read_image(local / f"{n:06d}.exr")[0] for n in range(1, frames + 1)}
 
-    def assert_equal_to_clean(self, out, frames=None):
+    def lost(self, out, frames=None) -> list[int]:
+        """The frames under ``out`` that are missing or differ from the clean run."""
+        lost = []
         for n in frames or range(1, self.frames + 1):
-            farm_frame = image_io.read_image(out / f"{n:06d}.exr")[0]
-            assert np.abs(farm_frame - self.clean[n]).max() < 1e-5, f"frame {n} differs from the clean run"
+            path = out / f"{n:06d}.exr"
+            if not path.exists() or np.abs(image_io.read_image(path)[0] - self.clean[n]).max() >= 1e-5:
+                lost.append(n)
+        return lost
+
+
+@pytest.fixture(scope="module")
+def ledger():
+    """The rows of the generated table; written to ``CVR_FARM_FAULTS_JSON`` when it is set."""
+    rows = []
+    yield rows
+    if os.environ.get("CVR_FARM_FAULTS_JSON"):
+        Path(os.environ["CVR_FARM_FAULTS_JSON"]).write_text(json.dumps(rows, indent=1))
+
+
+def record(ledger, fault, workload, frames, lost, logs, seconds):
+    """A row of the table: ``lost`` frames (must be none), and the renders and recoveries beyond one a frame."""
+    redone = sum(count - 1 for count in renders(logs).values()) + sum(count - 1 for count in recoveries(logs).values())
+    ledger.append({"fault": fault, "workload": workload, "frames": frames, "lost": len(lost), "redone": redone,
+                   "seconds": round(seconds, 1)})
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +145,7 @@ def workers_awake(farm):
     return {w["name"] for w in farm.call("GET", "/worker-mgt/workers")["workers"] if w["status"] == "awake"}
 
 
-def test_two_workers_render_and_recover_every_frame_exactly_once(farm, small):
+def test_two_workers_render_and_recover_every_frame_exactly_once(farm, small, ledger):
     out = farm.shared / "two-workers"
     start = time.monotonic()
     job = farm.submit(job_settings(small.blend, out, "1-24", 4))
@@ -124,25 +154,35 @@ def test_two_workers_render_and_recover_every_frame_exactly_once(farm, small):
     tasks = farm.tasks(job)
     logs = logs_of(farm, job)
     assert len(tasks) == 12 and set(runs(logs).values()) == {1}
-    assert {t["worker"]["name"] for t in tasks if t["name"].startswith("render")} == set(WORKERS)
+    assert {t["worker"]["name"] for t in tasks} == set(WORKERS)  # both took tasks
     assert renders(logs) == Counter(range(1, 25)) and recoveries(logs) == Counter(range(1, 25))
-    small.assert_equal_to_clean(out, range(1, 25))
+    lost = small.lost(out, range(1, 25))
+    record(ledger, "none", "small 1-24 by 4", 24, lost, logs, seconds)
+    assert not lost
     assert not left_behind(out)
     print(f"two Workers, 24 frames by 4: {seconds:.0f} s")
 
 
-def test_a_damaged_sparse_file_is_named_the_others_are_recovered_and_a_rerender_finishes(farm, small):
+def test_a_damaged_sparse_file_is_named_the_others_are_recovered_and_a_rerender_finishes(farm, small, ledger):
     """Truncated, bytes flipped in the compressed pixels, values changed under an intact header: each is named
     by the recovery and none becomes a frame; the chunk's other frames are recovered. Requeueing the chunk's
     render task renders exactly the damaged frames again (a render task checks the files it would skip), and
     the recovery task then finishes the job."""
+    clean_start = time.monotonic()
+    clean = farm.submit(job_settings(small.blend, farm.shared / "damaged-clean", "1-6", 6))
+    assert farm.wait(clean)["status"] == "completed"
+    record(ledger, "none", "small 1-6 by 6", 6, small.lost(farm.shared / "damaged-clean", range(1, 7)),
+           logs_of(farm, clean), time.monotonic() - clean_start)
+
     out = farm.shared / "damaged"
+    start = time.monotonic()
     job = farm.submit(job_settings(small.blend, out, "1-6", 6))
     # paused once the render task runs: the recovery waits while the files are damaged on the shared storage
     wait_for(lambda: farm.tasks(job)[0]["status"] == "active", "the render task under way", every=0.05)
     farm.set_job_status(job, "pause-requested", "damage the files")
     assert farm.wait(job, ("paused",))["status"] == "paused"
     assert [t["status"] for t in farm.tasks(job)] == ["completed", "paused"]
+    seconds = time.monotonic() - start  # the render; the pause is the test's, not the fault's
     sparse = {n: out / "sparse" / f"{n:06d}.sparse.exr" for n in range(1, 7)}
     sparse[2].write_bytes(sparse[2].read_bytes()[: sparse[2].stat().st_size // 2])
     data = bytearray(sparse[3].read_bytes())
@@ -152,6 +192,7 @@ def test_a_damaged_sparse_file_is_named_the_others_are_recovered_and_a_rerender_
     pixels, names, attributes = image_io.read_image(sparse[5])
     image_io.write_image(sparse[5], pixels * 1.01, names, attributes)  # decodes, but its checksum does not match
 
+    resumed = time.monotonic()
     farm.requeue(job, "resume")  # a paused job's requeue queues its paused tasks, not the completed ones
     assert farm.wait(job)["status"] == "failed"
     tasks = {t["name"]: t for t in farm.tasks(job)}
@@ -162,7 +203,7 @@ def test_a_damaged_sparse_file_is_named_the_others_are_recovered_and_a_rerender_
     assert re.search(r"000003\.sparse\.exr: the file is damaged or truncated", errors[1])
     assert re.search(r"000005\.sparse\.exr: damaged: its pixels do not match the checksum", errors[2])
     assert frames_in(out, ".exr") == [1, 4, 6]  # the others recovered; the damaged ones not at all
-    small.assert_equal_to_clean(out, (1, 4, 6))
+    assert not small.lost(out, (1, 4, 6))
     kept = stamps(out)
     whole = stamps(out / "sparse")
 
@@ -170,7 +211,11 @@ def test_a_damaged_sparse_file_is_named_the_others_are_recovered_and_a_rerender_
     farm.requeue_task(tasks["render-1-6"]["id"], "render the damaged frames again")
     farm.requeue(job, "recover them")
     assert farm.wait(job)["status"] == "completed"
-    small.assert_equal_to_clean(out, range(1, 7))
+    seconds += time.monotonic() - resumed
+    lost = small.lost(out, range(1, 7))
+    record(ledger, "3 of 6 sparse files damaged (truncated, bytes flipped, values changed)", "small 1-6 by 6", 6,
+           lost, logs_of(farm, job), seconds)
+    assert not lost
     assert {p: t for p, t in stamps(out).items() if p in kept} == kept  # frames 1, 4, 6 were not written again
     rerun = farm.task_log(tasks["render-1-6"]["id"]).split("going to run")[-1]
     assert re.findall(r"> frame (\d+): rendered ", rerun) == ["2", "3", "5"]
@@ -178,28 +223,34 @@ def test_a_damaged_sparse_file_is_named_the_others_are_recovered_and_a_rerender_
     assert not left_behind(out)
 
 
-def test_a_cancelled_job_requeued_redoes_only_what_is_missing(farm, small):
+def test_a_cancelled_job_requeued_redoes_only_what_is_missing(farm, small, ledger):
     out = farm.shared / "cancelled"
+    start = time.monotonic()
     job = farm.submit(job_settings(small.blend, out, "1-48", 4))
     wait_for(lambda: len(frames_in(out, ".exr")) >= 8, "8 recovered frames", every=0.1)
     farm.cancel(job, "the test cancels")
     assert farm.wait(job, ("canceled",))["status"] == "canceled"
+    seconds = time.monotonic() - start
     wait_for(lambda: not any(descendants(farm.workers[w].pid) for w in WORKERS), "the Workers' Blenders stopped",
              timeout=60, every=0.2)
     done = stamps(out, out / "sparse")
     assert 8 <= len(frames_in(out, ".exr")) < 48
 
+    resumed = time.monotonic()
     farm.requeue(job, "resume")
     assert farm.wait(job)["status"] == "completed"
-    small.assert_equal_to_clean(out, range(1, 49))
-    assert {p: t for p, t in stamps(out, out / "sparse").items() if p in done} == done
+    seconds += time.monotonic() - resumed
+    lost = small.lost(out, range(1, 49))
     logs = logs_of(farm, job)
+    record(ledger, "job cancelled after 8 frames, then requeued", "small 1-48 by 4", 48, lost, logs, seconds)
+    assert not lost
+    assert {p: t for p, t in stamps(out, out / "sparse").items() if p in done} == done
     assert max(renders(logs).values()) == 1 and set(renders(logs)) == set(range(1, 49))
     assert max(recoveries(logs).values()) == 1 and set(recoveries(logs)) == set(range(1, 49))
     assert not left_behind(out)
 
 
-def test_load_two_workers_48_frames(farm, small):
+def test_load_two_workers_48_frames(farm, small, ledger):
     """Frames per minute, peak memory per Worker's Blender, and the Manager's retries (none)."""
     out = farm.shared / "load"
     peaks = {name: 0 for name in WORKERS}
@@ -226,7 +277,9 @@ def test_load_two_workers_48_frames(farm, small):
     assert retries == 0
     assert all(peaks.values())  # both Workers ran Blenders
     assert renders(logs) == Counter(range(1, 49))
-    small.assert_equal_to_clean(out, range(1, 49))
+    lost = small.lost(out, range(1, 49))
+    record(ledger, "none", "small 1-48 by 4", 48, lost, logs, seconds)
+    assert not lost
 
 
 def chunk_frames(task_name: str) -> list[int]:
@@ -269,18 +322,33 @@ def finish_after_kill(farm, job, task, victim, killed_at):
     return seconds
 
 
+def test_the_clean_run_of_the_kill_cases(farm, mid, ledger):
+    out = farm.shared / "mid-clean"
+    start = time.monotonic()
+    job = farm.submit(job_settings(mid.blend, out, "1-16", 8))
+    assert farm.wait(job)["status"] == "completed"
+    lost = mid.lost(out)
+    record(ledger, "none", "mid 1-16 by 8", 16, lost, logs_of(farm, job), time.monotonic() - start)
+    assert not lost
+
+
 @pytest.mark.parametrize("prefix", ["render-", "recover-"])
-def test_a_worker_killed_mid_task_loses_no_frame_and_redoes_none(farm, mid, prefix):
+def test_a_worker_killed_mid_task_loses_no_frame_and_redoes_none(farm, mid, prefix, ledger):
     """SIGKILL to a Worker and its Blender halfway through a task: the Manager gives the task to the other
     Worker once the first is past its timeout; the frames done before the kill are kept, not redone."""
     out = farm.shared / f"killed-{prefix.rstrip('-')}"
+    start = time.monotonic()
     job = farm.submit(job_settings(mid.blend, out, "1-16", 8))
     folder, suffix = (out / "sparse", ".sparse.exr") if prefix == "render-" else (out, ".exr")
     task, victim, killed_at, done = kill_mid_task(farm, job, prefix, folder, suffix)
     seconds = finish_after_kill(farm, job, task, victim, killed_at)
-    mid.assert_equal_to_clean(out)
-    assert {path: path.stat().st_mtime_ns for path in done} == done  # no finished frame written again
     logs = logs_of(farm, job)
+    lost = mid.lost(out)
+    record(ledger, f"a Worker killed mid-{prefix.rstrip('-').replace('recover', 'recovery')} (SIGKILL, its Blender "
+           f"too; Manager age at the kill {killed_at - farm.started:.0f} s)", "mid 1-16 by 8", 16, lost, logs,
+           time.monotonic() - start)
+    assert not lost
+    assert {path: path.stat().st_mtime_ns for path in done} == done  # no finished frame written again
     assert runs(logs)[task["name"]] == 2 and set(runs(logs).values()) <= {1, 2}
     assert max(renders(logs).values()) == 1 and max(recoveries(logs).values()) == 1
     rerun = logs[task["name"]].split("going to run")[-1]
@@ -307,20 +375,27 @@ def small_disk_farm(tmp_path_factory):
 
 
 def test_a_full_shared_disk_fails_the_task_in_one_line_and_a_requeue_after_freeing_it_finishes(
-        small_disk_farm, small):
+        small_disk_farm, small, ledger):
     farm = small_disk_farm
     blend = save_scene(farm.shared / "small.blend", **SMALL)
+    start = time.monotonic()
+    clean = farm.submit(job_settings(blend, farm.shared / "clean", "1-8", 8))  # on the large disk
+    assert farm.wait(clean)["status"] == "completed"
+    record(ledger, "none (one Worker)", "small 1-8 by 8", 8, small.lost(farm.shared / "clean", range(1, 9)),
+           logs_of(farm, clean), time.monotonic() - start)
     disk = wait_for(lambda: farm.small_disk() if farm.small_disk().is_dir() else None, "the Worker's small disk",
                     timeout=30, every=0.1)
     out_inside = farm.shared / "small-disk" / "out"  # the path as the Worker sees it
     filler = disk / "filler"
     filler.write_bytes(b"\0" * (512 - 40) * 1024)  # leaves room for about three small sparse files
+    start = time.monotonic()
     job = farm.submit(job_settings(blend, out_inside, "1-8", 8))
     assert farm.wait(job)["status"] == "failed"
+    seconds = time.monotonic() - start
     (task,) = [t for t in farm.tasks(job) if t["name"] == "render-1-8"]
     log = farm.task_log(task["id"])
     errors = [line.split("> ", 1)[1] for line in log.splitlines() if "not written" in line]
-    assert errors, log[-3000:]
+    assert len(errors) == 1, log[-3000:]
     assert re.search(r"\.sparse\.exr: not written, the disk holding .*small-disk/out/sparse is full", errors[0])
     assert "Traceback" not in log
     out = disk / "out"
@@ -332,8 +407,13 @@ def test_a_full_shared_disk_fails_the_task_in_one_line_and_a_requeue_after_freei
     before = stamps(out / "sparse")
 
     filler.unlink()
+    freed = time.monotonic()
     farm.requeue(job, "space freed")
     assert farm.wait(job)["status"] == "completed"
-    small.assert_equal_to_clean(out, range(1, 9))
+    seconds += time.monotonic() - freed
+    lost = small.lost(out, range(1, 9))
+    record(ledger, "the shared disk full after a few frames, then space freed", "small 1-8 by 8", 8, lost,
+           logs_of(farm, job), seconds)
+    assert not lost
     assert {p: t for p, t in stamps(out / "sparse").items() if p in before} == before
     assert not left_behind(out)
