@@ -30,7 +30,7 @@ def gradient_sampling_mask(locations: np.ndarray) -> np.ndarray:
 
     locations = np.asarray(locations, dtype=bool)
     structure = np.zeros((3, 3), dtype=bool)
-    structure[1, 1] = structure[1, 0] = structure[0, 1] = True
+    structure[1, 1] = structure[1, 2] = structure[2, 1] = True  # the pixel, its right and lower neighbours
     return ndimage.binary_dilation(locations, structure=structure)
 
 

@@ -35,6 +35,10 @@ def test_each_location_gets_a_horizontal_and_a_vertical_pair():
     assert in_vertical[locations].all()
     assert rendered[locations].all()
     assert rendered.sum() <= 3 * locations.sum()
+    # the neighbours are the right and lower ones: each location's own differences x[i, j+1] - x[i, j] and
+    # x[i+1, j] - x[i, j] are measured, as the docstrings say
+    assert horizontal[locations].all()
+    assert vertical[locations].all()
 
 
 def test_the_true_gradient_integrates_to_the_image(volume):
