@@ -60,7 +60,7 @@ def main(argv=None):
         rows_file = Path(folder) / "rows.json"
         command = [sys.executable, "-m", "pytest", str(TESTS), "-q", "-p", "no:cacheprovider", "-s"]
         if args.quick:
-            command += ["-k", "two_workers"]
+            command += ["-k", "test_two_workers_render_and_recover"]
         result = subprocess.run(command, cwd=report.ROOT, env=dict(os.environ, CVR_FARM_FAULTS_JSON=str(rows_file)))
         if result.returncode != 0:
             raise SystemExit(f"the fault tests failed (exit code {result.returncode}): no table written")
