@@ -1,9 +1,9 @@
 """Auto: the method chosen for the frame by cross-validation on its own samples.
 
 No one model wins everywhere on Cycles renders (docs/benchmarks/recovery.md):
-SS on smooth volumes with noisy samples, the triharmonic interpolation on
-noise-free ones, TV on hard edges and path-traced light, the spline + TV
-``hybrid`` on fine texture. Which of them a frame needs can be read from the
+SS and the spline + TV ``hybrid`` on smooth volumes with noisy samples, the
+triharmonic interpolation on noise-free ones, TV on hard edges and
+path-traced light, the hybrid or the triharmonic on fine texture. Which of them a frame needs can be read from the
 frame: hold out a share ``h`` of the rendered pixels, recover the frame from
 the others with each candidate ``M``, and keep the one that predicts the
 held-out values best,
