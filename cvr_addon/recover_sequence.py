@@ -84,7 +84,8 @@ def _write_combined(path: Path, recovered, channels) -> None:
 def recover_file(source, target, method=None, options=None, preview=False) -> float:
     """Recover one sparse-render file into ``target``; returns the seconds the recovery took.
 
-    With ``preview``, an EXR frame also gets a PNG of its Combined pass at :func:`preview_path`.
+    With ``preview``, an EXR frame also gets a PNG of its Combined pass at :func:`preview_path`, written
+    first: a frame on disk always has its preview, even when the process was killed between the two.
     """
     sparse = read_sparse(source)
     method = method or sparse.method
@@ -94,10 +95,10 @@ def recover_file(source, target, method=None, options=None, preview=False) -> fl
     seconds = time.perf_counter() - start
     target = Path(target)
     if target.suffix.lower() == ".exr":
-        image_io.write_image(target, recovered, sparse.channels)
         if preview:
             preview_path(target).parent.mkdir(parents=True, exist_ok=True)
             _write_combined(preview_path(target), recovered, sparse.channels)
+        image_io.write_image(target, recovered, sparse.channels)
     else:  # a picture of the Combined pass, sRGB (outside Blender there is no scene view transform)
         _write_combined(target, recovered, sparse.channels)
     return seconds

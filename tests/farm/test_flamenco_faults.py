@@ -159,6 +159,7 @@ def test_two_workers_render_and_recover_every_frame_exactly_once(farm, small, le
     lost = small.lost(out, range(1, 25))
     record(ledger, "none", "small 1-24 by 4", 24, lost, logs, seconds)
     assert not lost
+    assert frames_in(out / "preview", ".png") == list(range(1, 25))
     assert not left_behind(out)
     print(f"two Workers, 24 frames by 4: {seconds:.0f} s")
 
@@ -348,6 +349,7 @@ def test_a_worker_killed_mid_task_loses_no_frame_and_redoes_none(farm, mid, pref
            f"too; Manager age at the kill {killed_at - farm.started:.0f} s)", "mid 1-16 by 8", 16, lost, logs,
            time.monotonic() - start)
     assert not lost
+    assert frames_in(out / "preview", ".png") == list(range(1, 17))  # every frame's preview too
     assert {path: path.stat().st_mtime_ns for path in done} == done  # no finished frame written again
     assert runs(logs)[task["name"]] == 2 and set(runs(logs).values()) <= {1, 2}
     assert max(renders(logs).values()) == 1 and max(recoveries(logs).values()) == 1

@@ -78,3 +78,24 @@ def test_a_full_disk_names_itself_keeps_written_frames_and_a_rerun_finishes(tmp_
         written, _, _ = image_io.read_image(out / f"s_{frame:04d}.exr")
         expected, _, _ = image_io.read_image(clean / f"s_{frame:04d}.exr")
         assert np.array_equal(written, expected), frame
+
+
+def test_a_frame_on_disk_always_has_its_preview(sequence, tmp_path, monkeypatch):
+    """The preview is written before the frame: a recovery killed between the two writes leaves no frame
+    that a rerun would skip without its preview."""
+    from cvr.cvr_addon import recover_sequence
+
+    folder, _ = sequence
+    written = []
+    real_write = image_io.write_image
+
+    def write_and_note(path, *args, **kwargs):
+        written.append(path.suffix)
+        return real_write(path, *args, **kwargs)
+
+    monkeypatch.setattr(image_io, "write_image", write_and_note)
+    target = tmp_path / "out" / "s_0001.exr"
+    target.parent.mkdir()
+    recover_sequence.recover_file(folder / "s_0001.sparse.exr", target, preview=True)
+    assert written == [".png", ".exr"]
+    assert recover_sequence.preview_path(target).is_file() and target.is_file()
