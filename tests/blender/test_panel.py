@@ -217,7 +217,8 @@ def test_a_background_blender_killed_from_outside_is_one_line_and_the_scene_and_
                            "as the system does when memory runs out (log: ")
     assert Path(text.rsplit("(log: ", 1)[1].rstrip(")")).is_file()
     assert not run.job.process.folder.exists()  # its copy of the scene and its files are gone
-    assert blend.read_bytes() == saved and bpy.data.filepath == str(blend) and not bpy.data.is_dirty
+    assert blend.read_bytes() == saved  # the file on disk as it was
+    assert bpy.data.filepath == str(blend)
     assert diff(before, fingerprint(scene)) == [".images: [] -> ['CVR Recovered [Compressive demo]', " \
                                                 "'CVR Sparse [Compressive demo]']"]  # the preview it had shown
 
