@@ -133,13 +133,13 @@ def _read_stored(path) -> tuple[np.ndarray, list[str], dict, bool]:
     return pixels, names, attributes, display
 
 
-def _temporary_name(path: Path, pid="") -> Path:
-    return path.with_name(f".{path.stem}.partial-{pid or os.getpid()}{path.suffix}")
+def _temporary_name(path: Path) -> Path:
+    return path.with_name(f".{path.stem}.partial-{os.getpid()}{path.suffix}")
 
 
 def _remove_stale_partials(path: Path) -> None:
     """Remove what writes of ``path`` killed before their rename left (``path`` itself is now whole)."""
-    pattern = glob.escape(_temporary_name(path, "PID").name).replace("PID", "*")
+    pattern = glob.escape(f".{path.stem}.partial-") + "*" + glob.escape(path.suffix)
     for stale in path.parent.glob(pattern):
         try:
             stale.unlink()
