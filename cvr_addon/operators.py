@@ -35,8 +35,9 @@ def render_options(settings) -> dict:
     denoise, _ = settings.denoise_choice()
     options = {"fraction": settings.fraction, "distribution": "grid" if denoise else settings.distribution,
                "seed": settings.seed, "backend": settings.backend, "denoise": denoise}
-    if settings.guides_choice()[0]:
-        options.update(guides=True, guide_samples=settings.guide_samples)
+    guides, _ = settings.guides_choice()
+    if guides:  # True, or "auto": decided for each frame from its samples
+        options.update(guides=guides, guide_samples=settings.guide_samples)
     if settings.adaptive > 0 and not denoise and settings.distribution != "grid":
         options["adaptive"] = settings.adaptive
     return options

@@ -36,8 +36,9 @@ DENOISE_ITEMS = [
     ("off", "Off", "Recover the samples as rendered"),
 ]
 GUIDE_ITEMS = [
-    ("auto", "Automatic", "On for denoised samples of surfaces without emitting materials; the panel says why"),
-    ("on", "On", "Also render a full-resolution albedo guide (first hits) and recover the colour guided by it"),
+    ("auto", "Automatic", "Decided for each frame from its denoised samples: on where a guided recovery predicts "
+     "held-out samples better (texture), off where the shading does not follow the albedo (gloss); off for volumes"),
+    ("on", "On", "Also render a full-resolution albedo guide (no diffuse bounce) and recover the colour guided by it"),
     ("off", "Off", "No guide"),
 ]
 BACKEND_ITEMS = [
@@ -84,7 +85,7 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         "that albedo times the recovered shading; brings back surface texture")
     guide_samples: IntProperty(
         name="Guide Samples", default=GUIDE_SAMPLES, min=1, max=4096,
-        description="Samples per pixel of the albedo guide (first hits only; an aliased guide costs detail)")
+        description="Samples per pixel of the albedo guide (no diffuse bounce; an aliased guide costs detail)")
     adaptive: FloatProperty(
         name="Adaptive Share", default=0.0, min=0.0, max=0.9, subtype="FACTOR",
         description="Share of the pixels placed by a second render where the first recovery is least certain "

@@ -130,7 +130,7 @@ def command_render(args, method_options: dict) -> None:
     except ValueError as error:
         raise RenderCommandError(str(error)) from None
     if denoise:  # the guide is a question only for denoised samples
-        print(f"albedo guide: {'on' if guides else 'off'} ({why})", flush=True)
+        print(f"albedo guide: {_switch(guides)} ({why})", flush=True)
     args.distribution = distribution
     _check_frame_fits(scene, args, distribution)
     for number in frames:
@@ -148,7 +148,7 @@ def command_render(args, method_options: dict) -> None:
         render_options = dict(fraction=fraction, distribution=distribution, seed=args.seed, backend=args.backend,
                               samples=args.samples, scale=args.scale, denoise=denoise)
         if guides:
-            render_options.update(guides=True, guide_samples=args.guide_samples)
+            render_options.update(guides=guides, guide_samples=args.guide_samples)
 
         def save_sparse(target, sparse):
             settings = operators.sparse_settings(scene, sparse, method=args.method, method_options=method_options,
@@ -163,6 +163,8 @@ def command_render(args, method_options: dict) -> None:
                 h, w = sparse.shape
                 print(f"frame {number}: rendered {sparse.count} of {w}x{h} pixels ({sparse.count / (w * h):.1%}, "
                       f"{sparse.backend} back-end) in {sparse.seconds:.2f} s -> {path}", flush=True)
+                for note in sparse.notes:
+                    print(f"  note: {note}")
                 if args.progress_lines:
                     print(blender_time(sparse.seconds), flush=True)
                 continue
@@ -182,6 +184,11 @@ def command_render(args, method_options: dict) -> None:
             print(f"  note: {note}")
         if args.progress_lines:
             print(blender_time(frame.render_seconds + frame.recovery_seconds), flush=True)
+
+
+def _switch(choice) -> str:
+    """How a choice of True, False or "auto" (decided for each frame) reads."""
+    return "auto" if choice == "auto" else "on" if choice else "off"
 
 
 def _damage(path) -> str | None:
@@ -257,9 +264,11 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
                         "auto (default: on for volume scenes, where it reaches a denoised full render's quality "
                         "in less time; the reason is printed), on, off")
     render.add_argument("--guides", choices=GUIDE_MODES, default="auto",
-                        help="with denoised samples, render a full-resolution albedo guide (first hits only) and "
-                        "recover the colour guided by it: auto (default: on for surfaces on a denoised lattice, "
-                        "off for volumes), on, off")
+                        help="with denoised samples, render a full-resolution albedo guide (no diffuse bounce) and "
+                        "recover the colour guided by it: auto (default: decided for each frame from its own "
+                        "denoised lattice, on where a guided recovery predicts held-out samples better, as on "
+                        "texture, off where the shading does not follow the albedo, as on gloss; off for "
+                        "volumes; each frame prints its choice), on, off")
     render.add_argument("--guide-samples", type=positive_int, default=GUIDE_SAMPLES, metavar="N",
                         help=f"samples per pixel of the albedo guide (default {GUIDE_SAMPLES})")
     render.add_argument("--seed", type=int, default=0, help="random/poisson seed; LPS ordering offset")

@@ -67,7 +67,8 @@ class RENDER_PT_compressive(CompressivePanel, bpy.types.Panel):
         if guides:
             column.prop(settings, "guide_samples")
         if denoise and settings.guides != "off":
-            for i, line in enumerate(_wrap(f"Guide {'on' if guides else 'off'}: {why}", 48)):
+            state = "decided per frame" if guides == "auto" else "on" if guides else "off"
+            for i, line in enumerate(_wrap(f"Guide {state}: {why}", 48)):
                 column.label(text=line, icon="INFO" if i == 0 else "NONE")
         row = layout.row(align=True)
         row.operator(CVR_OT_render_compressive.bl_idname, icon="RENDER_STILL")

@@ -105,38 +105,18 @@ def choose_denoise(scene, mode: str, *, fraction: float, backend: str = "auto", 
 
 
 GUIDE_MODES = ("auto", "on", "off")
-GUIDES_ON_SURFACES = ("surfaces on a denoised lattice: a full-resolution albedo guide puts their texture back "
-                      "(most on diffuse textures; a denoised full render still does better at equal time)")
+GUIDES_FROM_THE_FRAME = ("decided for each frame from its denoised lattice: rendered where a guided recovery "
+                         "predicts held-out samples better (texture), not where the shading does not follow the "
+                         "albedo (gloss, glass, light)")
+
+#: the adaptive second pass's share of the pixels by default (``cvr render --adaptive``, the panel)
+ADAPTIVE_SHARE = 0.0
 
 
-def _emits(material) -> bool:
-    tree = material.node_tree if material and material.node_tree else None
-    for node in tree.nodes if tree else ():
-        if node.bl_idname == "ShaderNodeEmission" and node.outputs[0].is_linked:
-            strength = node.inputs["Strength"]
-            if strength.is_linked or strength.default_value > 0:
-                return True
-        elif node.bl_idname == "ShaderNodeBsdfPrincipled" and "Emission Strength" in node.inputs:
-            strength = node.inputs["Emission Strength"]
-            if strength.is_linked or strength.default_value > 0:
-                return True
-    return False
-
-
-def emitting_material(scene) -> str | None:
-    """The name of a material of an object the render sees that emits light, if there is one."""
-    for obj in scene.objects:
-        if obj.hide_render or obj.type not in ("MESH", "CURVE", "SURFACE", "META", "FONT"):
-            continue
-        for slot in obj.material_slots:
-            if slot.material is not None and _emits(slot.material):
-                return slot.material.name
-    return None
-
-
-def choose_guides(scene, mode: str, *, denoise: bool) -> tuple[bool, str]:
+def choose_guides(scene, mode: str, *, denoise: bool) -> tuple[bool | str, str]:
     """``(render an albedo guide?, why)`` for ``mode`` (``auto``, ``on`` or ``off``) when the samples are
-    (``denoise``) or are not denoised on a lattice."""
+    (``denoise``) or are not denoised on a lattice; ``"auto"``: decided for each frame from its own samples
+    (``render_sparse(guides="auto")``)."""
     if mode not in GUIDE_MODES:
         raise ValueError(f"unknown guides mode {mode!r}; choose one of {', '.join(GUIDE_MODES)}")
     if mode == "off":
@@ -149,8 +129,4 @@ def choose_guides(scene, mode: str, *, denoise: bool) -> tuple[bool, str]:
         return True, "asked for"
     if is_volume_scene(scene):
         return False, "a volume scene: Cycles writes a volume's emission as its albedo, no guide to texture"
-    emitter = emitting_material(scene)
-    if emitter is not None:
-        return False, (f"material {emitter!r} emits light: Cycles writes emission as albedo, which the guide "
-                       "would multiply into the light")
-    return True, GUIDES_ON_SURFACES
+    return "auto", GUIDES_FROM_THE_FRAME

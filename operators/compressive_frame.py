@@ -52,7 +52,7 @@ def render_samples(scene, fraction: float, *, adaptive: float = 0.0, method: str
 def render_compressive(scene, *, fraction: float | None = 0.25, distribution: str = "lps", seed: int = 0,
                        method: str = "auto", options: dict | None = None, backend: str = "auto",
                        samples: int | None = None, scale: int = 1, denoise: bool = False, adaptive: float = 0.0,
-                       guides: bool = False, guide_samples: int = GUIDE_SAMPLES,
+                       guides: bool | str = False, guide_samples: int = GUIDE_SAMPLES,
                        report: Callable[[str], None] | None = None) -> CompressiveFrame:
     """Render a fraction of the scene's current frame and recover the full (or upscaled) frame.
 

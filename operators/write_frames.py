@@ -67,8 +67,7 @@ def write_display_image(path, rgba: np.ndarray, scene) -> Path:
 
 
 def sparse_settings(scene, sparse, *, method: str, method_options: dict, distribution: str, seed: int = 0,
-                    scale: int = 1, samples: int | None = None, denoise: bool = False, guides: bool = False,
-                    **_ignored) -> dict:
+                    scale: int = 1, samples: int | None = None, denoise: bool = False, **_ignored) -> dict:
     """The header of a sparse-render file (``solvers.io.sparse_file``) for ``sparse``, a SparseRender of ``scene``."""
     import bpy
 
@@ -79,7 +78,7 @@ def sparse_settings(scene, sparse, *, method: str, method_options: dict, distrib
         "blendfile": Path(bpy.data.filepath).name, "camera": camera.name if camera else None,
         "fraction": round(sparse.count / sparse.mask.size, 6), "distribution": distribution, "seed": seed,
         "backend": sparse.backend, "scale": scale, "samples": samples, "method": method,
-        "method_options": method_options, "denoise": bool(denoise), "guides": bool(guides),
+        "method_options": method_options, "denoise": bool(denoise), "guides": sparse.guide is not None,
     }
 
 

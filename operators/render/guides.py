@@ -1,13 +1,21 @@
 """The albedo guide: a cheap full-resolution render of what the surfaces' texture is.
 
-Cycles renders the frame at every pixel with no bounces (the first hit only) and
-its denoising passes stored; the "Denoising Albedo" pass of each view layer is
+Cycles renders the frame at every pixel with no diffuse bounce and its
+denoising passes stored (glossy and transmission bounces are kept: Cycles
+follows a mirror or glass to the surface it shows when it writes the albedo
+of the samples themselves, and the guide must be the same quantity); the "Denoising Albedo" pass of each view layer is
 the guide of :func:`solvers.methods.guides.guided_recover`. Its cost is charged to the
 frame. Samples: the guide is only as good as its anti-aliasing, so texture
 detail needs more than a few samples per pixel; and with no bounces a sample
 still costs a camera ray, the first hit's shading and its light samples, so a
 guide costs about as much as a low-sample full render. Gains and costs per
 sample count: ``benchmarks/guides.py`` (docs/benchmarks/guides.md).
+
+Whether a frame gains from a guide is read from the frame before the guide
+is rendered (:func:`guide_decision`): its denoised lattice is recovered from a
+sparser lattice of itself, with and without its own albedo, and the guide is
+rendered only where the guided recovery predicts the held-out pixels better
+by ``GUIDE_GAIN_DB`` (``solvers.methods.guides.guide_gain``).
 """
 
 from __future__ import annotations
@@ -16,6 +24,8 @@ import time
 
 import numpy as np
 
+from ...solvers.noise import LAMBDA_CANDIDATES
+from ...solvers.methods.guides import GUIDE_GAIN_DB, guide_gain, guided_layers
 from ...solvers.passes import pass_groups
 from ..errors import SparseRenderError
 from .render_passes import render_layers
@@ -31,11 +41,14 @@ def render_albedo_guide(scene, *, samples: int = GUIDE_SAMPLES, report=None) -> 
         raise SparseRenderError(f"the guide needs at least one sample per pixel, got {samples}")
     start = time.perf_counter()
     if report:
-        report(f"rendering the albedo guide ({samples} samples, first hits only)")
+        report(f"rendering the albedo guide ({samples} samples, no diffuse bounce)")
     with render_copy(scene) as setup:
         copy = setup.scene
         copy.cycles.samples = int(samples)
-        copy.cycles.max_bounces = 0
+        # no diffuse bounce (the first diffuse hit is the albedo); glossy and transmission bounces kept, as
+        # Cycles follows them to the diffuse surface they show when it writes the samples' own albedo
+        copy.cycles.diffuse_bounces = 0
+        copy.cycles.volume_bounces = 0
         copy.cycles.use_denoising = False
         copy.cycles.use_adaptive_sampling = False
         copy.render.use_border = False
@@ -52,3 +65,31 @@ def render_albedo_guide(scene, *, samples: int = GUIDE_SAMPLES, report=None) -> 
         if name == ALBEDO_PASS:
             guides[layer] = np.ascontiguousarray(pixels[..., index[:3]], dtype=np.float32)
     return guides, time.perf_counter() - start
+
+
+def guide_decision(pixels, channels, albedo, albedo_channels, lattice) -> tuple[bool, str]:
+    """``(render the guide?, why)`` for a frame of denoised samples on ``lattice`` (a ``solvers.masks.Lattice``):
+    ``pixels`` and ``albedo`` full-frame, named by ``channels`` and ``albedo_channels``. Each view layer's
+    Combined colour is scored on the lattice's first shift (:func:`solvers.methods.guides.guide_gain`), the
+    layers' gains averaged."""
+    layers = guided_layers(channels, albedo_channels, {group.partition(".")[0]: None
+                                                      for group in pass_groups(albedo_channels)})
+    if lattice is None or not layers:
+        return False, "no albedo rendered with the samples to score a guide with"
+    sample_albedo = {group.partition(".")[0]: index for group, index in pass_groups(albedo_channels).items()}
+    row, column = lattice.offsets[0]
+    on_lattice = np.s_[row::lattice.factor, column::lattice.factor]
+    try:
+        # denoised samples: the spline interpolates (as recover_sparse recovers them), no weight to choose
+        gains = [guide_gain(pixels[on_lattice][..., colour], albedo[on_lattice][..., sample_albedo[layer][:3]],
+                            lam=LAMBDA_CANDIDATES[0]) for layer, colour in layers.items()]
+    except ValueError as error:  # a frame too small to hold samples out of
+        return False, str(error)
+    gain = float(np.mean(gains))
+    if gain >= GUIDE_GAIN_DB:
+        return True, f"held-out samples: the guided recovery predicts them {gain:.1f} dB better"
+    if gain >= 0:
+        return False, (f"held-out samples: the guided recovery predicts them only {gain:.1f} dB better, "
+                       "less than the guide's render is worth")
+    return False, (f"held-out samples: the guided recovery predicts them {-gain:.1f} dB worse (shading that does "
+                   "not follow the albedo: gloss, metal, glass, light)")

@@ -257,7 +257,7 @@ def _selection(shape, fraction, distribution, seed, mask, order):
 
 def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "lps", seed: int = 0,
                   mask=None, order=None, backend: str = "auto", samples: int | None = None,
-                  scale: int = 1, denoise: bool = False, guides: bool = False, guide_samples: int = GUIDE_SAMPLES,
+                  scale: int = 1, denoise: bool = False, guides: bool | str = False, guide_samples: int = GUIDE_SAMPLES,
                   report: Callable[[str], None] | None = None) -> SparseRender:
     """Render a fraction of the pixels of ``scene``'s current frame.
 
@@ -289,10 +289,11 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
         albedo and normal passes) at that resolution. The samples as rendered come back too
         (``undenoised``), and their albedo (``albedo``). Monte-Carlo noise, not the missing pixels, limits
         most Cycles frames.
-    guides : bool, optional
+    guides : bool or "auto", optional
         With ``denoise``: also render a full-resolution albedo guide of ``guide_samples`` (``guide``;
         :mod:`operators.render.guides`), which ``solvers.recover_sparse`` then recovers the colour with. Its time
-        counts in ``seconds``.
+        counts in ``seconds``. ``"auto"``: only where the frame's own denoised lattice says the guide helps
+        (``operators.render.guides.guide_decision``; the choice and why in ``notes``).
     guide_samples : int, optional
         Samples per pixel of the guide.
     report : callable, optional
@@ -325,8 +326,15 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
             scene, values, channels)
         undenoised, albedo = _scatter(noisy, indices, shape), _scatter(albedo, indices, shape)
     guide, guide_channels = None, []
+    if guides == "auto":
+        from .guides import guide_decision  # it renders through this module's helpers
+
+        guides, why = guide_decision(_scatter(values, indices, shape), channels, albedo, albedo_channels, lattice)
+        notes.append(f"albedo guide {'on' if guides else 'off'}: {why}")
+        if report:
+            report(notes[-1])
     if guides:
-        from .guides import render_albedo_guide  # it renders through this module's helpers
+        from .guides import render_albedo_guide
 
         layers, _ = render_albedo_guide(scene, samples=guide_samples, report=report)
         guide_channels = [f"{layer}.{ALBEDO_PASS}.{c}" for layer in layers for c in "RGB"]

@@ -105,3 +105,82 @@ def guide_combined(recovered, pixels, channels, mask, albedo, albedo_channels, g
         recovered[..., colour] = guided_recover(pixels[..., colour], mask, albedo[..., sample_albedo[layer][:3]],
                                                 guides[layer], method, **options)
     return list(layers)
+
+
+#: dB by which the guided recovery must predict held-out samples better than the unguided one before a guide
+#: is rendered (below it the guide's render buys too little; docs/benchmarks/advice.md)
+GUIDE_GAIN_DB = 0.3
+
+
+def guide_gain(lattice, albedo, method: str = "ss", *, floor: float = ALBEDO_FLOOR, trim: float = 0.005,
+               tile: int = 96, tiles: int = 4, **options) -> float:
+    """How much better, in dB, an albedo guide recovers this frame than the recovery without one.
+
+    The frame's own lattice answers it before any guide is rendered: its
+    pixels ``y`` (one lattice of the frame, every pixel rendered, say denoised)
+    are thinned to a lattice of half their density in each direction, ``S``,
+    and the held-out rest ``H`` is recovered from ``S`` twice, by ``R`` alone
+    and guided by the lattice's own albedo ``a`` (:func:`guided_recover`):
+
+        gain = 10 log10( sum_H |D(R(y_S)) - D(y)|^2 / sum_H |D(a max(a, f)^-1 R(y_S / max(a, f))) - D(y)|^2 )
+
+    ``D`` the display transform (:func:`solvers.metrics.display_values`), the
+    largest ``trim`` share of each sum's terms left out. That is the full
+    frame's problem one octave down: upsampling by two from a lattice, with or
+    without the albedo's texture. Where the shading is smooth wherever the
+    albedo is (diffuse texture), the guide predicts better; where it is not
+    (glossy reflections, metal, glass, an emitter written as its albedo) it
+    predicts worse, and the gain is negative.
+
+    Parameters
+    ----------
+    lattice : (h, w, C) array
+        One lattice of the frame's samples, channels last (colour, ``C >= 1``).
+    albedo : (h, w, C) array
+        The albedo rendered with those samples.
+    method : str, optional
+        The recovery of the shading (:func:`solvers.recover`).
+    floor : float, optional
+        Albedo below which a pixel counts as untextured (:func:`guided_recover`).
+    trim : float, optional
+        Share of the largest held-out errors left out (a lamp's edge no model predicts).
+    tile, tiles : int, optional
+        Lattices above ``tiles * tile**2`` pixels are scored on ``tiles`` windows of ``tile`` pixels
+        (:func:`solvers.methods.auto.windows`), so the cost does not grow with the frame.
+    **options
+        Options of ``method``.
+
+    Returns
+    -------
+    float
+        Positive: the guide helps by that many dB; negative: it hurts.
+    """
+    from ..metrics import display_values
+
+    lattice = np.asarray(lattice, dtype=np.float32)
+    albedo = np.asarray(albedo, dtype=np.float32)
+    if lattice.ndim != 3 or lattice.shape != albedo.shape:
+        raise ValueError(f"the lattice {lattice.shape} and its albedo {albedo.shape} must be (h, w, C) arrays of "
+                         "one shape")
+    if min(lattice.shape[:2]) < 4:
+        raise ValueError(f"a lattice of {lattice.shape[1]}x{lattice.shape[0]} pixels is too small to hold "
+                         "samples out of")
+    from .auto import windows
+
+    errors = {"plain": [], "guided": []}
+    for window in windows(lattice.shape[:2], tile, tiles):
+        values, shading_albedo = lattice[window], albedo[window]
+        kept = np.zeros(values.shape[:2], dtype=bool)
+        kept[0::2, 0::2] = True
+        held = ~kept
+        target = display_values(values)[held]
+        for name, recovered in (("plain", recover(values, kept, method, **options)),
+                                ("guided", guided_recover(values, kept, shading_albedo, shading_albedo, method,
+                                                          floor=floor, **options))):
+            errors[name].append(((display_values(recovered)[held] - target) ** 2).sum(axis=-1))
+
+    def error(terms):
+        terms = np.sort(np.concatenate(terms))
+        return float(terms[:len(terms) - int(trim * len(terms))].mean()) + 1e-12
+
+    return 10.0 * np.log10(error(errors["plain"]) / error(errors["guided"]))

@@ -424,12 +424,13 @@ def test_the_albedo_guide_recovers_the_panels_denoised_surface(where, monkeypatc
         monkeypatch.delenv("CVR_BLENDER")
     scene = diffuse_checker_scene(width=96, height=54, samples=16)
     scene.cvr.denoise, scene.cvr.method, scene.cvr.guide_samples = "on", "ss", 8
-    assert scene.cvr.guides_choice() == (True, advice.GUIDES_ON_SURFACES)  # guides: auto
+    assert scene.cvr.guides_choice() == ("auto", advice.GUIDES_FROM_THE_FRAME)  # decided from the frame
     run = drive(bpy.types.CVR_OT_render_compressive)
     assert run.state == "FINISHED", run.reports
     assert isinstance(run.job, BackgroundJob) == (where == "background")
     library = operators.render_compressive(scene, fraction=0.25, distribution="grid", method="ss", denoise=True,
-                                               guides=True, guide_samples=8)
+                                           guides="auto", guide_samples=8)
+    assert library.sparse.guide is not None  # the frame's own samples asked for it
     plain = operators.render_compressive(scene, fraction=0.25, distribution="grid", method="ss", denoise=True)
     rgb = lambda frame: solvers.combined_rgb(frame.recovered, frame.channels)  # noqa: E731
     # the same samples and the same guide, recovered the same way, as the library's guided frame

@@ -7,7 +7,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blender_scenes import diffuse_checker_scene, diff, fingerprint  # noqa: E402
+from blender_scenes import diffuse_checker_scene, diff, fingerprint, glossy_balls_scene  # noqa: E402
 from cvr import operators, solvers  # noqa: E402
 from cvr.operators import advice, demo_scene  # noqa: E402
 from cvr.operators.render.guides import render_albedo_guide  # noqa: E402
@@ -84,19 +84,11 @@ def test_guides_need_denoised_samples_and_auto_says_when():
         operators.render_compressive(scene, fraction=0.25, distribution="grid", guides=True)
     with pytest.raises(operators.SparseRenderError, match="upscale"):
         operators.render_sparse(scene, 0.25, distribution="grid", scale=2, denoise=True, guides=True)
-    assert advice.choose_guides(scene, "auto", denoise=True) == (True, advice.GUIDES_ON_SURFACES)
+    assert advice.choose_guides(scene, "auto", denoise=True) == ("auto", advice.GUIDES_FROM_THE_FRAME)
     assert advice.choose_guides(scene, "auto", denoise=False) == (False, "the samples are not denoised on a lattice")
     assert advice.choose_guides(scene, "off", denoise=True) == (False, "off")
     with pytest.raises(ValueError, match="--denoise on"):
         advice.choose_guides(scene, "on", denoise=False)
-    lamp = scene.objects["Plane"].material_slots[0].material.node_tree
-    emission = lamp.nodes.new("ShaderNodeEmission")
-    assert advice.choose_guides(scene, "auto", denoise=True)[0] is True  # an emission node not in use
-    output = next(node for node in lamp.nodes if node.bl_idname == "ShaderNodeOutputMaterial")
-    lamp.links.new(emission.outputs[0], output.inputs["Surface"])
-    on, why = advice.choose_guides(scene, "auto", denoise=True)
-    assert on is False
-    assert "material 'Checker' emits light" in why
     assert advice.choose_guides(scene, "on", denoise=True) == (True, "asked for")
     volume = demo_scene.build_demo_scene(width=32, height=18, samples=2)
     on, why = advice.choose_guides(volume, "auto", denoise=True)
@@ -104,3 +96,47 @@ def test_guides_need_denoised_samples_and_auto_says_when():
     assert why.startswith("a volume scene")
     with pytest.raises(ValueError, match="unknown guides mode"):
         advice.choose_guides(volume, "maybe", denoise=True)
+
+
+def _guided_and_not(scene, reference, samples):
+    """``{guides: (display PSNR, frame)}`` of the denoised 25% lattice with the guide off, on and auto."""
+    out = {}
+    for guides in (False, True, "auto"):
+        frame = operators.render_compressive(scene, fraction=0.25, distribution="grid", method="ss",
+                                             samples=samples, denoise=True, guides=guides)
+        out[guides] = (solvers.display_psnr(reference, solvers.combined_rgb(frame.recovered, frame.channels)),
+                       frame)
+    return out
+
+
+def _reference(scene):
+    full = operators.render_sparse(scene, 1.0, backend="mask", samples=256)
+    return solvers.combined_rgb(full.pixels, full.channels)
+
+
+def test_auto_renders_the_guide_for_a_diffuse_texture():
+    scene = diffuse_checker_scene(samples=4)
+    reference = _reference(scene)
+    frames = _guided_and_not(scene, reference, 16)
+    auto = frames["auto"][1]
+    [note] = auto.sparse.notes
+    assert note.startswith("albedo guide on: held-out samples: the guided recovery predicts them")
+    assert auto.sparse.guide is not None
+    assert frames["auto"][0] == pytest.approx(frames[True][0], abs=0.05)
+    assert frames["auto"][0] > frames[False][0] + 3.0
+
+
+def test_auto_leaves_the_guide_off_where_gloss_makes_it_worse():
+    scene = glossy_balls_scene(samples=4)
+    reference = _reference(scene)
+    frames = _guided_and_not(scene, reference, 16)
+    scores = {guides: round(score, 2) for guides, (score, _) in frames.items()}
+    print(f"glossy balls, 25% lattice at 16 spp, display PSNR by guide: {scores}")
+    auto = frames["auto"][1]
+    [note] = auto.sparse.notes
+    rendered = auto.sparse.guide is not None
+    assert note.startswith(f"albedo guide {'on' if rendered else 'off'}: held-out samples")
+    # the choice is the better frame of the two (or within 0.3 dB of it)
+    assert frames["auto"][0] >= max(frames[True][0], frames[False][0]) - 0.3
+    assert frames[True][0] < frames[False][0]  # the scene is one the guide hurts
+    assert not rendered

@@ -93,6 +93,41 @@ def diffuse_checker_scene(width=96, height=54, samples=4):
     return scene
 
 
+def glossy_balls_scene(width=96, height=54, samples=4):
+    """A fresh scene: a glossy and a diffuse ball on a grey floor under an area lamp (a Light object), no
+    texture: reflections and highlights, shading that does not follow the albedo."""
+    import bpy
+
+    scene, camera = _cycles_scene(width, height, samples)
+    scene.cycles.max_bounces = 4
+    scene.world = bpy.data.worlds.new("World")
+    scene.world.color = (0.03, 0.03, 0.035)
+    camera.location, camera.rotation_euler = (0.0, -6.5, 3.0), (1.19, 0.0, 0.0)
+    tree, out = _plane_with_material(scene, "Floor", 14.0)
+    floor = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    floor.inputs["Color"].default_value = (0.5, 0.5, 0.5, 1.0)
+    tree.links.new(floor.outputs[0], out.inputs["Surface"])
+    for name, colour, roughness, location in (("Glossy", (0.7, 0.1, 0.1), 0.05, (-0.9, 0.0, 0.7)),
+                                              ("Shiny", (0.2, 0.4, 0.8), 0.15, (0.9, 0.4, 0.7))):
+        bpy.ops.mesh.primitive_uv_sphere_add(radius=0.7, location=location, segments=48, ring_count=24)
+        ball = bpy.context.active_object
+        ball.name = name
+        for polygon in ball.data.polygons:
+            polygon.use_smooth = True
+        material = bpy.data.materials.new(name)
+        if bpy.app.version < (5, 0, 0):
+            material.use_nodes = True
+        principled = material.node_tree.nodes.get("Principled BSDF")
+        principled.inputs["Base Color"].default_value = (*colour, 1.0)
+        principled.inputs["Roughness"].default_value = roughness
+        ball.data.materials.append(material)
+    lamp = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "AREA"))
+    lamp.data.energy, lamp.data.size = 150.0, 1.5
+    lamp.location, lamp.rotation_euler = (1.5, -2.0, 4.0), (0.52, 0.35, 0.0)
+    scene.collection.objects.link(lamp)
+    return scene
+
+
 def save_moving_camera_blend(path, width=40, height=30, samples=8):
     """The emission-plane scene, Depth pass on, camera moving over frames 1-3, saved to ``path`` (a copy)."""
     import bpy

@@ -193,3 +193,35 @@ def test_recover_sparse_recovers_the_guided_colour_once(monkeypatch):
     assert shapes == [(30, 40, 1)]  # the alpha only: the colour is the guide's work
     assert np.abs(out[..., :3] - colour).mean() < 0.05
     np.testing.assert_allclose(out[..., 3], 1)
+
+
+def test_the_gain_of_a_guide_is_read_from_the_lattice_itself():
+    """Texture in the albedo under smooth light: the held-out lattice pixels are predicted better guided."""
+    albedo, shading = textured_scene(h=96, w=120)
+    lattice = (albedo * shading)[0::2, 0::2]
+    gain = guides.guide_gain(lattice, albedo[0::2, 0::2])
+    assert gain > 10
+
+
+def test_shading_that_does_not_follow_the_albedo_has_a_negative_gain():
+    """A reflection (or an emitter) whose colour is not its albedo times a smooth light: demodulating puts the
+    albedo's pattern into the shading, which the sparser lattice cannot recover, so the guide predicts worse."""
+    albedo, shading = textured_scene(h=96, w=120)
+    yy, xx = np.mgrid[0:96, 0:120]
+    reflection = (0.6 + 0.3 * np.sin(xx / 9.0) * np.cos(yy / 11.0))[..., None] * np.ones(3, np.float32)
+    lattice = reflection[0::2, 0::2].astype(np.float32)
+    gain = guides.guide_gain(lattice, albedo[0::2, 0::2])
+    assert gain < -3
+
+
+def test_a_flat_albedo_gains_nothing():
+    _, shading = textured_scene(h=96, w=120)
+    flat = np.full_like(shading, 0.5)
+    assert abs(guides.guide_gain((flat * shading)[0::2, 0::2], flat[0::2, 0::2])) < 0.05
+
+
+def test_the_gain_refuses_what_it_cannot_score():
+    with pytest.raises(ValueError, match="one shape"):
+        guides.guide_gain(np.zeros((8, 8, 3)), np.zeros((8, 6, 3)))
+    with pytest.raises(ValueError, match="too small"):
+        guides.guide_gain(np.zeros((3, 8, 3)), np.zeros((3, 8, 3)))
