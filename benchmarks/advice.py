@@ -9,22 +9,24 @@ lamps as objects and as meshes, a volume in a room, fine geometry, a smooth volu
 of its pixels at a budget of ``s`` samples per rendered pixel, every way ``cvr render`` offers:
 
 - the defaults, as ``cvr render`` runs them (every ``auto``);
-- the samples as rendered (LPS), recovered by each method, and with an adaptive share of 0.2 and 0.4;
+- the samples as rendered (LPS), recovered by each method, with an adaptive share of 0.2 and 0.4, and with
+  twice the samples (the adaptive pass's time);
 - the lattice denoised at its resolution, recovered by each method; with the albedo guide on, off and
   ``auto`` (decided from the frame);
 - and, for the advice's margin, the full frame at ``s/4`` samples (the same samples per frame) denoised by
   Cycles.
 
 Seconds: the whole render and recovery of each, in one process. For each ``auto`` (denoise, guides, method,
-adaptive share) a second table sets its choice against the alternatives of that one setting, the others at
-their defaults: the gap to the best in display PSNR, and the time against the fastest alternative at least
+) a second table sets its choice against the alternatives of that one setting, the others at their
+defaults: the gap to the best in display PSNR, and the time against the fastest alternative at least
 as good (a pass: within 0.3 dB of the best, and no more than 10% slower for no gain). The albedo guide's
 decision from the frame is also set against a rule from the materials (off where a visible material is
-glossy, metallic, glass or emits).
+glossy, metallic, glass or emits); the adaptive pass, which only the samples as rendered take, is set against
+the one-pass render of twice the samples (equal time).
 
 Writes docs/benchmarks/advice.md and, for the advice the tool prints, operators/measured_advice.json
 (with ``--quick``: bench_out/advice.md only; ``--out`` a file or folder). Per-case results are kept in
-bench_out/advice/ so an interrupted run goes on where it stopped (delete it to measure again).
+bench_out/advice/ so an interrupted full run goes on where it stopped (delete it to measure again).
 """
 
 from __future__ import annotations
@@ -54,7 +56,6 @@ ADAPTIVE_SHARES = (0.2, 0.4)
 WITHIN_DB = 0.3
 #: ... and no more than this much slower than an alternative at least as good
 SLOWER = 1.10
-MEASURED = Path(__file__).resolve().parents[1] / "operators" / "measured_advice.json"
 
 
 def material_rule(scene) -> bool:
@@ -115,6 +116,9 @@ def measure(scene, ref, budget: int, log) -> dict:
     for share in ADAPTIVE_SHARES:
         _, image, seconds = compressive(distribution="lps", adaptive=share)
         keep(f"LPS as rendered, auto, adaptive {share:g}", image, seconds)
+    frame = operators.render_compressive(scene, fraction=FRACTION, samples=2 * budget, distribution="lps")
+    keep("LPS as rendered, auto, 2x samples", solvers.combined_rgb(frame.recovered, frame.channels),
+         frame.render_seconds + frame.recovery_seconds)
     if not advice.is_volume_scene(scene):
         for guide in (True, "auto"):
             frame, image, seconds = compressive(distribution="grid", denoise=True, guides=guide)
@@ -150,9 +154,18 @@ def dimensions(results: dict) -> dict:
     if "material rule" in results:
         out["guides"] = ("lattice, denoised, auto, guide auto", ["lattice, denoised, auto",
                                                                  "lattice, denoised, auto, guide on"])
-    if not defaults["denoise"]:
-        out["adaptive"] = ("defaults", ["LPS as rendered, auto"]
-                           + [f"LPS as rendered, auto, adaptive {share:g}" for share in ADAPTIVE_SHARES])
+    return out
+
+
+def adaptive_at_equal_time(results: dict) -> dict:
+    """Each adaptive share against the one-pass render of twice the samples (about the same time): wins where it
+    is better and no more than 10% slower."""
+    twice = results["LPS as rendered, auto, 2x samples"]
+    out = {}
+    for share in ADAPTIVE_SHARES:
+        row = results[f"LPS as rendered, auto, adaptive {share:g}"]
+        out[share] = dict(gain=row["display"] - twice["display"], ratio=row["seconds"] / twice["seconds"],
+                          wins=row["display"] > twice["display"] and row["seconds"] <= SLOWER * twice["seconds"])
     return out
 
 
@@ -169,7 +182,10 @@ def markdown(cases: dict, width: int, height: int) -> tuple[str, dict]:
                 continue
             label = option
             if option == "defaults":
-                label = (f"defaults (denoise {'on' if row['denoise'] else 'off'}, guide {row['guides']}, adaptive "
+                guide = row["guides"]
+                if guide == "auto":
+                    guide = "auto: " + ("on" if any(n.startswith("albedo guide on") for n in row["notes"]) else "off")
+                label = (f"defaults (denoise {'on' if row['denoise'] else 'off'}, guide {guide}, adaptive "
                          f"{row['adaptive']:g})")
             elif row.get("chosen") and option.endswith(", auto"):
                 label += f" (chose {row['chosen']})"
@@ -215,7 +231,25 @@ def markdown(cases: dict, width: int, height: int) -> tuple[str, dict]:
                      f"{'yes' if is_right(rule_on) else 'no'} |")
     lines += ["", f"Right in {right['frame']} of {right['cases']} cases from the frame, {right['materials']} of "
               f"{right['cases']} from the materials.", ""]
-    margins = {"surfaces": [], "volumes": []}
+    lines += ["## The adaptive pass at equal time", "",
+              "The adaptive pass adds pixels off the lattice, so it runs on the samples as rendered (LPS, method "
+              "auto). Each share against the one-pass render at twice the samples, which takes about as long; it "
+              "wins where it is better and no more than 10% slower. The defaults' frame beside them.", "",
+              "| scene | budget | one pass | twice the samples | " + " | ".join(
+                  f"adaptive {share:g}" for share in ADAPTIVE_SHARES) + " | defaults | adaptive wins |",
+              "|---|---|---|---|" + "---|" * len(ADAPTIVE_SHARES) + "---|---|"]
+    wins = 0
+    for (name, budget), results in cases.items():
+        verdicts = adaptive_at_equal_time(results)
+        cells = [f"{results[k]['display']:.2f} ({results[k]['seconds']:.1f} s)" for k in
+                 ["LPS as rendered, auto", "LPS as rendered, auto, 2x samples"]
+                 + [f"LPS as rendered, auto, adaptive {share:g}" for share in ADAPTIVE_SHARES]]
+        won = [f"{share:g}" for share, verdict in verdicts.items() if verdict["wins"]]
+        wins += bool(won)
+        lines.append(f"| {name} | {budget} | " + " | ".join(cells) + f" | {results['defaults']['display']:.2f} | "
+                     f"{', '.join(won) or 'no'} |")
+    lines += ["", f"An adaptive share wins at equal time in {wins} of {len(cases)} cases.", ""]
+    margins = {"surfaces": [], "volumes": [], "lattice": []}
     lines += ["## A full render with fewer samples and the denoiser", "",
               "The full frame at a quarter of the budget (the same samples per frame) denoised by Cycles, against "
               "the defaults.", "", "| scene | budget | full + OIDN | defaults | lead (dB) | time / defaults |",
@@ -224,6 +258,8 @@ def markdown(cases: dict, width: int, height: int) -> tuple[str, dict]:
         full, ours = results["full frame + OIDN"], results["defaults"]
         lead = full["display"] - ours["display"]
         margins["surfaces" if "material rule" in results else "volumes"].append(lead)
+        if "material rule" in results:
+            margins["lattice"].append(ours["display"] - results["LPS as rendered, auto"]["display"])
         lines.append(f"| {name} | {budget} | {full['display']:.2f} | {ours['display']:.2f} | {lead:.2f} | "
                      f"{full['seconds'] / ours['seconds']:.2f} |")
     return "\n".join(lines), margins
@@ -232,12 +268,12 @@ def markdown(cases: dict, width: int, height: int) -> tuple[str, dict]:
 def main(argv=None):
     args, cache = quick_run(__doc__, "advice", argv)
     run = report.Report(__file__, "The automatic choices against every alternative",
-                        "Display PSNR and seconds of the defaults of cvr render (denoise, albedo guide, method, "
-                        "adaptive share: auto) against every alternative, on nine scenes of different kinds at two "
+                        "Display PSNR and seconds of the defaults of cvr render (denoise, albedo guide, method: "
+                        "auto; no adaptive pass) against every alternative, on nine scenes of different kinds at two "
                         "budgets.", argv)
     settings = QUICK if args.quick else FULL
     width, height = settings["width"], settings["height"]
-    kept = cache.parent / ("advice-quick" if args.quick else "advice")
+    kept = cache.parent / "advice"
     kept.mkdir(parents=True, exist_ok=True)
     cases = {}
     for name in settings["scenes"]:
@@ -246,7 +282,7 @@ def main(argv=None):
                                            cache=cache)
         for budget in settings["budgets"]:
             path = kept / f"{name.replace(' ', '_')}-{width}x{height}-{budget}-{bpy.app.version_string}.json"
-            if path.exists():
+            if path.exists() and not args.quick:
                 cases[name, budget] = json.loads(path.read_text())
                 continue
             print(f"{name}, {budget} samples per rendered pixel", flush=True)
@@ -254,16 +290,16 @@ def main(argv=None):
             for layer in scene.view_layers:  # as a user's scene (paper_scenes stores them for paper.py)
                 layer.cycles.denoising_store_passes = False
             cases[name, budget] = measure(scene, ref, budget, print)
-            path.write_text(json.dumps(cases[name, budget]))
+            if not args.quick:
+                path.write_text(json.dumps(cases[name, budget]))
     text, margins = markdown(cases, width, height)
     print(text)
     run.write(report.output_path(args.out, args.quick, "advice"), text)
     if not args.quick and args.out is None:
-        MEASURED.write_text(json.dumps({
-            "source": "benchmarks/advice.py (docs/benchmarks/advice.md)",
-            "full render with the denoiser, lead over the defaults on surfaces (dB)":
-                [round(min(margins["surfaces"]), 1), round(max(margins["surfaces"]), 1)],
-        }, indent=2) + "\n")
+        measured = {"source": "benchmarks/advice.py (docs/benchmarks/advice.md); regenerated by it"}
+        for key, values in ((advice.LATTICE_LEAD, margins["lattice"]), (advice.FULL_RENDER_LEAD, margins["surfaces"])):
+            measured[key] = [round(min(values), 1), round(max(values), 1)]
+        advice.MEASURED.write_text(json.dumps(measured, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -30,8 +30,8 @@ METHOD_ITEMS = [
     ("cs-gradient", "CS-Gradient", "Compressive sensing baseline (gradient domain)"),
 ]
 DENOISE_ITEMS = [
-    ("auto", "Automatic", "On for volume scenes, where it reaches a denoised full render's quality in less time; "
-     "off for surfaces. The panel says why"),
+    ("auto", "Automatic", "On for Cycles scenes whose pixels make a lattice: on volumes it reaches a denoised full "
+     "render's quality in less time, on surfaces it is the better compressive route. The panel says why"),
     ("on", "On", "Render lattices (grid: 1/4, 1/2, 3/4, 1/9, ... of the pixels), denoise each at its resolution, then recover"),
     ("off", "Off", "Recover the samples as rendered"),
 ]

@@ -261,8 +261,9 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
                         help="pixel distribution (default lps; grid where the samples are denoised)")
     render.add_argument("--denoise", choices=DENOISE_MODES, default="auto",
                         help="denoise the samples on lattices (grid, m/k^2 of the pixels) before recovering them: "
-                        "auto (default: on for volume scenes, where it reaches a denoised full render's quality "
-                        "in less time; the reason is printed), on, off")
+                        "auto (default: on for Cycles scenes whose fraction is a lattice; on volumes it reaches a "
+                        "denoised full render's quality in less time, on surfaces it is the better compressive "
+                        "route; the reason is printed), on, off")
     render.add_argument("--guides", choices=GUIDE_MODES, default="auto",
                         help="with denoised samples, render a full-resolution albedo guide (no diffuse bounce) and "
                         "recover the colour guided by it: auto (default: decided for each frame from its own "

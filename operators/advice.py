@@ -3,19 +3,22 @@
 Cycles frames are limited by Monte-Carlo noise, not by missing pixels. A 2x2
 lattice (25% of the pixels) rendered by the grid back-end is a proper
 half-resolution image, which OpenImageDenoise denoises at that resolution with
-its own albedo and normal passes before SS restores the full frame. A smooth
-volume loses little to the half resolution, so that reaches the quality of a
-denoised full render in less time (docs/evaluation/equal_time.md). On
-surfaces the half-resolution step loses edges and texture that a full-resolution
-denoised render keeps, so there ``auto`` leaves the samples as rendered and the
-reason says what to do instead. Unions of shifted lattices (1/2, 3/4, 2/9, ... of
-the pixels) are denoised lattice by lattice on volumes up to
-:data:`UNION_DENOISE_SAMPLES` samples: with more samples the lattices carry
+its own albedo and normal passes before the frame is recovered from it. On
+volumes that reaches the quality of a denoised full render in less time
+(docs/evaluation/equal_time.md); on surfaces it is the better of the
+compressive routes on every scene of the advice benchmark, though a full
+render with fewer samples and the denoiser does better still there
+(docs/benchmarks/advice.md), and the reason printed says so. Unions of shifted
+lattices (1/2, 3/4, 2/9, ... of the pixels) are denoised lattice by lattice up
+to :data:`UNION_DENOISE_SAMPLES` samples: with more samples the lattices carry
 little noise, and denoising each apart costs more detail than the noise it
-removes (docs/benchmarks/lattices.md).
+removes (docs/benchmarks/lattices.md, measured on a volume).
 """
 
 from __future__ import annotations
+
+import json
+from pathlib import Path
 
 from ..solvers.masks import lattice_for_fraction
 from .render.sparse import frame_shape
@@ -24,8 +27,38 @@ DENOISE_MODES = ("auto", "on", "off")
 
 ON_VOLUMES = ("a volume scene: its samples render on a lattice, are denoised there and then recovered "
               "(on volumes: a denoised full render's quality in less time)")
-ON_SURFACES = ("surfaces: denoising a half-resolution lattice loses their edges and texture; for the best frame "
-               "in the time, a full render with fewer samples and Cycles' denoiser is better on such scenes")
+#: what benchmarks/advice.py measured, for the reasons printed (written by it; docs/benchmarks/advice.md)
+MEASURED = Path(__file__).with_name("measured_advice.json")
+LATTICE_LEAD = "denoised lattice over the samples as rendered, surfaces (dB)"
+FULL_RENDER_LEAD = "full render with the denoiser over the defaults, surfaces (dB)"
+
+
+def measured(key: str) -> tuple[float, float] | None:
+    """The range ``(low, high)`` that ``benchmarks/advice.py`` measured for ``key``, or None without it."""
+    try:
+        low, high = json.loads(MEASURED.read_text())[key]
+        return float(low), float(high)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _lead(span) -> str:
+    """A range of leads in dB as words: "1.3-12.3 dB better", "from 4.6 dB worse to 5.9 dB better"."""
+    low, high = span
+    if low >= 0:
+        return f"{low:.1f}-{high:.1f} dB better"
+    if high <= 0:
+        return f"{-high:.1f}-{-low:.1f} dB worse"
+    return f"from {-low:.1f} dB worse to {high:.1f} dB better"
+
+
+def on_surfaces() -> str:
+    """Why the samples of a surface scene are denoised on a lattice, and what to compare it with."""
+    lattice, full = measured(LATTICE_LEAD), measured(FULL_RENDER_LEAD)
+    return ("surfaces: of the compressive routes the denoised lattice recovers the best frame"
+            + (f" ({_lead(lattice)} than the samples as rendered on the advice scenes)" if lattice else "")
+            + "; for the best frame in the time, compare a full render with a quarter of the samples and "
+            "Cycles' denoiser" + (f", which was {_lead(full)} there (docs/benchmarks/advice.md)" if full else ""))
 
 
 def _linked(material, socket: str) -> bool:
@@ -94,14 +127,12 @@ def choose_denoise(scene, mode: str, *, fraction: float, backend: str = "auto", 
     h, w = frame_shape(scene)
     if h % factor or w % factor:
         return False, f"the frame ({w}x{h}) does not divide into {factor}x{factor} blocks for a lattice"
-    if not is_volume_scene(scene):
-        return False, ON_SURFACES
     samples = scene.cycles.samples if samples is None else samples
     if len(lattice.offsets) > 1 and samples > UNION_DENOISE_SAMPLES:
         return False, (f"{len(lattice.offsets)} shifted lattices at {samples} samples: above "
                        f"{UNION_DENOISE_SAMPLES} samples such lattices recover better as rendered than "
                        "denoised; 1/4 of the pixels (one lattice) denoises at any sample count")
-    return True, ON_VOLUMES
+    return True, ON_VOLUMES if is_volume_scene(scene) else on_surfaces()
 
 
 GUIDE_MODES = ("auto", "on", "off")

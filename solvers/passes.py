@@ -66,7 +66,9 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
         alpha and data passes never are.
     denoised : bool, optional
         The samples were denoised (the denoise mode's lattices): they
-        interpolate, with SS where ``method`` is "auto".
+        interpolate, and "auto" scores its candidates on upsampling a lattice
+        of them by two (``hold_out="lattice"`` of
+        :func:`solvers.methods.auto.auto_recover`).
     progress : callable, optional
         ``progress(fraction)``, called as passes finish and between solver
         iterations; an exception it raises (a cancel) stops the recovery.
@@ -87,12 +89,10 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
     all for ``denoised`` samples: the others interpolate unless ``lam`` is
     given.
     """
-    if denoised and method == "auto":
-        # the denoise mode's lattice is a proper low-resolution image of a volume scene (where that mode is on
-        # by default): the spline upscales it (docs/evaluation/equal_time.md), and scoring it would only add time
-        method = "ss"
-        if report:
-            report("auto: ss for the denoised lattice")
+    # denoised samples are a proper low-resolution image: auto scores the candidates on upsampling a lattice of
+    # it by two (the spline on smooth volumes, the hybrid or TV at the edges of lamps and path-traced rooms;
+    # docs/benchmarks/advice.md)
+    lattice_choice = {"hold_out": "lattice"} if denoised and method == "auto" else {}
     out = np.empty(pixels.shape, dtype=np.float32)
     groups = list(pass_groups(channels).items())
     # the noise-aware spline weight is for noisy colour: alpha and data passes (first hits) and denoised
@@ -122,7 +122,8 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
         for part, encoded in ((colour, True), ([i for i in index if i not in colour], False)):
             if part:
                 out[..., part] = recover(pixels[..., part], mask, method, perceptual=encoded,
-                                         **(extra if encoded and not denoised else {**interpolating, **extra}))
+                                         **(extra if encoded and not denoised
+                                            else {**interpolating, **lattice_choice, **extra}))
     if progress:
         progress(1.0)
     return out
@@ -130,10 +131,16 @@ def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str
 
 def recover_sparse(sparse, method: str = "auto", *, progress=None, report=None, **options) -> np.ndarray:
     """:func:`recover_channels` of a sparse render or a sparse-render file (anything with ``pixels``,
-    ``channels``, ``mask`` and ``undenoised``): samples that keep an undenoised copy were denoised. Where it
+    ``channels``, ``mask`` and ``undenoised``): samples that keep an undenoised copy were denoised; "auto" takes
+    the method the render scored on their lattice (``lattice_method``) where it carries one. Where it
     also carries an albedo guide (``guide``, ``guide_channels``, and the samples' ``albedo``), each view
     layer's Combined colour is recovered guided by it (:func:`solvers.methods.guides.guide_combined`)."""
     denoised = sparse.undenoised is not None
+    chosen = getattr(sparse, "lattice_method", None)
+    if method == "auto" and denoised and chosen in METHODS:
+        method = chosen  # scored on the held-out lattice when the render decided against a guide
+        if report:
+            report(f"auto: {chosen} for the denoised lattice (it predicted the held-out lattice best)")
     guide = getattr(sparse, "guide", None)
     if guide is None or getattr(sparse, "albedo", None) is None:
         return recover_channels(sparse.pixels, sparse.channels, sparse.mask, method, denoised=denoised,

@@ -62,6 +62,9 @@ class SparseRender:
     #: with ``guides``: the full-resolution albedo guide ("<layer>.Denoising Albedo.R", ...; ``operators.render.guides``)
     guide: np.ndarray | None = None
     guide_channels: list = field(default_factory=list)
+    #: with ``guides="auto"`` and no guide rendered: the method that recovered the held-out lattice best, which
+    #: "auto" then recovers the frame with (``solvers.recover_sparse``) instead of scoring it again
+    lattice_method: str | None = None
 
     @property
     def count(self) -> int:
@@ -325,12 +328,14 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
         (values, channels), (noisy, undenoised_channels), (albedo, albedo_channels) = _split_denoising_passes(
             scene, values, channels)
         undenoised, albedo = _scatter(noisy, indices, shape), _scatter(albedo, indices, shape)
-    guide, guide_channels = None, []
+    guide, guide_channels, lattice_method = None, [], None
     if guides == "auto":
         from .guides import guide_decision  # it renders through this module's helpers
 
-        guides, why = guide_decision(_scatter(values, indices, shape), channels, albedo, albedo_channels, lattice)
+        guides, why, unguided = guide_decision(_scatter(values, indices, shape), channels, albedo, albedo_channels,
+                                               lattice)
         notes.append(f"albedo guide {'on' if guides else 'off'}: {why}")
+        lattice_method = None if guides else unguided
         if report:
             report(notes[-1])
     if guides:
@@ -345,7 +350,8 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
                         mask=selected.reshape(shape), backend=chosen, frame=scene.frame_current,
                         seconds=time.perf_counter() - start, rendered=len(indices), order=ordering, notes=notes,
                         undenoised=undenoised, undenoised_channels=undenoised_channels, albedo=albedo,
-                        albedo_channels=albedo_channels, guide=guide, guide_channels=guide_channels)
+                        albedo_channels=albedo_channels, guide=guide, guide_channels=guide_channels,
+                        lattice_method=lattice_method)
 
 
 def _scatter(values, indices, shape) -> np.ndarray:

@@ -64,6 +64,11 @@ class SparseFile:
     def method_options(self) -> dict:
         return dict(self.settings.get("method_options") or {})
 
+    @property
+    def lattice_method(self) -> str | None:
+        """The method the render found best on the held-out lattice (``SparseRender.lattice_method``), if any."""
+        return self.settings.get("lattice_method")
+
 
 def write_sparse(path, pixels: np.ndarray, channels, mask: np.ndarray, settings: dict, **extras) -> Path:
     """Write a sparse render (atomically: a temporary name, then renamed); ``extras``: ``undenoised``,

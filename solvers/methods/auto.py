@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import noise
+from .. import masks, noise
 from .._numerics.parallel import imap_tasks
 
 #: candidates in order of cost, a level at a time (a tuple: alternatives scored side by side); a later
@@ -158,6 +158,7 @@ def auto_recover(
     tie: float = 0.05,
     trim: float = 0.005,
     seed: int = 0,
+    hold_out: str = "random",
     workers: int | None = None,
     report=None,
     callback=None,
@@ -188,6 +189,15 @@ def auto_recover(
         Share of the largest held-out errors left out of each candidate's score (:func:`held_out_error`).
     seed : int, optional
         Of the held-out draw (the same frame always gets the same choice).
+    hold_out : {"random", "lattice"}, optional
+        ``"random"``: a random ``held_fraction`` of the rendered pixels.
+        ``"lattice"``, for samples on a lattice (denoised at its resolution): the
+        frame's problem one octave down, as :func:`solvers.methods.guides.guide_gain`
+        poses it: one complete lattice of the samples (``solvers.masks.lattice_in``)
+        is thinned to every other pixel in both directions and the rest of it is
+        held out, so each candidate is scored on the upsampling by two it is asked
+        for (on ``tiles`` windows of ``tile`` lattice pixels). Random where the mask
+        holds no lattice.
     workers : int, optional
         Threads for the spline's filters (SS and the hybrid).
     report : callable, optional
@@ -245,11 +255,23 @@ def auto_recover(
     options = {"ss": {"lam": lam, "workers": workers}, "hybrid": {"workers": workers},
                "triharmonic": {"workers": workers}}
 
-    held = mask & (np.random.default_rng(seed).random(mask.shape) < held_fraction)
-    boxes = windows(mask.shape, tile, tiles)
+    if hold_out not in ("random", "lattice"):
+        raise ValueError(f"hold_out must be 'random' or 'lattice', got {hold_out!r}")
+    lattice = masks.lattice_in(mask) if hold_out == "lattice" else None
+    if lattice is not None:
+        factor, row, column = lattice
+        scored = values[:, row::factor, column::factor]
+        scored_mask = np.ones(scored.shape[1:], dtype=bool)
+        held = np.ones(scored_mask.shape, dtype=bool)
+        held[0::2, 0::2] = False
+        boxes = windows(scored_mask.shape, tile // 2, tiles)
+    else:
+        scored, scored_mask = values, mask
+        held = mask & (np.random.default_rng(seed).random(mask.shape) < held_fraction)
+        boxes = windows(mask.shape, tile, tiles)
 
     def score(name):
-        return held_out_error(name, values, mask, held, boxes, options=options.get(name), trim=trim,
+        return held_out_error(name, scored, scored_mask, held, boxes, options=options.get(name), trim=trim,
                               callback=None if callback is None else lambda: callback(0))
 
     # stopped while scoring: the cheapest candidate, which the same callback will stop in turn

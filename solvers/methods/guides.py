@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..recover import recover
+from ..recover import method_options, recover
 
 #: albedo below which a pixel is treated as untextured (the world, black surfaces)
 ALBEDO_FLOOR = 0.02
@@ -112,8 +112,8 @@ def guide_combined(recovered, pixels, channels, mask, albedo, albedo_channels, g
 GUIDE_GAIN_DB = 0.3
 
 
-def guide_gain(lattice, albedo, method: str = "ss", *, floor: float = ALBEDO_FLOOR, trim: float = 0.005,
-               tile: int = 96, tiles: int = 4, **options) -> float:
+def guide_gain(lattice, albedo, method: str = "ss", *, against=None, floor: float = ALBEDO_FLOOR,
+               trim: float = 0.005, tile: int = 96, tiles: int = 4, **options) -> float:
     """How much better, in dB, an albedo guide recovers this frame than the recovery without one.
 
     The frame's own lattice answers it before any guide is rendered: its
@@ -122,7 +122,7 @@ def guide_gain(lattice, albedo, method: str = "ss", *, floor: float = ALBEDO_FLO
     and the held-out rest ``H`` is recovered from ``S`` twice, by ``R`` alone
     and guided by the lattice's own albedo ``a`` (:func:`guided_recover`):
 
-        gain = 10 log10( sum_H |D(R(y_S)) - D(y)|^2 / sum_H |D(a max(a, f)^-1 R(y_S / max(a, f))) - D(y)|^2 )
+        gain = 10 log10( min_P sum_H |D(P(y_S)) - D(y)|^2 / sum_H |D(a max(a, f)^-1 R(y_S / max(a, f))) - D(y)|^2 )
 
     ``D`` the display transform (:func:`solvers.metrics.display_values`), the
     largest ``trim`` share of each sum's terms left out. That is the full
@@ -140,6 +140,9 @@ def guide_gain(lattice, albedo, method: str = "ss", *, floor: float = ALBEDO_FLO
         The albedo rendered with those samples.
     method : str, optional
         The recovery of the shading (:func:`solvers.recover`).
+    against : sequence of str, optional
+        The unguided recoveries the guide is set against, the best of them
+        counting (default: ``method`` alone).
     floor : float, optional
         Albedo below which a pixel counts as untextured (:func:`guided_recover`).
     trim : float, optional
@@ -155,32 +158,48 @@ def guide_gain(lattice, albedo, method: str = "ss", *, floor: float = ALBEDO_FLO
     float
         Positive: the guide helps by that many dB; negative: it hurts.
     """
+    errors = lattice_errors(lattice, albedo, method, against=against, floor=floor, trim=trim, tile=tile,
+                            tiles=tiles, **options)
+    return 10.0 * np.log10(min(errors[name] for name in errors if name != "guided") / errors["guided"])
+
+
+def lattice_errors(lattice, albedo=None, method: str = "ss", *, against=None, floor: float = ALBEDO_FLOOR,
+                   trim: float = 0.005, tile: int = 96, tiles: int = 4, **options) -> dict:
+    """The held-out errors :func:`guide_gain` compares: ``{name: mean squared display error}`` of each unguided
+    recovery of ``against`` (default ``(method,)``) and, with ``albedo``, of the guided one (``"guided"``),
+    each recovering a lattice from every other pixel of it (parameters as :func:`guide_gain`)."""
     from ..metrics import display_values
+    from .auto import windows
 
     lattice = np.asarray(lattice, dtype=np.float32)
-    albedo = np.asarray(albedo, dtype=np.float32)
-    if lattice.ndim != 3 or lattice.shape != albedo.shape:
-        raise ValueError(f"the lattice {lattice.shape} and its albedo {albedo.shape} must be (h, w, C) arrays of "
-                         "one shape")
+    if lattice.ndim != 3:
+        raise ValueError(f"the lattice must be an (h, w, C) array, got {lattice.shape}")
+    if albedo is not None:
+        albedo = np.asarray(albedo, dtype=np.float32)
+        if lattice.shape != albedo.shape:
+            raise ValueError(f"the lattice {lattice.shape} and its albedo {albedo.shape} must be (h, w, C) arrays "
+                             "of one shape")
     if min(lattice.shape[:2]) < 4:
         raise ValueError(f"a lattice of {lattice.shape[1]}x{lattice.shape[0]} pixels is too small to hold "
                          "samples out of")
-    from .auto import windows
-
-    errors = {"plain": [], "guided": []}
+    against = tuple(against or (method,))
+    errors = {name: [] for name in against + (("guided",) if albedo is not None else ())}
     for window in windows(lattice.shape[:2], tile, tiles):
-        values, shading_albedo = lattice[window], albedo[window]
+        values = lattice[window]
         kept = np.zeros(values.shape[:2], dtype=bool)
         kept[0::2, 0::2] = True
         held = ~kept
         target = display_values(values)[held]
-        for name, recovered in (("plain", recover(values, kept, method, **options)),
-                                ("guided", guided_recover(values, kept, shading_albedo, shading_albedo, method,
-                                                          floor=floor, **options))):
-            errors[name].append(((display_values(recovered)[held] - target) ** 2).sum(axis=-1))
+        recovered = {name: recover(values, kept, name, **{key: value for key, value in options.items()
+                                                          if key in method_options(name)}) for name in against}
+        if albedo is not None:
+            recovered["guided"] = guided_recover(values, kept, albedo[window], albedo[window], method, floor=floor,
+                                                 **options)
+        for name, image in recovered.items():
+            errors[name].append(((display_values(image)[held] - target) ** 2).sum(axis=-1))
 
     def error(terms):
         terms = np.sort(np.concatenate(terms))
         return float(terms[:len(terms) - int(trim * len(terms))].mean()) + 1e-12
 
-    return 10.0 * np.log10(error(errors["plain"]) / error(errors["guided"]))
+    return {name: error(terms) for name, terms in errors.items()}

@@ -16,9 +16,9 @@ pytest.importorskip("bpy")
 
 BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
 #: modules of benchmarks/ that the scripts import, not benchmarks themselves
-HELPERS = {"cycles_renders.py", "paper_scenes.py", "report.py"}
+HELPERS = {"advice_scenes.py", "cycles_renders.py", "paper_scenes.py", "report.py"}
 #: every benchmark script, each checked by a test below
-SCRIPTS = {"adaptive.py", "equal_time.py", "farm_faults.py", "guides.py", "lattices.py", "paper.py", "recovery.py",
+SCRIPTS = {"adaptive.py", "advice.py", "equal_time.py", "farm_faults.py", "guides.py", "lattices.py", "paper.py", "recovery.py",
            "render.py", "render_cost.py", "temporal.py"}
 
 
@@ -128,6 +128,19 @@ def test_guides_quick(tmp_path):
         "(b) full frame + OIDN", "(e) 25% lattice, OIDN, SS", "(e) 25% lattice, OIDN, SS + 4-spp albedo guide",
         "(e) 25% lattice, OIDN, SS + 16-spp albedo guide"]
     assert found[0][4] == "1.00"  # time against (b)'s
+
+
+def test_advice_quick(tmp_path):
+    measured = (BENCHMARKS.parent / "operators" / "measured_advice.json").read_text()
+    text = quick("advice.py", tmp_path / "advice.md", timeout=600)
+    defaults = rows(text, "| glossy | 16 | defaults")
+    assert len(defaults) == 1 and defaults[0][2].startswith("defaults (denoise on, guide auto: ")
+    settings = {row[2] for row in rows(text, "| glossy | 16 | ") if len(row) == 9}
+    assert settings == {"method", "denoise", "guides"}  # each automatic choice judged
+    assert "## The adaptive pass at equal time" in text
+    assert re.search(r"Right in \d+ of 2 cases from the frame", text)
+    # a quick run leaves the measured advice the tool quotes alone
+    assert (BENCHMARKS.parent / "operators" / "measured_advice.json").read_text() == measured
 
 
 def test_adaptive_quick(tmp_path):

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blender_scenes import eevee_engine, emission_plane_scene  # noqa: E402
+from blender_scenes import eevee_engine, emission_plane_scene, glossy_balls_scene  # noqa: E402
 from cvr import operators, solvers  # noqa: E402
 from cvr.operators import advice, demo_scene  # noqa: E402
 from cvr.solvers.io.sparse_file import read_sparse  # noqa: E402
@@ -138,6 +140,42 @@ def test_auto_denoises_volumes_and_says_why_not_elsewhere():
 
     surfaces = emission_plane_scene(width=32, height=18)
     assert not advice.is_volume_scene(surfaces)
-    assert advice.choose_denoise(surfaces, "auto", fraction=0.25) == (False, advice.ON_SURFACES)
+    on, why = advice.choose_denoise(surfaces, "auto", fraction=0.25)
+    assert on is True
+    assert why == advice.on_surfaces()
+    assert "compare a full render with a quarter of the samples and Cycles' denoiser" in why
     with pytest.raises(ValueError, match="unknown denoise mode"):
         advice.choose_denoise(surfaces, "maybe", fraction=0.25)
+
+
+def test_the_surface_reason_gives_the_margins_the_advice_benchmark_measured(tmp_path, monkeypatch):
+    measured = json.loads(advice.MEASURED.read_text())
+    low, high = measured[advice.LATTICE_LEAD]
+    assert low > 0  # the denoised lattice is ahead of the samples as rendered on every surface scene of the set
+    assert f"({low:.1f}-{high:.1f} dB better than the samples as rendered" in advice.on_surfaces()
+    for span, words in (([1.2, 5.9], "which was 1.2-5.9 dB better there"),
+                        ([-4.6, 5.9], "which was from 4.6 dB worse to 5.9 dB better there"),
+                        ([-3.0, -1.0], "which was 1.0-3.0 dB worse there")):
+        fake = tmp_path / "measured.json"
+        fake.write_text(json.dumps({**measured, advice.FULL_RENDER_LEAD: span}))
+        monkeypatch.setattr(advice, "MEASURED", fake)
+        assert words in advice.on_surfaces()
+    monkeypatch.setattr(advice, "MEASURED", tmp_path / "missing.json")
+    assert "dB" not in advice.on_surfaces()  # without the measurements the reason stands without figures
+
+
+def test_auto_takes_the_better_compressive_route_on_a_surface_scene():
+    """Glossy balls under an area lamp (no texture, no guide): the denoised lattice that --denoise auto picks
+    against the samples as rendered, the same pixel count and samples, recovered by auto."""
+    scene = glossy_balls_scene(samples=16)
+    full = operators.render_sparse(scene, 1.0, backend="mask", samples=256)
+    reference = solvers.combined_rgb(full.pixels, full.channels)
+    denoise, _ = advice.choose_denoise(scene, "auto", fraction=0.25)
+    scores = {}
+    for route in (True, False):
+        frame = operators.render_compressive(scene, fraction=0.25, distribution="grid" if route else "lps",
+                                             denoise=route)
+        scores[route] = solvers.display_psnr(reference, solvers.combined_rgb(frame.recovered, frame.channels))
+    print(f"glossy balls, 25% at 16 spp: denoised lattice {scores[True]:.2f} dB, as rendered {scores[False]:.2f} dB")
+    assert denoise is True
+    assert scores[denoise] > scores[not denoise]

@@ -81,7 +81,7 @@ def test_blenders_own_build_in_a_working_tree_packs_only_the_add_on(tmp_path):
     with zipfile.ZipFile(built) as archive:
         names = set(archive.namelist())
     for name in ("LICENSE", "__init__.py", "cvr_batch.py", "solvers/methods/ss.py", "operators/render/sparse.py",
-                 "operators/render/sparse_camera.osl", "cvr_addon/ui.py"):
+                 "operators/render/sparse_camera.osl", "operators/measured_advice.json", "cvr_addon/ui.py"):
         assert name in names
     for name in ("README.md", "Makefile", "pyproject.toml", "cvr_addon/build_extension.py", *junk):
         assert name not in names

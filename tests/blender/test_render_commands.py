@@ -10,6 +10,7 @@ bpy = pytest.importorskip("bpy")
 from blender_scenes import diffuse_checker_scene, save_moving_camera_blend  # noqa: E402
 from commands import cvr  # noqa: E402
 from cvr import solvers  # noqa: E402
+from cvr.operators import advice  # noqa: E402
 from cvr.solvers.io import image_io
 from cvr.solvers import masks  # noqa: E402
 
@@ -91,17 +92,20 @@ def test_output_paths_starting_with_slashes_are_relative_to_the_blend_file(tmp_p
 
 
 def test_render_a_surface_with_the_albedo_guide(tmp_path):
-    diffuse_checker_scene(width=48, height=28, samples=4)
+    diffuse_checker_scene(width=96, height=54, samples=16)
     blend = tmp_path / "checker.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
     out = tmp_path / "frame.exr"
-    result = cvr("render", blend, "-o", out, "--denoise", "on", "--guides", "auto", "--guide-samples", 4)
+    result = cvr("render", blend, "-o", out, "--guide-samples", 4)  # every choice at its default
     assert result.returncode == 0, result.stderr
-    assert "albedo guide: on (surfaces on a denoised lattice" in result.stdout
+    # the reasons printed match the choices made
+    assert f"denoise the samples: on ({advice.on_surfaces()})" in result.stdout
+    assert f"albedo guide: auto ({advice.GUIDES_FROM_THE_FRAME})" in result.stdout
+    assert "  note: albedo guide on: held-out samples: the guided recovery predicts them" in result.stdout
     assert "rendering the albedo guide (4 samples" in result.stdout
     assert "guided by the albedo: ViewLayer" in result.stdout
     frame, names, _ = image_io.read_image(out)
-    assert frame.shape[:2] == (28, 48)
+    assert frame.shape[:2] == (54, 96)
     # the farm path: the samples and the guide in a file, recovered elsewhere into the same frame
     sparse = tmp_path / "frame.sparse.exr"
     result = cvr("render", blend, "-o", sparse, "--denoise", "on", "--guide-samples", 4, "--sparse-only")

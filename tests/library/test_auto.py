@@ -209,3 +209,33 @@ def test_the_few_largest_held_out_errors_are_trimmed():
     assert held.sum() > 200
     assert whole > 1.0
     assert trimmed < 1e-3
+
+
+def _on_lattice(image, factor=2):
+    mask = masks.grid_mask(image.shape[:2], factor)
+    return np.where(mask[..., None], image, 0).astype(np.float32), mask
+
+
+def test_on_a_lattice_the_candidates_are_scored_on_upsampling_a_lattice_of_it():
+    """Denoised samples on a lattice: held out is all but every other pixel of the lattice itself, so each
+    candidate answers the upsampling by two it is asked for; hard edges get TV there, a smooth volume the spline
+    or the triharmonic."""
+    hard, mask = _on_lattice(piecewise_constant((96, 128)))
+    out, method, errors = choice(hard, mask, hold_out="lattice", lam=noise.LAMBDA_CANDIDATES[0])
+    assert method == "tv"
+    np.testing.assert_array_equal(out, solvers.recover(hard, mask, "tv"))
+    smooth, mask = _on_lattice(synthetic.volume_image((96, 128)))
+    _, method, _ = choice(smooth, mask, hold_out="lattice", lam=noise.LAMBDA_CANDIDATES[0])
+    assert method in ("ss", "triharmonic")
+
+
+def test_the_lattice_hold_out_falls_back_to_random_where_the_mask_holds_no_lattice():
+    image = piecewise_constant((60, 80))
+    mask = masks.lps_mask(image.shape[:2], 0.25)
+    sparse = np.where(mask[..., None], image, 0)
+    assert masks.lattice_in(mask) is None
+    _, method, errors = choice(sparse, mask, hold_out="lattice")
+    _, same, same_errors = choice(sparse, mask)
+    assert (method, errors) == (same, same_errors)
+    with pytest.raises(ValueError, match="hold_out"):
+        solvers.recover(sparse, mask, "auto", hold_out="corners")

@@ -225,3 +225,34 @@ def test_the_gain_refuses_what_it_cannot_score():
         guides.guide_gain(np.zeros((8, 8, 3)), np.zeros((8, 6, 3)))
     with pytest.raises(ValueError, match="too small"):
         guides.guide_gain(np.zeros((3, 8, 3)), np.zeros((3, 8, 3)))
+
+
+def test_recover_sparse_takes_the_method_the_render_scored_on_the_lattice():
+    import types
+
+    from cvr.solvers import passes
+
+    albedo, shading = textured_scene(30, 40)
+    colour = albedo * shading
+    mask = masks.grid_mask(colour.shape[:2], 2)
+    pixels = np.where(mask[..., None], colour, 0).astype(np.float32)
+    sparse = types.SimpleNamespace(pixels=pixels, channels=[f"ViewLayer.Combined.{c}" for c in "RGB"], mask=mask,
+                                   undenoised=pixels, lattice_method="tv")
+    lines = []
+    out = passes.recover_sparse(sparse, "auto", report=lines.append)
+    assert lines == ["auto: tv for the denoised lattice (it predicted the held-out lattice best)"]
+    np.testing.assert_array_equal(out, passes.recover_channels(pixels, sparse.channels, mask, "tv", denoised=True))
+    # a method asked for is kept
+    np.testing.assert_array_equal(passes.recover_sparse(sparse, "ss"),
+                                  passes.recover_channels(pixels, sparse.channels, mask, "ss", denoised=True))
+
+
+def test_the_errors_behind_the_gain_name_every_recovery_scored():
+    albedo, shading = textured_scene(h=48, w=64)
+    lattice = (albedo * shading)[0::2, 0::2]
+    errors = guides.lattice_errors(lattice, albedo[0::2, 0::2], against=("ss", "tv"))
+    assert set(errors) == {"ss", "tv", "guided"}
+    assert errors["guided"] < min(errors["ss"], errors["tv"])
+    assert set(guides.lattice_errors(lattice, against=("ss",))) == {"ss"}  # no albedo: no guided recovery
+    assert guides.guide_gain(lattice, albedo[0::2, 0::2], against=("ss", "tv")) == pytest.approx(
+        10 * np.log10(min(errors["ss"], errors["tv"]) / errors["guided"]))

@@ -98,3 +98,18 @@ def test_shifted_lattices_spread_out():
 def test_bad_fractions(bad):
     with pytest.raises(ValueError, match="fraction"):
         masks.lps_mask((10, 10), bad)
+
+
+@pytest.mark.parametrize("factor", [2, 3, 4])
+def test_a_lattice_is_found_in_grid_masks_and_unions_and_not_in_lps(factor):
+    shape = (40, 52)
+    grid = masks.grid_mask(shape, factor)
+    found = masks.lattice_in(grid)
+    assert found is not None and found[0] == factor
+    k, row, column = found
+    assert grid[row::k, column::k].all()
+    union = masks.lattice_mask(shape, factor, masks.lattice_offsets(factor, 2))
+    k, row, column = masks.lattice_in(union)
+    assert k == factor and union[row::k, column::k].all()
+    assert masks.lattice_in(masks.lps_mask(shape, 1 / factor ** 2)) is None
+    assert masks.lattice_in(np.zeros(shape, bool)) is None

@@ -114,8 +114,12 @@ def test_passes_choose_the_weight_for_noisy_colour_only(volume):
     # samples the denoise mode denoised already: interpolated too
     np.testing.assert_array_equal(solvers.recover_channels(pixels, channels, mask, "ss", denoised=True),
                                   interpolating)
-    # and with the spline where the method is auto, the default (the denoise mode's lattice is not scored)
-    np.testing.assert_array_equal(solvers.recover_channels(pixels, channels, mask, denoised=True), interpolating)
+    # and where the method is auto (the default), the candidate it chose, with the same interpolating weight
+    lines = []
+    chosen = solvers.recover_channels(pixels, channels, mask, denoised=True, report=lines.append)
+    name = lines[0].split()[1]
+    np.testing.assert_array_equal(chosen[..., :3],
+                                  solvers.recover_channels(pixels, channels, mask, name, denoised=True)[..., :3])
 
 
 @pytest.mark.parametrize("shape", [(60, 70), (7, 5), (1, 6), (4, 1), (2, 2)])
