@@ -63,12 +63,22 @@ def _light(scene, kind, energy, location=(0, 0, 0), rotation=(0, 0, 0), size=Non
     return light
 
 
-def _ball(scene, name, material, location, radius=0.7):
-    ball = _add(scene, name, bpy.ops.mesh.primitive_uv_sphere_add, material, radius=radius, location=location,
-                segments=64, ring_count=32)
-    for polygon in ball.data.polygons:
+def _smooth(obj):
+    for polygon in obj.data.polygons:
         polygon.use_smooth = True
-    return ball
+    return obj
+
+
+def _ball(scene, name, material, location, radius=0.7):
+    return _smooth(_add(scene, name, bpy.ops.mesh.primitive_uv_sphere_add, material, radius=radius,
+                        location=location, segments=64, ring_count=32))
+
+
+def _floor_and_wall(scene, floor, wall, wall_y):
+    """A diffuse floor and, ``wall_y`` behind the origin, a diffuse wall facing the camera."""
+    _add(scene, "Floor", bpy.ops.mesh.primitive_plane_add, _material("Floor", floor), size=14)
+    _add(scene, "Wall", bpy.ops.mesh.primitive_plane_add, _material("Wall", wall), size=14, location=(0, wall_y, 0),
+         rotation=(math.pi / 2, 0, 0))
 
 
 def glossy(width, height, samples):
@@ -90,11 +100,9 @@ def metallic(width, height, samples):
          size=14)
     _ball(scene, "Gold", _principled("Gold", (1.0, 0.75, 0.3), roughness=0.15, metallic=1.0), (-1.0, 0.2, 0.7))
     _ball(scene, "Copper", _principled("Copper", (0.95, 0.55, 0.4), roughness=0.35, metallic=1.0), (1.0, 0.5, 0.7))
-    torus = _add(scene, "Torus", bpy.ops.mesh.primitive_torus_add,
+    _smooth(_add(scene, "Torus", bpy.ops.mesh.primitive_torus_add,
                  _principled("Steel", (0.8, 0.8, 0.82), roughness=0.05, metallic=1.0),
-                 location=(0.1, -1.3, 0.3), major_radius=0.6, minor_radius=0.22)
-    for polygon in torus.data.polygons:
-        polygon.use_smooth = True
+                 location=(0.1, -1.3, 0.3), major_radius=0.6, minor_radius=0.22))
     _light(scene, "AREA", 400.0, (-2.0, -2.0, 4.0), (math.radians(35), math.radians(-25), 0.0), size=2.0)
     _camera(scene, (0.0, -6.5, 3.0), (math.radians(68), 0.0, 0.0))
     return scene
@@ -123,9 +131,7 @@ def emissive(width, height, samples):
     scene = _base(width, height, samples)
     scene.world.color = (0.0, 0.0, 0.0)
     scene.cycles.max_bounces = 3
-    _add(scene, "Floor", bpy.ops.mesh.primitive_plane_add, _material("Floor", (0.5, 0.5, 0.5)), size=14)
-    _add(scene, "Wall", bpy.ops.mesh.primitive_plane_add, _material("Wall", (0.6, 0.6, 0.6)), size=14,
-         location=(0, 3.0, 0), rotation=(math.pi / 2, 0, 0))
+    _floor_and_wall(scene, (0.5, 0.5, 0.5), (0.6, 0.6, 0.6), 3.0)
     _ball(scene, "Ball", _material("Ball", (0.8, 0.8, 0.8)), (0.0, 0.3, 0.7))
     for i, (colour, x) in enumerate((((1.0, 0.2, 0.5), -2.0), ((0.2, 0.6, 1.0), 0.0), ((1.0, 0.7, 0.2), 2.0))):
         _add(scene, f"Neon{i}", bpy.ops.mesh.primitive_cube_add, _material(f"Neon{i}", colour, emission=30.0),
@@ -171,9 +177,7 @@ def fine_geometry(width, height, samples):
     scene = _base(width, height, samples)
     scene.world.color = (0.25, 0.27, 0.3)
     scene.cycles.max_bounces = 2
-    _add(scene, "Floor", bpy.ops.mesh.primitive_plane_add, _material("Floor", (0.5, 0.45, 0.4)), size=14)
-    _add(scene, "Wall", bpy.ops.mesh.primitive_plane_add, _material("Wall", (0.7, 0.7, 0.75)), size=14,
-         location=(0, 2.5, 0), rotation=(math.pi / 2, 0, 0))
+    _floor_and_wall(scene, (0.5, 0.45, 0.4), (0.7, 0.7, 0.75), 2.5)
     rods = bpy.data.objects.new("Rods", _rods("Rods", 24, 4, 0.22, 0.012, 2.2))
     rods.data.materials.append(_material("Rods", (0.8, 0.3, 0.1)))
     scene.collection.objects.link(rods)

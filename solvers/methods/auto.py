@@ -146,6 +146,53 @@ def choose_method(score, candidates=CANDIDATES, tie: float = 0.05) -> tuple[str,
     return best, errors
 
 
+def _walk(values, mask, candidates, *, lam, tie, trim, tile, tiles, workers, callback, held=None):
+    """``(method, errors, options per candidate)`` of :func:`choose_method` over ``candidates`` scored on
+    ``held`` (with ``mask``), or, with ``mask`` None, on a complete lattice ``values`` thinned to every other
+    pixel in both directions, the rest held out."""
+    if mask is None:
+        mask = np.ones(values.shape[1:], dtype=bool)
+        held = np.ones(mask.shape, dtype=bool)
+        held[0::2, 0::2] = False
+    if lam != "auto" and lam > EXACT_UP_TO:
+        # noisy samples (the spline smooths them): an exact interpolator would keep the noise
+        smoothing = tuple(kept for kept in (tuple(name for name in level if name not in EXACT_INTERPOLATORS)
+                                            for level in _levels(candidates)) if kept)
+        candidates = smoothing or candidates
+    options = {"ss": {"lam": lam, "workers": workers}, "hybrid": {"workers": workers},
+               "triharmonic": {"workers": workers}}
+    boxes = windows(mask.shape, tile, tiles)
+
+    def score(name):
+        return held_out_error(name, values, mask, held, boxes, options=options.get(name), trim=trim,
+                              callback=None if callback is None else lambda: callback(0))
+
+    # stopped while scoring: the cheapest candidate, which the same callback will stop in turn
+    method, errors = choose_method(score, candidates, tie)
+    return method, errors, options
+
+
+def choose_on_lattice(lattice, *, candidates: tuple = CANDIDATES, lam: float = noise.LAMBDA_CANDIDATES[0],
+                      perceptual: bool = True, tie: float = 0.05, trim: float = 0.005, tile: int = 96,
+                      tiles: int = 4, workers: int | None = None) -> tuple[str, dict[str, float]]:
+    """The method ``auto`` recovers denoised lattice samples with, chosen from one lattice of them.
+
+    ``lattice`` is ``(h, w, C)``, every pixel rendered (one lattice of the
+    frame's samples, channels last); the candidates are scored as
+    ``auto_recover(..., hold_out="lattice")`` scores them, on recovering it
+    from every other pixel of it (in the domain of :mod:`solvers.perceptual`
+    for colour, ``perceptual``). Returns the choice and the errors scored.
+    """
+    from .. import perceptual as domain
+
+    values = np.moveaxis(np.asarray(lattice, dtype=np.float32), -1, 0)
+    if perceptual:
+        values = domain.encode(values)
+    method, errors, _ = _walk(values, None, candidates, lam=lam, tie=tie, trim=trim, tile=tile, tiles=tiles,
+                              workers=workers, callback=None)
+    return method, errors
+
+
 def auto_recover(
     values: np.ndarray,
     mask: np.ndarray,
@@ -247,35 +294,17 @@ def auto_recover(
     if lam == "auto" and ("ss" in names or any(name in EXACT_INTERPOLATORS for name in names)):
         # chosen once from all the samples: scored on fewer, GCV could choose another weight than the final SS's
         lam = noise.gcv_lambda(values, mask, workers=workers)
-    if lam != "auto" and lam > EXACT_UP_TO:
-        # noisy samples (the spline smooths them): an exact interpolator would keep the noise
-        smoothing = tuple(kept for kept in (tuple(name for name in level if name not in EXACT_INTERPOLATORS)
-                                            for level in _levels(candidates)) if kept)
-        candidates = smoothing or candidates
-    options = {"ss": {"lam": lam, "workers": workers}, "hybrid": {"workers": workers},
-               "triharmonic": {"workers": workers}}
-
     if hold_out not in ("random", "lattice"):
         raise ValueError(f"hold_out must be 'random' or 'lattice', got {hold_out!r}")
     lattice = masks.lattice_in(mask) if hold_out == "lattice" else None
     if lattice is not None:
         factor, row, column = lattice
-        scored = values[:, row::factor, column::factor]
-        scored_mask = np.ones(scored.shape[1:], dtype=bool)
-        held = np.ones(scored_mask.shape, dtype=bool)
-        held[0::2, 0::2] = False
-        boxes = windows(scored_mask.shape, tile // 2, tiles)
+        method, errors, options = _walk(values[:, row::factor, column::factor], None, candidates, lam=lam, tie=tie,
+                                        trim=trim, tile=tile // 2, tiles=tiles, workers=workers, callback=callback)
     else:
-        scored, scored_mask = values, mask
-        held = mask & (np.random.default_rng(seed).random(mask.shape) < held_fraction)
-        boxes = windows(mask.shape, tile, tiles)
-
-    def score(name):
-        return held_out_error(name, scored, scored_mask, held, boxes, options=options.get(name), trim=trim,
-                              callback=None if callback is None else lambda: callback(0))
-
-    # stopped while scoring: the cheapest candidate, which the same callback will stop in turn
-    method, errors = choose_method(score, candidates, tie)
+        method, errors, options = _walk(values, mask, candidates, lam=lam, tie=tie, trim=trim, tile=tile,
+                                        tiles=tiles, workers=workers, callback=callback,
+                                        held=mask & (np.random.default_rng(seed).random(mask.shape) < held_fraction))
     if report is not None:
         report(method, errors)
     extra = {"callback": callback} if callback is not None else {}

@@ -166,8 +166,9 @@ def test_the_surface_reason_gives_the_margins_the_advice_benchmark_measured(tmp_
 
 def test_auto_takes_the_better_compressive_route_on_a_surface_scene():
     """Glossy balls under an area lamp (no texture, no guide): the denoised lattice that --denoise auto picks
-    against the samples as rendered, the same pixel count and samples, recovered by auto."""
-    scene = glossy_balls_scene(samples=16)
+    against the samples as rendered, the same pixel count and samples, recovered by auto. (At 96x54 the half
+    resolution loses more than the denoiser gains; from 160x90 on the lattice is ahead.)"""
+    scene = glossy_balls_scene(width=160, height=90, samples=16)
     full = operators.render_sparse(scene, 1.0, backend="mask", samples=256)
     reference = solvers.combined_rgb(full.pixels, full.channels)
     denoise, _ = advice.choose_denoise(scene, "auto", fraction=0.25)
@@ -176,6 +177,6 @@ def test_auto_takes_the_better_compressive_route_on_a_surface_scene():
         frame = operators.render_compressive(scene, fraction=0.25, distribution="grid" if route else "lps",
                                              denoise=route)
         scores[route] = solvers.display_psnr(reference, solvers.combined_rgb(frame.recovered, frame.channels))
-    print(f"glossy balls, 25% at 16 spp: denoised lattice {scores[True]:.2f} dB, as rendered {scores[False]:.2f} dB")
+    print(f"glossy balls 160x90, 25% at 16 spp: denoised lattice {scores[True]:.2f} dB, as rendered {scores[False]:.2f} dB")
     assert denoise is True
     assert scores[denoise] > scores[not denoise]
