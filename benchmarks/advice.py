@@ -16,7 +16,7 @@ of its pixels at a budget of ``s`` samples per rendered pixel, every way ``cvr r
 - and, for the advice's margin, the full frame at ``s/4`` samples (the same samples per frame) denoised by
   Cycles.
 
-Seconds: the whole render and recovery of each, in one process. For each ``auto`` (denoise, guides, method,
+Seconds: the whole render and recovery of each, in one process, the least of two runs of the case. For each ``auto`` (denoise, guides, method,
 ) a second table sets its choice against the alternatives of that one setting, the others at their
 defaults: the gap to the best in display PSNR, and the time against the fastest alternative at least
 as good (a pass: within 0.3 dB of the best, and no more than 10% slower for no gain). The albedo guide's
@@ -47,8 +47,10 @@ import cycles_renders  # noqa: E402
 import report  # noqa: E402
 from equal_time import quick_run  # noqa: E402
 
-FULL = dict(width=320, height=180, budgets=(16, 64), scenes=list(advice_scenes.SCENES))
-QUICK = dict(width=96, height=54, budgets=(16,), scenes=["glossy", "diffuse texture"])
+#: ``repeats``: each case is measured that many times and each option keeps its least time (the machine's
+#: other work slows single runs by tens of percent)
+FULL = dict(width=320, height=180, budgets=(16, 64), scenes=list(advice_scenes.SCENES), repeats=2)
+QUICK = dict(width=96, height=54, budgets=(16,), scenes=["glossy", "diffuse texture"], repeats=1)
 FRACTION = 0.25
 METHODS = ("ss", "triharmonic", "hybrid", "tv")
 ADAPTIVE_SHARES = (0.2, 0.4)
@@ -289,7 +291,11 @@ def main(argv=None):
             scene = build(width, height, budget)
             for layer in scene.view_layers:  # as a user's scene (paper_scenes stores them for paper.py)
                 layer.cycles.denoising_store_passes = False
-            cases[name, budget] = measure(scene, ref, budget, print)
+            runs = [measure(scene, ref, budget, print) for _ in range(settings["repeats"])]
+            for option, row in runs[0].items():  # the same frames each time; the least of the times
+                if isinstance(row, dict):
+                    row["seconds"] = min(run[option]["seconds"] for run in runs)
+            cases[name, budget] = runs[0]
             if not args.quick:
                 path.write_text(json.dumps(cases[name, budget]))
     text, margins = markdown(cases, width, height)

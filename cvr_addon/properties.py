@@ -8,6 +8,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from .. import solvers
+from ..operators.advice import ADAPTIVE_SHARE
 from ..operators.render.sparse import GUIDE_SAMPLES
 
 DISTRIBUTION_ITEMS = [
@@ -87,7 +88,7 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         name="Guide Samples", default=GUIDE_SAMPLES, min=1, max=4096,
         description="Samples per pixel of the albedo guide (no diffuse bounce; an aliased guide costs detail)")
     adaptive: FloatProperty(
-        name="Adaptive Share", default=0.0, min=0.0, max=0.9, subtype="FACTOR",
+        name="Adaptive Share", default=ADAPTIVE_SHARE, min=0.0, max=0.9, subtype="FACTOR",
         description="Share of the pixels placed by a second render where the first recovery is least certain "
         "(0: a single render); helps most on surfaces with sharp edges")
     upscale: IntProperty(

@@ -242,7 +242,7 @@ def add_progress_lines_flag(parser) -> None:
 
 
 def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, methods) -> None:
-    from ..operators.advice import DENOISE_MODES, GUIDE_MODES
+    from ..operators.advice import ADAPTIVE_SHARE, DENOISE_MODES, GUIDE_MODES
     from ..operators.render.guides import GUIDE_SAMPLES
     from ..solvers.masks import DISTRIBUTIONS
 
@@ -279,7 +279,7 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
     render.add_argument("--backend", choices=("auto", "camera", "grid", "mask"), default="auto",
                         help="auto (default), camera (OSL compact render), grid (low-resolution lattice), "
                         "mask (full render, no time saved)")
-    render.add_argument("--adaptive", type=float, default=0.0, metavar="SHARE",
+    render.add_argument("--adaptive", type=float, default=ADAPTIVE_SHARE, metavar="SHARE",
                         help="place this share of the pixels (0 to 0.9, e.g. 0.4) by a second render where a first "
                         "recovery is least certain (default 0: one render)")
     render.add_argument("--samples", type=positive_int, help="samples per pixel (default: the scene's)")

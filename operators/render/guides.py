@@ -3,10 +3,11 @@
 Cycles renders the frame at every pixel with no diffuse bounce and its
 denoising passes stored (glossy and transmission bounces are kept: Cycles
 follows a mirror or glass to the surface it shows when it writes the albedo
-of the samples themselves, and the guide must be the same quantity); the "Denoising Albedo" pass of each view layer is
-the guide of :func:`solvers.methods.guides.guided_recover`. Its cost is charged to the
+of the samples themselves, and the guide must be the same quantity); the
+"Denoising Albedo" pass of each view layer is the guide of
+:func:`solvers.methods.guides.guided_recover`. Its cost is charged to the
 frame. Samples: the guide is only as good as its anti-aliasing, so texture
-detail needs more than a few samples per pixel; and with no bounces a sample
+detail needs more than a few samples per pixel; and with no bounce a sample
 still costs a camera ray, the first hit's shading and its light samples, so a
 guide costs about as much as a low-sample full render. Gains and costs per
 sample count: ``benchmarks/guides.py`` (docs/benchmarks/guides.md).
@@ -15,7 +16,8 @@ Whether a frame gains from a guide is read from the frame before the guide
 is rendered (:func:`guide_decision`): its denoised lattice is recovered from a
 sparser lattice of itself, with and without its own albedo, and the guide is
 rendered only where the guided recovery predicts the held-out pixels better
-by ``GUIDE_GAIN_DB`` (``solvers.methods.guides.guide_gain``).
+by ``GUIDE_GAIN_DB`` than the unguided method ``auto`` picks for the lattice
+(:func:`guide_decision`); where none is rendered, that method recovers the frame.
 """
 
 from __future__ import annotations
