@@ -32,17 +32,19 @@ Upscale a low-resolution frame by 2 and measure it against the full one:
 from . import synthetic
 from .io.image_io import ImageIOError, read_image, read_mask, write_image, write_mask
 from .io.sparse_file import SparseFile, SparseFileError, read_sparse, write_sparse
-from .masks import DISTRIBUTIONS, grid_mask, lattice_mask, lps_mask, lps_order, make_mask, poisson_mask, random_mask
-from .methods.guides import guided_recover
+from .masks import (DISTRIBUTIONS, grid_mask, lattice_in, lattice_mask, lps_mask, lps_order, make_mask, poisson_mask,
+                    random_mask)
+from .methods.guides import guide_gain, guided_recover
 from .metrics import delta_e_luv, display_psnr, error_image, evaluate, psnr, ssim
 from .passes import combined_channels, combined_rgb, pass_groups, recover_channels, recover_sparse
 from .recover import METHODS, method_options, place_on_lattice, recover, upscale
 
 __all__ = [
     # which pixels to render
-    "DISTRIBUTIONS", "grid_mask", "lattice_mask", "lps_mask", "lps_order", "make_mask", "poisson_mask", "random_mask",
+    "DISTRIBUTIONS", "grid_mask", "lattice_mask", "lattice_in", "lps_mask", "lps_order", "make_mask", "poisson_mask",
+    "random_mask",
     # recovery
-    "METHODS", "recover", "upscale", "place_on_lattice", "method_options", "guided_recover",
+    "METHODS", "recover", "upscale", "place_on_lattice", "method_options", "guided_recover", "guide_gain",
     "pass_groups", "recover_channels", "recover_sparse", "combined_channels", "combined_rgb",
     # error measures
     "psnr", "display_psnr", "ssim", "delta_e_luv", "error_image", "evaluate",

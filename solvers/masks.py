@@ -321,7 +321,8 @@ def lattice_mask(shape, factor: int, offsets) -> np.ndarray:
 def lattice_in(mask) -> tuple[int, int, int] | None:
     """``(factor, row, column)`` of a complete lattice of ``mask`` (every ``factor``-th pixel from ``(row, column)``
     on, in both directions, rendered), the one through its first rendered pixel; None if it holds none (LPS,
-    random and Poisson masks). A union of shifted lattices holds each of them; this is the finest."""
+    random and Poisson masks; lattices under 4 pixels a side do not count). A union of shifted lattices holds
+    each of them; this is the one of the smallest factor."""
     mask = np.asarray(mask, dtype=bool)
     found = np.argwhere(mask)
     if len(found) == 0:
@@ -329,8 +330,8 @@ def lattice_in(mask) -> tuple[int, int, int] | None:
     row, column = (int(v) for v in found[0])
     for factor in range(2, MAX_LATTICE_FACTOR + 1):
         row0, column0 = row % factor, column % factor
-        if (row0 < mask.shape[0] and column0 < mask.shape[1] and mask[row0::factor, column0::factor].all()
-                and min(mask[row0::factor, column0::factor].shape) >= 4):
+        lattice = mask[row0::factor, column0::factor]
+        if lattice.all() and min(lattice.shape) >= 4:
             return factor, row0, column0
     return None
 

@@ -70,13 +70,19 @@ def render_albedo_guide(scene, *, samples: int = GUIDE_SAMPLES, report=None) -> 
     return guides, time.perf_counter() - start
 
 
+#: the unguided recoveries a guide must beat besides auto's choice (display values; the triharmonic left out:
+#: on a denoised lattice it is never far from the spline)
+GUIDE_AGAINST = ("ss", "hybrid", "tv")
+
+
 def guide_decision(pixels, channels, albedo, albedo_channels, lattice) -> tuple[bool, str, str | None]:
     """``(render the guide?, why, the best unguided method)`` for a frame of denoised samples on ``lattice`` (a
     ``solvers.masks.Lattice``): ``pixels`` and ``albedo`` full-frame, named by ``channels`` and
     ``albedo_channels``. Each view layer's Combined colour is scored on the lattice's first shift
-    (:func:`solvers.methods.guides.lattice_errors`: the guided recovery against the unguided one by the method
-    ``auto`` chooses for the lattice, ``solvers.methods.auto.choose_on_lattice``), the layers' errors summed.
-    That method is the third value: the frame is recovered with it where no guide is rendered."""
+    (:func:`solvers.methods.guides.lattice_errors`: the guided recovery against the unguided ones of
+    ``GUIDE_AGAINST`` and the method ``auto`` chooses for the lattice,
+    ``solvers.methods.auto.choose_on_lattice``), the layers' errors summed. That method is the third value: the
+    frame is recovered with it where no guide is rendered."""
     layers = guided_layers(channels, albedo_channels, {group.partition(".")[0]: None
                                                       for group in pass_groups(albedo_channels)})
     if lattice is None or not layers:
@@ -90,18 +96,23 @@ def guide_decision(pixels, channels, albedo, albedo_channels, lattice) -> tuple[
     try:
         # the method auto would recover the unguided frame with, as it chooses it (solvers.recover_sparse)
         best, _ = choose_on_lattice(next(iter(colours.values()))[0])
+        # the guide must beat each of them in display values, where auto's own walk scores in the perceptual
+        # domain: a choice it makes there (TV at a lamp's edge) can be far from the best unguided frame on screen
+        against = tuple(dict.fromkeys((best,) + GUIDE_AGAINST))
         for colour, colour_albedo in colours.values():
             # denoised samples: the spline interpolates (as recover_sparse recovers them), no weight to choose
-            found = lattice_errors(colour, colour_albedo, against=(best,), lam=LAMBDA_CANDIDATES[0])
+            found = lattice_errors(colour, colour_albedo, against=against, lam=LAMBDA_CANDIDATES[0])
             for name, error in found.items():
                 errors[name] = errors.get(name, 0.0) + error
     except ValueError as error:  # a frame too small to hold samples out of
         return False, str(error), None
-    gain = float(10.0 * np.log10(errors[best] / errors["guided"]))
+    rival = min(against, key=errors.get)
+    gain = float(10.0 * np.log10(errors[rival] / errors["guided"]))
     if gain >= GUIDE_GAIN_DB:
-        return True, (f"held-out samples: the guided recovery predicts them {gain:.1f} dB better than {best} "
-                      "unguided"), best
+        return True, (f"held-out samples: the guided recovery predicts them {gain:.1f} dB better than any "
+                      "unguided one"), best
     if gain >= 0:
         return False, (f"held-out samples: the guided recovery predicts them only {gain:.1f} dB better than "
-                       f"{best} unguided, less than the guide's render is worth"), best
-    return False, f"held-out samples: the guided recovery predicts them {-gain:.1f} dB worse than {best} unguided", best
+                       f"{rival} unguided, less than the guide's render is worth; recovered with {best}"), best
+    return False, (f"held-out samples: the guided recovery predicts them {-gain:.1f} dB worse than {rival} "
+                   f"unguided; recovered with {best}"), best
