@@ -16,13 +16,13 @@ of its pixels at a budget of ``s`` samples per rendered pixel, every way ``cvr r
 - and, for the advice's margin, the full frame at ``s/4`` samples (the same samples per frame) denoised by
   Cycles.
 
-Seconds: the whole render and recovery of each, in one process, the least of two runs of the case. For each ``auto`` (denoise, guides, method,
-) a second table sets its choice against the alternatives of that one setting, the others at their
-defaults: the gap to the best in display PSNR, and the time against the fastest alternative at least
-as good (a pass: within 0.3 dB of the best, and no more than 10% slower for no gain). The albedo guide's
-decision from the frame is also set against a rule from the materials (off where a visible material is
-glossy, metallic, glass or emits); the adaptive pass, which only the samples as rendered take, is set against
-the one-pass render of twice the samples (equal time).
+Seconds: the whole render and recovery of each, in one process, the least of two runs of the case. For each
+``auto`` (denoise, guides, method) a second table sets its choice against the alternatives of that one
+setting, the others at their defaults: the gap to the best in display PSNR, and the time against the fastest
+alternative at least as good (a pass: within 0.3 dB of the best, and no more than 10% slower for no gain). The
+albedo guide's decision from the frame is also set against a rule from the materials (off where a visible
+material is glossy, metallic, glass or emits); the adaptive pass, which only the samples as rendered take, is
+set against the one-pass render of twice the samples (equal time).
 
 Writes docs/benchmarks/advice.md and, for the advice the tool prints, operators/measured_advice.json
 (with ``--quick``: bench_out/advice.md only; ``--out`` a file or folder). Per-case results are kept in
@@ -92,7 +92,8 @@ def measure(scene, ref, budget: int, log) -> dict:
 
     def compressive(**options):
         frame = operators.render_compressive(scene, fraction=FRACTION, samples=budget, **options)
-        return frame, solvers.combined_rgb(frame.recovered, frame.channels), frame.render_seconds + frame.recovery_seconds
+        seconds = frame.render_seconds + frame.recovery_seconds
+        return frame, solvers.combined_rgb(frame.recovered, frame.channels), seconds
 
     operators.render_sparse(scene, FRACTION, samples=1)  # the process's first render of a scene loads and syncs it
     denoise, denoise_why = advice.choose_denoise(scene, "auto", fraction=FRACTION, samples=budget)
@@ -176,7 +177,8 @@ def markdown(cases: dict, width: int, height: int) -> tuple[str, dict]:
              "PSNR (clipped, gamma 2.2) and linear PSNR in dB against each scene's converged reference (no "
              "denoising); seconds of the whole render and recovery, and their ratio to the defaults' of the same "
              "case.", "", "## Every option", "",
-             "| scene | budget | option | display PSNR | PSNR | seconds | time / defaults |", "|---|---|---|---|---|---|---|"]
+             "| scene | budget | option | display PSNR | PSNR | seconds | time / defaults |",
+             "|---|---|---|---|---|---|---|"]
     for (name, budget), results in cases.items():
         base = results["defaults"]["seconds"]
         for option, row in results.items():

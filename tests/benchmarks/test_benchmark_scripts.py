@@ -18,8 +18,8 @@ BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
 #: modules of benchmarks/ that the scripts import, not benchmarks themselves
 HELPERS = {"advice_scenes.py", "cycles_renders.py", "paper_scenes.py", "report.py"}
 #: every benchmark script, each checked by a test below
-SCRIPTS = {"adaptive.py", "advice.py", "equal_time.py", "farm_faults.py", "guides.py", "lattices.py", "paper.py", "recovery.py",
-           "render.py", "render_cost.py", "temporal.py"}
+SCRIPTS = {"adaptive.py", "advice.py", "equal_time.py", "farm_faults.py", "guides.py", "lattices.py", "paper.py",
+           "recovery.py", "render.py", "render_cost.py", "temporal.py"}
 
 
 def run(script, *args, timeout=300):

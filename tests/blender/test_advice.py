@@ -177,6 +177,7 @@ def test_auto_takes_the_better_compressive_route_on_a_surface_scene():
         frame = operators.render_compressive(scene, fraction=0.25, distribution="grid" if route else "lps",
                                              denoise=route)
         scores[route] = solvers.display_psnr(reference, solvers.combined_rgb(frame.recovered, frame.channels))
-    print(f"glossy balls 160x90, 25% at 16 spp: denoised lattice {scores[True]:.2f} dB, as rendered {scores[False]:.2f} dB")
+    print(f"glossy balls 160x90, 25% at 16 spp: denoised lattice {scores[True]:.2f} dB, "
+          f"as rendered {scores[False]:.2f} dB")
     assert denoise is True
     assert scores[denoise] > scores[not denoise]
