@@ -140,3 +140,22 @@ def test_auto_leaves_the_guide_off_where_gloss_makes_it_worse():
     assert frames["auto"][0] >= max(frames[True][0], frames[False][0]) - 0.3
     assert frames[True][0] < frames[False][0]  # the scene is one the guide hurts
     assert not rendered
+
+
+def test_the_method_chosen_with_the_guide_travels_in_the_sparse_file(tmp_path):
+    """Where the render decided against a guide, the method it scored on the lattice is recorded; a farm node
+    recovering the file uses it, and gets the frame the render's own process would have."""
+    scene = glossy_balls_scene(samples=8)
+    sparse = operators.render_sparse(scene, 0.25, distribution="grid", denoise=True, guides="auto")
+    assert sparse.guide is None
+    assert sparse.lattice_method in solvers.METHODS
+    settings = operators.sparse_settings(scene, sparse, method="auto", method_options={}, distribution="grid",
+                                         denoise=True)
+    read = read_sparse(operators.save_sparse(tmp_path / "f.sparse.exr", sparse, settings))
+    assert read.settings["guides"] is False
+    assert read.lattice_method == sparse.lattice_method
+    lines = []
+    here = solvers.recover_sparse(sparse, "auto")
+    there = solvers.recover_sparse(read, "auto", report=lines.append)
+    assert lines[0] == f"auto: {sparse.lattice_method} for the denoised lattice (it predicted the held-out lattice best)"
+    assert np.allclose(here, there, atol=1e-5)
