@@ -157,5 +157,6 @@ def test_the_method_chosen_with_the_guide_travels_in_the_sparse_file(tmp_path):
     lines = []
     here = solvers.recover_sparse(sparse, "auto")
     there = solvers.recover_sparse(read, "auto", report=lines.append)
-    assert lines[0] == f"auto: {sparse.lattice_method} for the denoised lattice (it predicted the held-out lattice best)"
+    assert lines[0] == (f"auto: {sparse.lattice_method} for the denoised lattice (it predicted the held-out "
+                        "lattice best)")
     assert np.allclose(here, there, atol=1e-5)
