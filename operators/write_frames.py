@@ -79,7 +79,7 @@ def sparse_settings(scene, sparse, *, method: str, method_options: dict, distrib
         "fraction": round(sparse.count / sparse.mask.size, 6), "distribution": distribution, "seed": seed,
         "backend": sparse.backend, "scale": scale, "samples": samples, "method": method,
         "method_options": method_options, "denoise": bool(denoise), "guides": sparse.guide is not None,
-        **({"lattice_method": sparse.lattice_method} if getattr(sparse, "lattice_method", None) else {}),
+        **({"lattice_method": sparse.lattice_method} if sparse.lattice_method else {}),
     }
 
 

@@ -161,7 +161,8 @@ class BackgroundJob(FrameJob):
                               rendered=event["count"], notes=list(event.get("notes") or []),
                               undenoised=sparse.undenoised, undenoised_channels=list(sparse.undenoised_channels),
                               albedo=sparse.albedo, albedo_channels=list(sparse.albedo_channels),
-                              guide=sparse.guide, guide_channels=list(sparse.guide_channels))
+                              guide=sparse.guide, guide_channels=list(sparse.guide_channels),
+                              lattice_method=sparse.lattice_method)
         return CompressiveFrame(sparse=render, recovered=job.result, render_seconds=render.seconds,
                                 recovery_seconds=job.seconds)
 

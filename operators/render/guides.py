@@ -83,11 +83,10 @@ def guide_decision(pixels, channels, albedo, albedo_channels, lattice) -> tuple[
     ``GUIDE_AGAINST`` and the method ``auto`` chooses for the lattice,
     ``solvers.methods.auto.choose_on_lattice``), the layers' errors summed. That method is the third value: the
     frame is recovered with it where no guide is rendered."""
-    layers = guided_layers(channels, albedo_channels, {group.partition(".")[0]: None
-                                                      for group in pass_groups(albedo_channels)})
+    sample_albedo = {group.partition(".")[0]: index for group, index in pass_groups(albedo_channels).items()}
+    layers = guided_layers(channels, albedo_channels, sample_albedo)
     if lattice is None or not layers:
         return False, "no albedo rendered with the samples to score a guide with", None
-    sample_albedo = {group.partition(".")[0]: index for group, index in pass_groups(albedo_channels).items()}
     row, column = lattice.offsets[0]
     on_lattice = np.s_[row::lattice.factor, column::lattice.factor]
     errors: dict[str, float] = {}

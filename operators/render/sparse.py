@@ -328,12 +328,12 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
         (values, channels), (noisy, undenoised_channels), (albedo, albedo_channels) = _split_denoising_passes(
             scene, values, channels)
         undenoised, albedo = _scatter(noisy, indices, shape), _scatter(albedo, indices, shape)
+    pixels = _scatter(values, indices, shape)
     guide, guide_channels, lattice_method = None, [], None
     if guides == "auto":
         from .guides import guide_decision  # it renders through this module's helpers
 
-        guides, why, unguided = guide_decision(_scatter(values, indices, shape), channels, albedo, albedo_channels,
-                                               lattice)
+        guides, why, unguided = guide_decision(pixels, channels, albedo, albedo_channels, lattice)
         notes.append(f"albedo guide {'on' if guides else 'off'}: {why}")
         lattice_method = None if guides else unguided
         if report:
@@ -346,7 +346,7 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
         guide = np.concatenate(list(layers.values()), axis=-1) if layers else None
     selected = np.zeros(shape[0] * shape[1], dtype=bool)
     selected[indices] = True
-    return SparseRender(pixels=_scatter(values, indices, shape), channels=list(channels),
+    return SparseRender(pixels=pixels, channels=list(channels),
                         mask=selected.reshape(shape), backend=chosen, frame=scene.frame_current,
                         seconds=time.perf_counter() - start, rendered=len(indices), order=ordering, notes=notes,
                         undenoised=undenoised, undenoised_channels=undenoised_channels, albedo=albedo,
