@@ -15,6 +15,9 @@ number of ``True`` pixels, ``M = round(fraction * N)`` (at least one), except
 - :func:`lattice_mask` -- a union of shifted copies of that lattice (``m`` of the
   ``factor^2`` pixels of every block: 1/2 and 3/4 with ``factor = 2``, 2/9, ...):
   each copy is a proper low-resolution image, which a denoiser can work on.
+- :func:`moving_lattice` -- for animations, the lattice of frame ``t`` moves through
+  the block in an ordered-dither order, so every ``factor^2 / m`` consecutive
+  frames render every pixel once (checkerboard rendering).
 """
 
 from __future__ import annotations
@@ -316,6 +319,46 @@ def lattice_mask(shape, factor: int, offsets) -> np.ndarray:
             raise ValueError(f"offset {(row, col)} is outside a {factor}x{factor} block")
         mask[row::factor, col::factor] = True
     return mask
+
+
+def phase_order(factor: int) -> tuple:
+    """The ``factor^2`` positions of a ``factor x factor`` block in the order frames visit them.
+
+    Powers of two follow the ordered-dither (Bayer) matrix, whose first ``2^j`` entries are evenly spread for
+    every ``j`` (2 x 2: one diagonal, then the other); other factors step through the ``factor^2`` positions
+    by the integer nearest ``factor^2 / golden ratio`` that is coprime to it (a rank-1 lattice). The cycle starts
+    at the still's centred position (:func:`grid_mask`) and any ``factor^2`` consecutive entries are every
+    position once.
+    """
+    factor = int(factor)
+    if factor < 1:
+        raise ValueError(f"a lattice factor is a positive integer, not {factor}")
+    n = factor * factor
+    if factor & (factor - 1) == 0:
+        bayer = np.zeros((1, 1), dtype=np.int64)
+        while bayer.shape[0] < factor:
+            bayer = np.block([[4 * bayer, 4 * bayer + 2], [4 * bayer + 3, 4 * bayer + 1]])
+        cells = [tuple(int(v) for v in np.argwhere(bayer == i)[0]) for i in range(n)]
+    else:
+        step = min((q for q in range(1, n) if np.gcd(q, n) == 1), key=lambda q: abs(q - n / 1.6180339887))
+        cells = [divmod(i * step % n, factor) for i in range(n)]
+    centre = (factor - 1) // 2
+    return tuple(((r + centre) % factor, (c + centre) % factor) for r, c in cells)
+
+
+def moving_lattice(factor: int, count: int, frame: int) -> tuple:
+    """The ``count`` block positions frame ``frame`` renders of a lattice that moves with the frame.
+
+    Frame ``t`` takes entries ``t count ... t count + count - 1`` (cyclically) of :func:`phase_order`, so
+    every ``factor^2 / count`` consecutive frames together render every pixel (where ``count`` divides
+    ``factor^2``; otherwise any ``ceil(factor^2 / count)`` do). Frame 0 of a single lattice is the still's.
+    """
+    factor, count = int(factor), int(count)
+    if factor < 1 or not 1 <= count <= factor ** 2:
+        raise ValueError(f"a {factor}x{factor} block has 1 to {factor ** 2} positions, not {count}")
+    order = phase_order(factor)
+    start = int(frame) * count
+    return tuple(order[(start + i) % len(order)] for i in range(count))
 
 
 def lattice_in(mask) -> tuple[int, int, int] | None:
