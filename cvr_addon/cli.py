@@ -32,7 +32,8 @@ from pathlib import Path
 from .. import solvers
 from ..solvers.io import image_io
 from ..solvers.masks import DISTRIBUTIONS
-from .render_commands import RenderCommandError, add_progress_lines_flag, add_render_parsers, blender_time
+from .render_commands import (RenderCommandError, add_progress_lines_flag, add_render_parsers, blender_time,
+                              temporal_type as _temporal_type)
 
 
 def _spline_weight(text: str):
@@ -202,6 +203,7 @@ def command_recover(args) -> None:
 def command_recover_sparse(args) -> None:
     """Sparse-render files (``cvr render --sparse-only``): the file says how; flags override."""
     from .recover_sequence import preview_path, recover_sequence
+    from .recover_window import recover_sequence_temporal
 
     options = None  # the file's method and options
     if args.method:
@@ -217,9 +219,19 @@ def command_recover_sparse(args) -> None:
             if target.suffix.lower() == ".exr":
                 print(f"Saved: '{preview_path(target)}'", flush=True)
             print(blender_time(seconds), flush=True)
-    result = recover_sequence(args.input, args.output, method=args.method, options=options, jobs=args.jobs,
-                              overwrite=args.overwrite, announce=announce,
-                              stream=None if args.progress_lines else sys.stderr)
+    common = dict(method=args.method, options=options, jobs=args.jobs, overwrite=args.overwrite,
+                  stream=None if args.progress_lines else sys.stderr)
+    radius = _recover_radius(args)
+    if radius:
+        def announce_note(kind, source, target, detail, _announce=announce):
+            if kind == "note":
+                print(f"{target}: {detail}", flush=True)
+            elif _announce:
+                _announce(kind, source, target, detail)
+
+        result = recover_sequence_temporal(args.input, args.output, radius=radius, announce=announce_note, **common)
+    else:
+        result = recover_sequence(args.input, args.output, announce=announce, **common)
     for path in result.written:
         print(f"{path}: recovered")
     for source, reason in result.failed:
@@ -227,6 +239,23 @@ def command_recover_sparse(args) -> None:
               file=sys.stderr)
     if result.failed:
         raise SystemExit(2)
+
+
+def _recover_radius(args) -> int:
+    """Frames on each side each file is recovered with: ``--temporal N``/``off``, or (auto) what the render
+    recorded (``cvr render --temporal`` with ``--sparse-only``), with more than one file."""
+    from .recover_sequence import expand_inputs
+    from .recover_window import recorded_radius
+
+    if args.temporal == "off":
+        return 0
+    if args.temporal != "auto":
+        return int(args.temporal)
+    try:
+        sources = expand_inputs(args.input)
+    except ValueError as error:
+        raise CommandError(str(error)) from None
+    return recorded_radius(sources) if len(sources) > 1 else 0
 
 
 def command_eval(args) -> None:
@@ -298,6 +327,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "(default: the sparse render's, else auto)")
     recover.add_argument("--jobs", type=_positive_int, help="frames recovered at once (default: one per core)")
     recover.add_argument("--overwrite", action="store_true", help="recover frames whose output exists too")
+    recover.add_argument("--temporal", type=_temporal_type, default="auto", metavar="auto|off|N",
+                         help="an animation's sparse files: recover each frame with up to N frames on each side "
+                         "(auto, the default: as `cvr render --temporal` recorded in the files; off: each alone)")
     add_method_flags(recover)
     add_progress_lines_flag(recover)
     recover.set_defaults(run=command_recover)

@@ -93,15 +93,21 @@ def recover_file(source, target, method=None, options=None, preview=False) -> fl
     start = time.perf_counter()
     recovered = recover_sparse(sparse, method, **options)
     seconds = time.perf_counter() - start
+    write_recovered(target, recovered, sparse.channels, preview)
+    return seconds
+
+
+def write_recovered(target, recovered, channels, preview=False) -> None:
+    """A recovered frame at ``target``: every pass to EXR (its PNG preview first, with ``preview``), the Combined
+    pass to other formats."""
     target = Path(target)
     if target.suffix.lower() == ".exr":
         if preview:
             preview_path(target).parent.mkdir(parents=True, exist_ok=True)
-            _write_combined(preview_path(target), recovered, sparse.channels)
-        image_io.write_image(target, recovered, sparse.channels)
+            _write_combined(preview_path(target), recovered, channels)
+        image_io.write_image(target, recovered, channels)
     else:  # a picture of the Combined pass, sRGB (outside Blender there is no scene view transform)
-        _write_combined(target, recovered, sparse.channels)
-    return seconds
+        _write_combined(target, recovered, channels)
 
 
 def _worker_init(threads: int) -> None:

@@ -104,6 +104,7 @@ def _check_frame_fits(scene, args, distribution: str) -> None:
 def command_render(args, method_options: dict) -> None:
     from .. import operators
     from ..operators.advice import choose_denoise, choose_guides
+    from ..operators.temporal import choose_temporal, shot_starts
 
     scene = _open_blend(args.scene)
     args.output = blend_relative(args.output)
@@ -133,57 +134,120 @@ def command_render(args, method_options: dict) -> None:
         print(f"albedo guide: {_switch(guides)} ({why})", flush=True)
     args.distribution = distribution
     _check_frame_fits(scene, args, distribution)
-    for number in frames:
-        path = solvers.io.image_io.frame_path(args.output, number)
-        path.parent.mkdir(parents=True, exist_ok=True)  # as Blender does for its render output
-        if path.exists() and not args.overwrite:
-            damage = _damage(path) if args.sparse_only else None
-            if damage is None:
-                print(f"frame {number}: {path} exists, skipped (--overwrite to render it again)", flush=True)
-                if args.progress_lines:
-                    print(f"Skipping existing frame {number}", flush=True)
-                continue
-            print(f"frame {number}: the existing file cannot be used ({damage}); rendering it again", flush=True)
-        scene.frame_set(number)
-        render_options = dict(fraction=fraction, distribution=distribution, seed=args.seed, backend=args.backend,
-                              samples=args.samples, scale=args.scale, denoise=denoise)
-        if guides:
-            render_options.update(guides=guides, guide_samples=args.guide_samples)
+    radius, why = choose_temporal(args.temporal, frames)
+    if len(frames) > 1 or args.temporal != "auto":
+        print(f"temporal: {'off' if radius == 0 else f'on, {radius} frames each side'} ({why})", flush=True)
+    cuts = shot_starts(scene, frames) if radius else set()
+    render_options = dict(fraction=fraction, distribution=distribution, seed=args.seed, backend=args.backend,
+                          samples=args.samples, scale=args.scale, denoise=denoise)
+    if guides:
+        render_options.update(guides=guides, guide_samples=args.guide_samples)
 
-        def save_sparse(target, sparse):
-            settings = operators.sparse_settings(scene, sparse, method=args.method, method_options=method_options,
-                                                 **render_options)
-            operators.save_sparse(target, sparse, settings)
+    def save_sparse(target, sparse, number):
+        settings = operators.sparse_settings(scene, sparse, method=args.method, method_options=method_options,
+                                             temporal=radius, **render_options,
+                                             **({"phase": number} if radius else {}))
+        operators.save_sparse(target, sparse, settings)
 
-        try:
-            if args.sparse_only:
-                sparse = operators.render_samples(scene, adaptive=args.adaptive, method=args.method,
-                                                  options=method_options, report=_progress, **render_options)
-                save_sparse(path, sparse)
-                h, w = sparse.shape
-                print(f"frame {number}: rendered {sparse.count} of {w}x{h} pixels ({sparse.count / (w * h):.1%}, "
-                      f"{sparse.backend} back-end) in {sparse.seconds:.2f} s -> {path}", flush=True)
-                for note in sparse.notes:
-                    print(f"  note: {note}")
-                if args.progress_lines:
-                    print(blender_time(sparse.seconds), flush=True)
-                continue
-            frame = operators.render_compressive(scene, method=args.method, options=method_options,
-                                                 adaptive=args.adaptive, report=_progress, **render_options)
-        except (operators.RenderCancelled, operators.SparseRenderError, OSError) as error:
-            raise RenderCommandError(f"frame {number}: {error}") from None
-        operators.write_frame(path, frame.recovered, frame.channels, scene)
-        if args.keep_sparse is not None:
-            save_sparse(args.keep_sparse / operators.sparse_path(path).name, frame.sparse)
+    def frames_to_write():
+        """``(number, path, CompressiveFrame)`` for each frame recovered here; None for one skipped (a gap
+        in the temporal window) or one whose samples only were written."""
+        for number in frames:
+            path = solvers.io.image_io.frame_path(args.output, number)
+            path.parent.mkdir(parents=True, exist_ok=True)  # as Blender does for its render output
+            if number in cuts:
+                yield number, path, None  # a new shot: no window reaches across
+            if path.exists() and not args.overwrite:
+                damage = _damage(path) if args.sparse_only else None
+                if damage is None:
+                    print(f"frame {number}: {path} exists, skipped (--overwrite to render it again)"
+                          + ("; its neighbours are recovered without it" if radius else ""), flush=True)
+                    if args.progress_lines:
+                        print(f"Skipping existing frame {number}", flush=True)
+                    yield number, path, None
+                    continue
+                print(f"frame {number}: the existing file cannot be used ({damage}); rendering it again", flush=True)
+            scene.frame_set(number)
+            phase = {"phase": number} if radius else {}
+            try:
+                if args.sparse_only:
+                    sparse = operators.render_samples(scene, adaptive=args.adaptive, method=args.method,
+                                                      options=method_options, report=_progress, **render_options,
+                                                      **phase)
+                    save_sparse(path, sparse, number)
+                    h, w = sparse.shape
+                    print(f"frame {number}: rendered {sparse.count} of {w}x{h} pixels ({sparse.count / (w * h):.1%}, "
+                          f"{sparse.backend} back-end) in {sparse.seconds:.2f} s -> {path}", flush=True)
+                    for note in sparse.notes:
+                        print(f"  note: {note}")
+                    if args.progress_lines:
+                        print(blender_time(sparse.seconds), flush=True)
+                    continue
+                frame = operators.render_compressive(scene, method=args.method, options=method_options,
+                                                     adaptive=args.adaptive, report=_progress, **render_options,
+                                                     **phase)
+            except (operators.RenderCancelled, operators.SparseRenderError, OSError) as error:
+                raise RenderCommandError(f"frame {number}: {error}") from None
+            if args.keep_sparse is not None:
+                save_sparse(args.keep_sparse / operators.sparse_path(path).name, frame.sparse, number)
+            yield number, path, frame
+
+    def write(number, path, frame, recovered, extra_seconds=0.0, note=None):
+        operators.write_frame(path, recovered, frame.channels, scene)
         sparse = frame.sparse
         h, w = sparse.shape
         print(f"frame {number}: rendered {sparse.count} of {w}x{h} pixels ({sparse.count / (w * h):.1%}, "
               f"{sparse.backend} back-end) in {frame.render_seconds:.2f} s; recovered with {args.method} in "
-              f"{frame.recovery_seconds:.2f} s -> {path}", flush=True)
-        for note in sparse.notes:
-            print(f"  note: {note}")
+              f"{frame.recovery_seconds + extra_seconds:.2f} s -> {path}", flush=True)
+        for line in sparse.notes + ([note] if note else []):
+            print(f"  note: {line}")
         if args.progress_lines:
-            print(blender_time(frame.render_seconds + frame.recovery_seconds), flush=True)
+            print(blender_time(frame.render_seconds + frame.recovery_seconds + extra_seconds), flush=True)
+
+    if not radius or args.sparse_only:
+        for number, path, frame in frames_to_write():
+            if frame is not None:
+                write(number, path, frame, frame.recovered)
+        return
+    _write_temporal(frames_to_write(), radius, write)
+
+
+def _write_temporal(rendered, radius: int, write) -> None:
+    """Each frame's colour recovered with its neighbours' (``solvers.temporal``) and written as soon as its window
+    is complete; the frames wait in memory until then."""
+    from ..solvers.passes import is_colour
+    from ..solvers.temporal import temporal_stream
+
+    waiting = {}
+
+    def colour_of(frame):
+        return [i for i, name in enumerate(frame.channels) if is_colour(name)]
+
+    def items():
+        for number, path, frame in rendered:
+            if frame is None:
+                yield number, None, None
+                continue
+            waiting[number] = path, frame
+            yield number, frame.recovered[..., colour_of(frame)], frame.sparse.mask
+
+    for number, result in temporal_stream(items(), radius=radius):
+        path, frame = waiting.pop(number)
+        recovered = frame.recovered.copy()
+        recovered[..., colour_of(frame)] = result.image
+        write(number, path, frame, recovered, result.seconds, result.note)
+
+
+def temporal_type(text):
+    """``--temporal``'s argument type: auto, off or a number of frames on each side."""
+    import argparse
+
+    from ..operators.temporal import parse_temporal
+
+    try:
+        return parse_temporal(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def _switch(choice) -> str:
@@ -286,6 +350,12 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
     render.add_argument("--scale", type=positive_int, default=1, metavar="K",
                         help="upscale: the output is K times the scene's resolution")
     render.add_argument("--frames", help="frames: 12, 1-10, 1-10:2 (a step), 1,5-7 (default: the current frame)")
+    render.add_argument("--temporal", type=temporal_type, default="auto", metavar="auto|off|N",
+                        help="animations: the rendered pixels move with the frame and each frame is recovered with "
+                        "up to N frames on each side, warped onto it by their optical flow, colour that disagrees "
+                        "with its own samples left out (auto, the default: 2 for 3 frames or more; off: every frame "
+                        "alone). Camera markers and jumps in --frames start a new shot. With --sparse-only the "
+                        "files record it for `cvr recover`")
     render.add_argument("--overwrite", action="store_true",
                         help="render frames whose output exists too (default: skip them, to resume)")
     render.add_argument("--sparse-only", action="store_true",

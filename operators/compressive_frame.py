@@ -52,7 +52,7 @@ def render_samples(scene, fraction: float, *, adaptive: float = 0.0, method: str
 def render_compressive(scene, *, fraction: float | None = 0.25, distribution: str = "lps", seed: int = 0,
                        method: str = "auto", options: dict | None = None, backend: str = "auto",
                        samples: int | None = None, scale: int = 1, denoise: bool = False, adaptive: float = 0.0,
-                       guides: bool | str = False, guide_samples: int = GUIDE_SAMPLES,
+                       guides: bool | str = False, guide_samples: int = GUIDE_SAMPLES, phase: int | None = None,
                        report: Callable[[str], None] | None = None) -> CompressiveFrame:
     """Render a fraction of the scene's current frame and recover the full (or upscaled) frame.
 
@@ -61,13 +61,14 @@ def render_compressive(scene, *, fraction: float | None = 0.25, distribution: st
     samples (a lattice) are denoised before they are recovered (:func:`render_sparse`); with ``adaptive``
     that share of the pixels is placed by a second pass (:func:`render_samples`). With ``guides`` (denoised
     samples only) a full-resolution albedo guide of ``guide_samples`` is rendered too and each view layer's
-    colour is recovered guided by it (``solvers.recover_sparse``); its time counts as render time.
+    colour is recovered guided by it (``solvers.recover_sparse``); its time counts as render time. ``phase``
+    (a frame of an animation): the pixel set moves with it (:func:`render_sparse`).
     """
     if scale > 1 and fraction is None:
         fraction, distribution = upscale_lattice(scale)
     sparse = render_samples(scene, fraction, adaptive=adaptive, method=method, options=options, report=report,
                             distribution=distribution, seed=seed, backend=backend, samples=samples, scale=scale,
-                            denoise=denoise, guides=guides, guide_samples=guide_samples)
+                            denoise=denoise, guides=guides, guide_samples=guide_samples, phase=phase)
     if report:
         report(f"recovering {len(sparse.channels)} channels with {method}")
     start = time.perf_counter()

@@ -200,8 +200,9 @@ def _render(scene, indices, shape, backend: str, lattice, samples, report, denoi
                 setup.scene.eevee.taa_render_samples = int(samples)
         if backend == "camera":
             # a single lattice's mapping is computed in the shader: no mapping texture to write and look up
-            single = lattice is not None and len(lattice.offsets) == 1
-            computed = (lattice.factor, grid_backend.lattice_offset(lattice.factor)) if single else None
+            centred = (grid_backend.lattice_offset(lattice.factor),) * 2 if lattice is not None else None
+            single = lattice is not None and len(lattice.offsets) == 1 and tuple(lattice.offsets[0]) == centred
+            computed = (lattice.factor, centred[0]) if single else None
             return camera_backend.render_pixels(setup, indices, shape, lattice=computed)
         if backend == "grid":
             return grid_backend.render_pixels(setup, indices, shape, factor=lattice.factor, offsets=lattice.offsets,
@@ -227,8 +228,10 @@ def _lattice_of(mask) -> masks.Lattice | None:
     return None
 
 
-def _selection(shape, fraction, distribution, seed, mask, order):
-    """``(indices in render order, ordering or None, masks.Lattice or None)``."""
+def _selection(shape, fraction, distribution, seed, mask, order, phase=None):
+    """``(indices in render order, ordering or None, masks.Lattice or None)``; with ``phase`` (a frame of an
+    animation) a lattice moves through its block (``masks.moving_lattice``) and the other distributions take
+    ``seed + phase``."""
     h, w = shape
     if mask is not None:
         mask = np.asarray(mask, dtype=bool)
@@ -242,6 +245,16 @@ def _selection(shape, fraction, distribution, seed, mask, order):
         raise SparseRenderError("give a fraction of pixels, a mask or an ordering")
     if not 0.0 < fraction <= 1.0:
         raise SparseRenderError(f"the fraction of pixels must be in (0, 1], got {fraction}")
+    if phase is not None and order is None:
+        if distribution == "grid":
+            try:
+                still = masks.lattice_for_fraction(fraction)
+            except ValueError as error:
+                raise SparseRenderError(str(error)) from None
+            moving = masks.Lattice(still.factor, masks.moving_lattice(still.factor, len(still.offsets), phase))
+            chosen = masks.lattice_mask(shape, *moving)
+            return np.flatnonzero(chosen.ravel()), None, moving
+        seed = seed + int(phase)
     if order is not None:
         order = np.asarray(order, dtype=np.int64).ravel()
         if len(order) != h * w or not np.array_equal(np.sort(order), np.arange(h * w)):
@@ -261,7 +274,7 @@ def _selection(shape, fraction, distribution, seed, mask, order):
 def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "lps", seed: int = 0,
                   mask=None, order=None, backend: str = "auto", samples: int | None = None,
                   scale: int = 1, denoise: bool = False, guides: bool | str = False, guide_samples: int = GUIDE_SAMPLES,
-                  report: Callable[[str], None] | None = None) -> SparseRender:
+                  phase: int | None = None, report: Callable[[str], None] | None = None) -> SparseRender:
     """Render a fraction of the pixels of ``scene``'s current frame.
 
     Parameters
@@ -299,6 +312,10 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
         (``operators.render.guides.guide_decision``; the choice and why in ``notes``).
     guide_samples : int, optional
         Samples per pixel of the guide.
+    phase : int, optional
+        For a frame of an animation recovered with its neighbours (``solvers.temporal``), usually the frame
+        number: a lattice moves through its block with it (``solvers.masks.moving_lattice``: every ``k^2 / m``
+        consecutive frames render every pixel once), LPS, random and Poisson masks take ``seed + phase``.
     report : callable, optional
         Called with a line of text at each stage.
 
@@ -311,7 +328,7 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
         raise SparseRenderError(f"the scale must be a positive integer, got {scale}")
     h, w = frame_shape(scene)
     shape = (h * int(scale), w * int(scale))
-    indices, ordering, lattice = _selection(shape, fraction, distribution, seed, mask, order)
+    indices, ordering, lattice = _selection(shape, fraction, distribution, seed, mask, order, phase)
     if denoise:
         _check_denoise(scene, lattice, backend)
     if guides and not denoise:

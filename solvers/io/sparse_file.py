@@ -65,6 +65,11 @@ class SparseFile:
         return dict(self.settings.get("method_options") or {})
 
     @property
+    def temporal(self) -> int:
+        """Frames on each side the render meant this frame to be recovered with (0: alone)."""
+        return int(self.settings.get("temporal") or 0)
+
+    @property
     def lattice_method(self) -> str | None:
         """The method the render found best on the held-out lattice (``SparseRender.lattice_method``), if any."""
         return self.settings.get("lattice_method")

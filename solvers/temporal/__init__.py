@@ -7,6 +7,7 @@
 """
 
 from .motion import compose_flows, estimate_flow, warp
-from .window import TemporalFrame, temporal_frame, temporal_recover
+from .window import DEFAULT_RADIUS, TemporalFrame, temporal_frame, temporal_recover, temporal_stream
 
-__all__ = ["estimate_flow", "warp", "compose_flows", "temporal_frame", "temporal_recover", "TemporalFrame"]
+__all__ = ["estimate_flow", "warp", "compose_flows", "temporal_frame", "temporal_recover", "temporal_stream", "TemporalFrame",
+           "DEFAULT_RADIUS"]

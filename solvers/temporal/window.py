@@ -19,6 +19,7 @@ Only colour channels are averaged; data passes (depth, normals, ids) stay the fr
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,6 +49,8 @@ class TemporalFrame:
     agreement: dict = field(default_factory=dict)
     #: why the window stops where it does, one phrase per side that stopped short of ``radius``
     stops: list = field(default_factory=list)
+    #: the time the windowed recovery took (flows, warps, weights)
+    seconds: float = 0.0
 
     @property
     def note(self) -> str:
@@ -83,9 +86,10 @@ def _tolerance(display: np.ndarray) -> np.ndarray:
 class _Flows:
     """Flows between consecutive frames, computed once and chained for farther neighbours."""
 
-    def __init__(self, frames, colour, cache):
+    def __init__(self, frames, colour, cache, keys):
         self.frames, self.colour = frames, colour
         self.cache = {} if cache is None else cache
+        self.keys = list(range(len(frames))) if keys is None else list(keys)
         self.lumas = {}
 
     def luma(self, i):
@@ -94,9 +98,10 @@ class _Flows:
         return self.lumas[i]
 
     def step(self, a, b):
-        if (a, b) not in self.cache:
-            self.cache[(a, b)] = estimate_flow(self.luma(a), self.luma(b))
-        return self.cache[(a, b)]
+        key = (self.keys[a], self.keys[b])
+        if key not in self.cache:
+            self.cache[key] = estimate_flow(self.luma(a), self.luma(b))
+        return self.cache[key]
 
     def chain(self, t, s, previous):
         """Flow ``t -> s`` from the flow ``t -> s -/+ 1`` (None when ``s`` is next to ``t``)."""
@@ -106,7 +111,7 @@ class _Flows:
 
 
 def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, cuts=(), colour=None,
-                   flows: dict | None = None) -> TemporalFrame:
+                   flows: dict | None = None, keys=None) -> TemporalFrame:
     """Frame ``index`` of ``frames`` recovered with its neighbours (the module's equation).
 
     Parameters
@@ -124,12 +129,16 @@ def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, c
     colour : sequence of int, optional
         The channels averaged (default all); the others are frame ``index``'s own.
     flows : dict, optional
-        A cache of flows between consecutive frames, ``(a, b) -> (2, H, W)``, shared by the calls for one sequence.
+        A cache of flows between consecutive frames, ``(key a, key b) -> (2, H, W)``, shared by the calls for one
+        sequence.
+    keys : sequence, optional
+        Each frame's key in ``flows`` (default its index), for a window that slides along a longer sequence.
 
     Returns
     -------
     TemporalFrame
     """
+    start = time.perf_counter()
     _check(frames, masks)
     if int(radius) != radius or radius < 0:
         raise ValueError(f"the window radius is a whole number of frames >= 0, got {radius}")
@@ -148,7 +157,7 @@ def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, c
     weight = 1.0 + SAMPLE_WEIGHT * own.astype(np.float32)
     total = weight[..., None] * centre[..., colour]
     weights = weight.copy()
-    chain = _Flows(frames, colour, flows)
+    chain = _Flows(frames, colour, flows, keys)
     for side in (-1, 1):
         flow = None
         for distance in range(1, int(radius) + 1):
@@ -176,6 +185,7 @@ def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, c
             result.agreement[s - index] = agreement
     result.neighbours = tuple(sorted(result.agreement))
     result.image[..., colour] = total / weights[..., None]
+    result.seconds = time.perf_counter() - start
     return result
 
 
@@ -192,3 +202,44 @@ def temporal_recover(frames, masks, *, radius: int = DEFAULT_RADIUS, cuts=(), co
         if progress:
             progress(index + 1, len(frames))
     return out
+
+
+def temporal_stream(items, *, radius: int = DEFAULT_RADIUS, colour=None):
+    """The windowed recovery of a sequence that arrives frame by frame, holding at most ``2 radius + 1`` frames.
+
+    ``items`` yields ``(key, frame, mask)`` in order; a ``frame`` of None is a gap (a frame that is not there,
+    or a cut: no window reaches across it). Yields ``(key, TemporalFrame)`` for each frame as soon as the ``radius`` frames after it have arrived
+    (or the sequence has ended).
+    """
+    keys, frames, masks, gaps = [], [], [], set()
+    flows: dict = {}
+
+    def finish(i):
+        local_cuts = {j for j in range(1, len(frames)) if (keys[j - 1], keys[j]) in gaps}
+        return keys[i], temporal_frame(frames, masks, i, radius=radius, cuts=local_cuts, colour=colour,
+                                       flows=flows, keys=keys)
+
+    pending = 0  # buffer index of the next frame to yield
+    previous_gap = False
+    for key, frame, mask in items:
+        if frame is None:
+            previous_gap = True
+            continue
+        if previous_gap and keys:
+            gaps.add((keys[-1], key))
+        previous_gap = False
+        keys.append(key), frames.append(frame), masks.append(mask)
+        while pending < len(frames) and len(frames) - 1 - pending >= radius:
+            yield finish(pending)
+            pending += 1
+        drop = max(0, pending - radius)
+        if drop:
+            for j in range(drop):
+                for pair in [pair for pair in flows if keys[j] in pair]:
+                    del flows[pair]
+            gaps = {pair for pair in gaps if pair[1] not in keys[:drop]}
+            del keys[:drop], frames[:drop], masks[:drop]
+            pending -= drop
+    while pending < len(frames):
+        yield finish(pending)
+        pending += 1

@@ -1,0 +1,138 @@
+"""``cvr recover`` of an animation's sparse-render files with each frame's neighbours (``solvers.temporal``).
+
+Every file is first recovered alone (in worker processes, a few frames ahead); each frame that is to be
+written is then recovered again with the frames on each side of it and written as :mod:`.recover_sequence`
+writes (its preview first, each file under a temporary name then renamed). Neighbours are read as needed, also those whose own output exists
+(they are recovered in memory, not written again), so re-running after a crash writes only the missing frames
+and each with the same neighbours. A frame missing from the numbering, or one whose file is damaged, is named
+in one line and its neighbours are recovered without it; the first and last frames use the side they have.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from concurrent.futures import ProcessPoolExecutor
+
+from ..solvers.io.sparse_file import read_sparse
+from ..solvers.passes import is_colour, recover_sparse
+from ..solvers.temporal import temporal_stream
+from .recover_sequence import SequenceResult, _bar, _worker_init, expand_inputs, frame_number, output_for, write_recovered
+
+
+def recorded_radius(sources) -> int:
+    """The window the render asked for (``cvr render --temporal``; the first readable file's), 0 if none."""
+    for source in sources:
+        try:
+            return read_sparse(source).temporal
+        except (OSError, ValueError, KeyError):
+            continue
+    return 0
+
+
+def _recover_alone(source, method, options):
+    sparse = read_sparse(source)
+    recovered = recover_sparse(sparse, method or sparse.method,
+                               **(sparse.method_options if options is None else options))
+    return recovered, list(sparse.channels), sparse.mask
+
+
+def recover_sequence_temporal(inputs, output=None, *, radius: int, method=None, options=None, jobs=None,
+                              overwrite=False, stream=sys.stderr, announce=None) -> SequenceResult:
+    """Recover every frame of ``inputs`` with up to ``radius`` neighbours on each side; ``announce`` as in
+    :func:`.recover_sequence.recover_sequence`, plus ``("note", source, target, text)`` per frame written."""
+    sources = expand_inputs(inputs)
+    if output is not None and len(sources) > 1 and "#" not in str(output):
+        raise ValueError("-o needs # where the frame number goes when recovering several frames")
+    result = SequenceResult()
+    numbers = [frame_number(s) for s in sources]
+    targets = [output_for(s, output, n) for s, n in zip(sources, numbers)]
+    wanted = []
+    for source, target in zip(sources, targets):
+        done = target.exists() and not overwrite
+        wanted.append(not done)
+        if done:
+            result.skipped.append(target)
+            if announce:
+                announce("skipped", source, target, None)
+    if stream is not None and result.skipped:
+        print(f"recover: {len(result.skipped)} frame(s) done already, skipped (--overwrite to redo them)", file=stream)
+    # a frame is read if it is written or a neighbour of one
+    needed = [any(wanted[j] for j in range(max(0, i - radius), min(len(sources), i + radius + 1)))
+              for i in range(len(sources))]
+    steps = [b - a for a, b in zip(numbers, numbers[1:]) if a is not None and b is not None]
+    usual = max(sorted(set(steps)), key=steps.count) if steps else 1
+    total, finished = sum(wanted), 0
+    jobs = max(1, min(jobs or os.cpu_count() or 1, total or 1))
+    channels_of = {}
+
+    def say(text):
+        if stream is not None:
+            print(f"\nrecover: {text}", file=stream)
+
+    def items(pool):
+        ahead = []
+        order = [i for i in range(len(sources)) if needed[i]]
+        position = 0
+        while position < len(order) or ahead:
+            while position < len(order) and len(ahead) < jobs + radius:
+                i = order[position]
+                job = (pool.submit(_recover_alone, sources[i], method, options) if pool
+                       else _recover_alone)
+                ahead.append((i, job))
+                position += 1
+            i, job = ahead.pop(0)
+            previous = order[order.index(i) - 1] if order.index(i) > 0 else None
+            if previous is not None and numbers[i] is not None and numbers[previous] is not None \
+                    and numbers[i] - numbers[previous] > usual:
+                missing = ", ".join(str(n) for n in range(numbers[previous] + usual, numbers[i], usual))
+                say(f"frame(s) {missing} missing: frames {numbers[previous]} and {numbers[i]} are recovered "
+                    "without them")
+                yield ("gap", i), None, None
+            try:
+                recovered, channels, mask = job.result() if pool else job(sources[i], method, options)
+            except (OSError, ValueError, KeyError) as error:
+                reason = str(error).strip().splitlines()[0]
+                if wanted[i]:
+                    result.failed.append((sources[i], reason))
+                else:
+                    say(f"{sources[i]}: cannot be read ({reason}); its neighbours are recovered without it")
+                yield ("gap", i), None, None
+                continue
+            colour = [c for c, name in enumerate(channels) if is_colour(name)]
+            channels_of[i] = recovered, channels, colour
+            yield i, recovered[..., colour], mask
+
+    def run(pool):
+        nonlocal finished
+        for key, frame in temporal_stream(items(pool), radius=radius):
+            recovered, channels, colour = channels_of.pop(key)
+            if not wanted[key]:
+                continue
+            recovered = recovered.copy()
+            recovered[..., colour] = frame.image
+            target = targets[key]
+            target.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                write_recovered(target, recovered, channels, preview=announce is not None)
+            except OSError as error:
+                result.failed.append((sources[key], str(error).strip().splitlines()[0]))
+                continue
+            result.written.append(target)
+            finished += 1
+            if announce:
+                announce("written", sources[key], target, frame.seconds)
+                announce("note", sources[key], target, frame.note)
+            if stream is not None:
+                stream.write(_bar(finished, total, len(result.failed)))
+                stream.flush()
+
+    if jobs == 1 or "bpy" in sys.modules:
+        run(None)
+    else:
+        threads = max(1, (os.cpu_count() or 1) // jobs)
+        with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(threads,)) as pool:
+            run(pool)
+    if stream is not None:
+        stream.write("\n")
+    return result
