@@ -1,20 +1,27 @@
 """The windowed recovery of frame ``t`` from frames ``t - r ... t + r``.
 
 Each frame has first been recovered alone (``x_s``, from its own samples ``M_s``). Its
-neighbours are warped onto it along the flow (:mod:`.motion`) and averaged with it,
+neighbours are warped onto it along the flow ``f_ts`` (known motion where the caller has it, the
+optical flow of :mod:`.motion` where not) and averaged with it,
 
     x_t' = sum_s w_s x_s(p + f_ts(p)) / sum_s w_s,
-    w_s(p) = k_s(p) (1 + c M_s(p + f_ts(p))),    k_s(p) = exp(-(d_s(p) / tau(p))^2),
+    w_s(p) = k_s(p) (c M_s(p + f_ts(p)) + u(p)),
+    k_s(p) = exp(-(d_s(p) / (tau + sigma(p)))^2) exp(-(|f_ts(p) + f_st(p + f_ts(p))| / rho)^2),
+    u(p) = 1 / (1 + (sigma(p) / sigma_0)^2).
 
-where ``M_s`` warped is 1 where the neighbour rendered the pixel and 0 where it interpolated it
-(so a lattice whose phase moves each frame fills frame ``t``'s missing pixels from real samples),
-``d_s`` is the display-value difference between the warped neighbour and ``x_t`` and ``tau`` grows
-with the local contrast of ``x_t``: colour a neighbour brings that frame ``t``'s own samples do not
-support — a disocclusion, a wrong flow, a light that changed — is rejected pixel by pixel, as TAA
-clamps history to the current neighbourhood and SVGF rejects on mismatch. A neighbour that agrees
-over too few of the frame's own rendered pixels (fast motion, a scene cut) ends the window on its
-side; a cut the caller names ends it too. The first and last frames use one side.
-Only colour channels are averaged; data passes (depth, normals, ids) stay the frame's own.
+``M_s`` warped is 1 where the neighbour rendered the pixel and 0 where it interpolated it (so a
+lattice whose phase moves each frame fills frame ``t``'s missing pixels from real samples); ``u``
+is the weight of an interpolated value: as much as a sample's where the frame's own samples around
+``p`` are smooth (``sigma``, their standard deviation over 5 x 5, small: averaging there removes
+noise), next to nothing on texture and edges, which only samples resolve. ``k_s`` rejects: ``d_s``
+is how far the warped neighbour's display values fall outside the range of the frame's own samples
+over the 5 x 5 neighbourhood (TAA's neighbourhood clamp, widened where those samples vary, since
+between samples that differ an interpolation cannot tell what lies), and a pixel that does not come back to
+itself along the flow there and back was hidden in one of the two frames (a disocclusion) or is
+tracked wrongly. A neighbour that agrees over too few of the frame's own rendered pixels (fast
+motion, a scene cut) ends the window on its side; a cut the caller names ends it too. The first and
+last frames use one side. Only colour channels are averaged; data passes (depth, normals, ids) stay
+the frame's own.
 """
 
 from __future__ import annotations
@@ -29,12 +36,16 @@ from .motion import compose_flows, estimate_flow, inside, luminance, warp
 
 #: frames on each side a window reaches by default
 DEFAULT_RADIUS = 2
-#: extra weight of a rendered sample over an interpolated value
+#: weight of a rendered sample (an interpolated value's is at most 1)
 SAMPLE_WEIGHT = 3.0
-#: rejection scale: this many local standard deviations of the frame's own display values ...
-TAU_SPREAD = 3.0
-#: ... plus this floor (display units, of 1)
-TAU_FLOOR = 0.02
+#: ``sigma_0``: local contrast (display units) at which an interpolated value counts half
+SMOOTH_SPREAD = 0.02
+#: ``tau``: how far outside the frame's own local range (display units, of 1) a neighbour's colour is half kept
+TAU = 0.02
+#: estimated motion below this (pixels, over 5 x 5) is taken for none (:func:`_snap`)
+STILL_MOTION = 0.25
+#: a pixel that lands this far (pixels) from itself after the flow there and back is half kept
+ROUND_TRIP = 0.5
 #: a neighbour whose colour is kept on less than this share of the frame's own rendered pixels ends the window
 AGREE_MIN = 0.5
 
@@ -73,21 +84,55 @@ def _check(frames, masks):
             raise ValueError(f"mask {number} is {np.shape(mask)}, not the frames' {shape[:2]}")
 
 
-def _tolerance(display: np.ndarray) -> np.ndarray:
-    """``tau``: the rejection scale at each pixel, from the local contrast of the frame's own display values."""
+def _range(display: np.ndarray, own: np.ndarray):
+    """The lowest and highest display value of each channel among the frame's rendered pixels in each pixel's
+    5 x 5 neighbourhood (a 2 x 2 lattice has 4 to 9 there) and the pixel's own value: what the frame's samples
+    support there (TAA's neighbourhood clamp, on samples rather than on interpolated values)."""
     from scipy import ndimage
 
-    grey = display.mean(axis=-1)
-    mean = ndimage.uniform_filter(grey, 3)
-    spread = np.sqrt(np.maximum(ndimage.uniform_filter(grey * grey, 3) - mean * mean, 0.0))
-    return TAU_SPREAD * spread + TAU_FLOOR
+    size = (5, 5, 1)
+    rendered = own[..., None]
+    low = np.minimum(ndimage.minimum_filter(np.where(rendered, display, np.inf), size=size), display)
+    high = np.maximum(ndimage.maximum_filter(np.where(rendered, display, -np.inf), size=size), display)
+    return low, high
+
+
+def _outside(values: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """``d``: how far ``values`` fall outside ``[low, high]``, the mean over the channels."""
+    return (np.maximum(low - values, 0.0) + np.maximum(values - high, 0.0)).mean(axis=-1)
+
+
+def _spread(display: np.ndarray, own: np.ndarray) -> np.ndarray:
+    """``sigma``: the standard deviation of the frame's rendered display values in each pixel's 5 x 5
+    neighbourhood, the mean over the channels: the detail an interpolation between them can miss."""
+    from scipy import ndimage
+
+    size = (5, 5, 1)
+    rendered = own[..., None]
+    values = np.where(rendered, display, 0.0)
+    count = np.maximum(ndimage.uniform_filter(rendered.astype(np.float32), size), 1e-6)
+    mean = ndimage.uniform_filter(values, size) / count
+    variance = ndimage.uniform_filter(values * values, size) / count - mean * mean
+    return np.sqrt(np.maximum(variance, 0.0)).mean(axis=-1)
+
+
+def _snap(flow: np.ndarray) -> np.ndarray:
+    """``flow`` with the motion below :data:`STILL_MOTION` over a 5 x 5 neighbourhood set to 0. Two frames sampled on
+    different lattices never give exactly 0 flow where the picture holds still (a still camera, the background
+    behind a moving object): staying put keeps a neighbour's samples on their own pixels there."""
+    from scipy import ndimage
+
+    if STILL_MOTION <= 0:
+        return flow
+    speed = ndimage.uniform_filter(np.hypot(flow[0], flow[1]), 5)
+    return np.where(speed < STILL_MOTION, 0.0, flow).astype(np.float32)
 
 
 class _Flows:
     """Flows between consecutive frames, computed once and chained for farther neighbours."""
 
-    def __init__(self, frames, colour, cache, keys):
-        self.frames, self.colour = frames, colour
+    def __init__(self, frames, colour, cache, keys, motion):
+        self.frames, self.colour, self.motion = frames, colour, motion
         self.cache = {} if cache is None else cache
         self.keys = list(range(len(frames))) if keys is None else list(keys)
         self.lumas = {}
@@ -100,18 +145,24 @@ class _Flows:
     def step(self, a, b):
         key = (self.keys[a], self.keys[b])
         if key not in self.cache:
-            self.cache[key] = estimate_flow(self.luma(a), self.luma(b))
+            known = self.motion(*key) if self.motion is not None else None
+            if known is None:
+                self.cache[key] = _snap(estimate_flow(self.luma(a), self.luma(b)))
+            else:
+                self.cache[key] = np.asarray(known, dtype=np.float32)
         return self.cache[key]
 
     def chain(self, t, s, previous):
-        """Flow ``t -> s`` from the flow ``t -> s -/+ 1`` (None when ``s`` is next to ``t``)."""
+        """Flows ``t -> s`` and ``s -> t`` from those of ``t`` and ``s -/+ 1`` (None when ``s`` is next to ``t``)."""
         near = s - 1 if s > t else s + 1
-        step = self.step(near, s)
-        return step if previous is None else compose_flows(previous, step)
+        forward, backward = self.step(near, s), self.step(s, near)
+        if previous is None:
+            return forward, backward
+        return compose_flows(previous[0], forward), compose_flows(backward, previous[1])
 
 
 def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, cuts=(), colour=None,
-                   flows: dict | None = None, keys=None) -> TemporalFrame:
+                   flows: dict | None = None, keys=None, motion=None) -> TemporalFrame:
     """Frame ``index`` of ``frames`` recovered with its neighbours (the module's equation).
 
     Parameters
@@ -133,6 +184,10 @@ def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, c
         sequence.
     keys : sequence, optional
         Each frame's key in ``flows`` (default its index), for a window that slides along a longer sequence.
+    motion : callable, optional
+        ``motion(key a, key b)``: the known ``(2, H, W)`` flow from frame ``a`` to the next or previous frame ``b``
+        (zeros for a shot that holds still, the renderer's motion vectors), or None where it is not known; the
+        flow is estimated from the images (:func:`.motion.estimate_flow`) where it is not.
 
     Returns
     -------
@@ -153,11 +208,13 @@ def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, c
     cut_set = {int(c) for c in cuts}
     own = np.asarray(masks[index], dtype=bool)
     display = display_values(centre[..., colour])
-    tau = _tolerance(display)
-    weight = 1.0 + SAMPLE_WEIGHT * own.astype(np.float32)
+    spread = _spread(display, own)
+    low, high = _range(display, own)
+    interpolated = 1.0 / (1.0 + (spread / SMOOTH_SPREAD) ** 2)
+    weight = interpolated + SAMPLE_WEIGHT * own.astype(np.float32)
     total = weight[..., None] * centre[..., colour]
     weights = weight.copy()
-    chain = _Flows(frames, colour, flows, keys)
+    chain = _Flows(frames, colour, flows, keys, motion)
     for side in (-1, 1):
         flow = None
         for distance in range(1, int(radius) + 1):
@@ -169,17 +226,21 @@ def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, c
                                     if distance == 1 else f"a cut {distance} frames {'back' if side < 0 else 'on'}")
                 break
             flow = chain.chain(index, s, flow)
-            seen = inside(flow)
-            neighbour = warp(np.asarray(frames[s], dtype=np.float32)[..., colour], flow)
-            difference = np.abs(display_values(neighbour) - display).mean(axis=-1)
-            keep = np.exp(-(difference / tau) ** 2) * seen
+            there = flow[0]
+            neighbour = warp(np.asarray(frames[s], dtype=np.float32)[..., colour], there)
+            # a pixel that does not come back to itself along the flow there and back was hidden in one frame
+            # (a disocclusion) or is tracked wrongly
+            round_trip = compose_flows(there, flow[1])
+            consistent = np.exp(-(np.hypot(round_trip[0], round_trip[1]) / ROUND_TRIP) ** 2)
+            outside = _outside(display_values(neighbour), low, high)
+            keep = np.exp(-(outside / (TAU + spread)) ** 2) * inside(there) * consistent
             agreement = float(keep[own].mean()) if own.any() else float(keep.mean())
             if agreement < AGREE_MIN:
                 result.stops.append(f"frame {s - index:+d} agrees on {agreement:.0%} of the rendered pixels "
                                     "(fast motion or a cut)")
                 break
-            rendered = warp(np.asarray(masks[s], dtype=np.float32), flow, channel_axis=None)
-            w = keep * (1.0 + SAMPLE_WEIGHT * rendered)
+            rendered = warp(np.asarray(masks[s], dtype=np.float32), there, channel_axis=None)
+            w = keep * (interpolated + SAMPLE_WEIGHT * rendered)
             total += w[..., None] * neighbour
             weights += w
             result.agreement[s - index] = agreement
@@ -189,14 +250,15 @@ def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, c
     return result
 
 
-def temporal_recover(frames, masks, *, radius: int = DEFAULT_RADIUS, cuts=(), colour=None,
+def temporal_recover(frames, masks, *, radius: int = DEFAULT_RADIUS, cuts=(), colour=None, motion=None,
                      progress=None) -> list:
-    """Every frame of a sequence recovered with its neighbours (:func:`temporal_frame`); a list of
-    :class:`TemporalFrame`. ``progress(done, total)`` is called after each frame."""
+    """Every frame of a sequence recovered with its neighbours (:func:`temporal_frame`; ``motion`` takes frame
+    indices); a list of :class:`TemporalFrame`. ``progress(done, total)`` is called after each frame."""
     flows: dict = {}
     out = []
     for index in range(len(frames)):
-        out.append(temporal_frame(frames, masks, index, radius=radius, cuts=cuts, colour=colour, flows=flows))
+        out.append(temporal_frame(frames, masks, index, radius=radius, cuts=cuts, colour=colour, flows=flows,
+                                  motion=motion))
         for key in [key for key in flows if max(key) < index - radius]:
             del flows[key]  # the window has moved past them
         if progress:
@@ -204,12 +266,12 @@ def temporal_recover(frames, masks, *, radius: int = DEFAULT_RADIUS, cuts=(), co
     return out
 
 
-def temporal_stream(items, *, radius: int = DEFAULT_RADIUS, colour=None):
+def temporal_stream(items, *, radius: int = DEFAULT_RADIUS, colour=None, motion=None):
     """The windowed recovery of a sequence that arrives frame by frame, holding at most ``2 radius + 1`` frames.
 
     ``items`` yields ``(key, frame, mask)`` in order; a ``frame`` of None is a gap (a frame that is not there,
     or a cut: no window reaches across it). Yields ``(key, TemporalFrame)`` for each frame as soon as the ``radius`` frames after it have arrived
-    (or the sequence has ended).
+    (or the sequence has ended). ``motion(key a, key b)`` as in :func:`temporal_frame`.
     """
     keys, frames, masks, gaps = [], [], [], set()
     flows: dict = {}
@@ -217,7 +279,7 @@ def temporal_stream(items, *, radius: int = DEFAULT_RADIUS, colour=None):
     def finish(i):
         local_cuts = {j for j in range(1, len(frames)) if (keys[j - 1], keys[j]) in gaps}
         return keys[i], temporal_frame(frames, masks, i, radius=radius, cuts=local_cuts, colour=colour,
-                                       flows=flows, keys=keys)
+                                       flows=flows, keys=keys, motion=motion)
 
     pending = 0  # buffer index of the next frame to yield
     previous_gap = False
