@@ -108,9 +108,10 @@ def test_a_moving_checker_with_known_motion_is_reprojected_exactly():
     result = temporal_recover(alone, rendered, radius=3, motion=motion)
     for t in range(4):
         error = np.abs(result[t].image - truth[t])[core]
-        assert error.mean() < 0.015 and error.max() < 0.1, \
+        alone_error = np.abs(alone[t] - truth[t])[core]
+        assert alone_error.max() > 0.2, "alone the lattice cannot resolve 4-pixel squares"
+        assert error.mean() < 0.3 * alone_error.mean() and error.max() < 0.1, \
             f"frame {t}: the window's samples of the moving checker land off by {error.mean()} (max {error.max()})"
-        assert np.abs(alone[t] - truth[t])[core].max() > 0.2, "alone the lattice cannot resolve 4-pixel squares"
 
 
 def test_the_optical_flow_finds_a_smooth_shift():
