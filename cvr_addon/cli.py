@@ -229,7 +229,8 @@ def command_recover_sparse(args) -> None:
             elif _announce:
                 _announce(kind, source, target, detail)
 
-        result = recover_sequence_temporal(args.input, args.output, radius=radius, announce=announce_note, **common)
+        result = recover_sequence_temporal(args.input, args.output, radius=radius, neighbours=args.neighbours or (),
+                                           announce=announce_note, **common)
     else:
         result = recover_sequence(args.input, args.output, announce=announce, **common)
     for path in result.written:
@@ -252,7 +253,7 @@ def _recover_radius(args) -> int:
     if args.temporal != "auto":
         return int(args.temporal)
     try:
-        sources = expand_inputs(args.input)
+        sources = expand_inputs(args.input) + [p for p in args.neighbours or () if p.exists()]
     except ValueError as error:
         raise CommandError(str(error)) from None
     return recorded_radius(sources) if len(sources) > 1 else 0
@@ -330,6 +331,9 @@ def build_parser() -> argparse.ArgumentParser:
     recover.add_argument("--temporal", type=_temporal_type, default="auto", metavar="auto|off|N",
                          help="an animation's sparse files: recover each frame with up to N frames on each side "
                          "(auto, the default: as `cvr render --temporal` recorded in the files; off: each alone)")
+    recover.add_argument("--neighbours", type=Path, nargs="+", action="extend", metavar="SPARSE",
+                         help="sparse files of the frames around these (another farm task's), read for the temporal "
+                         "window only, not recovered; one that is missing is named and left out")
     add_method_flags(recover)
     add_progress_lines_flag(recover)
     recover.set_defaults(run=command_recover)

@@ -14,6 +14,10 @@ import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
 
+from pathlib import Path
+
+import numpy as np
+
 from ..solvers.io.sparse_file import read_sparse
 from ..solvers.passes import is_colour, recover_sparse
 from ..solvers.temporal import temporal_stream
@@ -34,21 +38,35 @@ def _recover_alone(source, method, options):
     sparse = read_sparse(source)
     recovered = recover_sparse(sparse, method or sparse.method,
                                **(sparse.method_options if options is None else options))
-    return recovered, list(sparse.channels), sparse.mask
+    return recovered, list(sparse.channels), sparse.mask, sparse.still_shot
 
 
-def recover_sequence_temporal(inputs, output=None, *, radius: int, method=None, options=None, jobs=None,
-                              overwrite=False, stream=sys.stderr, announce=None) -> SequenceResult:
+def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=(), method=None, options=None,
+                              jobs=None, overwrite=False, stream=sys.stderr, announce=None) -> SequenceResult:
     """Recover every frame of ``inputs`` with up to ``radius`` neighbours on each side; ``announce`` as in
-    :func:`.recover_sequence.recover_sequence`, plus ``("note", source, target, text)`` per frame written."""
-    sources = expand_inputs(inputs)
-    if output is not None and len(sources) > 1 and "#" not in str(output):
+    :func:`.recover_sequence.recover_sequence`, plus ``("note", source, target, text)`` per frame written.
+    ``neighbours``: more sparse files (the frames around ``inputs``, e.g. another farm task's), read for the
+    windows only; a missing one is named and left out."""
+    own = expand_inputs(inputs)
+    if output is not None and len(own) > 1 and "#" not in str(output):
         raise ValueError("-o needs # where the frame number goes when recovering several frames")
     result = SequenceResult()
+    extra = []
+    for path in map(Path, neighbours):
+        if path.exists():
+            extra.append(path)
+        elif stream is not None:
+            print(f"recover: neighbour {path} is not there; the frames beside it are recovered without it",
+                  file=stream)
+    mine = set(own)
+    sources = sorted(set(own) | set(extra), key=lambda p: (frame_number(p) is None, frame_number(p) or 0, str(p)))
     numbers = [frame_number(s) for s in sources]
     targets = [output_for(s, output, n) for s, n in zip(sources, numbers)]
     wanted = []
     for source, target in zip(sources, targets):
+        if source not in mine:
+            wanted.append(False)
+            continue
         done = target.exists() and not overwrite
         wanted.append(not done)
         if done:
@@ -90,7 +108,7 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, method=None, 
                     "without them")
                 yield ("gap", i), None, None
             try:
-                recovered, channels, mask = job.result() if pool else job(sources[i], method, options)
+                recovered, channels, mask, still = job.result() if pool else job(sources[i], method, options)
             except (OSError, ValueError, KeyError) as error:
                 reason = str(error).strip().splitlines()[0]
                 if wanted[i]:
@@ -101,11 +119,19 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, method=None, 
                 continue
             colour = [c for c, name in enumerate(channels) if is_colour(name)]
             channels_of[i] = recovered, channels, colour
+            still_of[i] = still, mask.shape
             yield i, recovered[..., colour], mask
+
+    still_of = {}
+
+    def motion(a, b):
+        """0 between frames whose render found nothing moving on screen; otherwise estimated."""
+        (still_a, shape), (still_b, _) = still_of[a], still_of[b]
+        return np.zeros((2, *shape), dtype=np.float32) if still_a and still_b else None
 
     def run(pool):
         nonlocal finished
-        for key, frame in temporal_stream(items(pool), radius=radius):
+        for key, frame in temporal_stream(items(pool), radius=radius, motion=motion):
             recovered, channels, colour = channels_of.pop(key)
             if not wanted[key]:
                 continue

@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
+
 from .. import solvers
 from ..solvers import memory
 from ..solvers.io import image_io
@@ -104,7 +106,7 @@ def _check_frame_fits(scene, args, distribution: str) -> None:
 def command_render(args, method_options: dict) -> None:
     from .. import operators
     from ..operators.advice import choose_denoise, choose_guides
-    from ..operators.temporal import choose_temporal, shot_starts
+    from ..operators.temporal import choose_temporal, shot_starts, still_shot
 
     scene = _open_blend(args.scene)
     args.output = blend_relative(args.output)
@@ -134,10 +136,19 @@ def command_render(args, method_options: dict) -> None:
         print(f"albedo guide: {_switch(guides)} ({why})", flush=True)
     args.distribution = distribution
     _check_frame_fits(scene, args, distribution)
-    radius, why = choose_temporal(args.temporal, frames)
-    if len(frames) > 1 or args.temporal != "auto":
+    animation = parse_frames(args.animation) or frames
+    if not set(frames) <= set(animation):
+        raise RenderCommandError("--frames must be frames of --animation (the whole animation they belong to)")
+    radius, why = choose_temporal(args.temporal, animation, scene)
+    if len(animation) > 1 or args.temporal != "auto":
         print(f"temporal: {'off' if radius == 0 else f'on, {radius} frames each side'} ({why})", flush=True)
-    cuts = shot_starts(scene, frames) if radius else set()
+    cuts = shot_starts(scene, animation) if radius else set()
+    motion = None
+    reach = sorted({animation[j] for i in map(animation.index, frames)
+                    for j in range(max(0, i - radius), min(len(animation), i + radius + 1))})
+    if radius and still_shot(scene, reach):  # the frames this run's windows reach
+        motion = "still"
+        print("temporal: nothing moves on screen over these frames: the motion is known to be 0", flush=True)
     render_options = dict(fraction=fraction, distribution=distribution, seed=args.seed, backend=args.backend,
                           samples=args.samples, scale=args.scale, denoise=denoise)
     if guides:
@@ -145,18 +156,20 @@ def command_render(args, method_options: dict) -> None:
 
     def save_sparse(target, sparse, number):
         settings = operators.sparse_settings(scene, sparse, method=args.method, method_options=method_options,
-                                             temporal=radius, **render_options,
+                                             temporal=radius, still_shot=motion == "still", **render_options,
                                              **({"phase": number} if radius else {}))
         operators.save_sparse(target, sparse, settings)
 
     def frames_to_write():
         """``(number, path, CompressiveFrame)`` for each frame recovered here; None for one skipped (a gap
         in the temporal window) or one whose samples only were written."""
+        previous = []
         for number in frames:
             path = solvers.io.image_io.frame_path(args.output, number)
             path.parent.mkdir(parents=True, exist_ok=True)  # as Blender does for its render output
-            if number in cuts:
-                yield number, path, None  # a new shot: no window reaches across
+            if number in cuts or (previous and animation.index(number) != animation.index(previous[-1]) + 1):
+                yield number, path, None  # a new shot, or frames of the animation not asked for here
+            previous[:] = [number]
             if path.exists() and not args.overwrite:
                 damage = _damage(path) if args.sparse_only else None
                 if damage is None:
@@ -209,12 +222,12 @@ def command_render(args, method_options: dict) -> None:
             if frame is not None:
                 write(number, path, frame, frame.recovered)
         return
-    _write_temporal(frames_to_write(), radius, write)
+    _write_temporal(frames_to_write(), radius, write, still=motion == "still")
 
 
-def _write_temporal(rendered, radius: int, write) -> None:
+def _write_temporal(rendered, radius: int, write, still: bool = False) -> None:
     """Each frame's colour recovered with its neighbours' (``solvers.temporal``) and written as soon as its window
-    is complete; the frames wait in memory until then."""
+    is complete; the frames wait in memory until then. ``still``: nothing moves on screen (the motion is 0)."""
     from ..solvers.passes import is_colour
     from ..solvers.temporal import temporal_stream
 
@@ -229,9 +242,15 @@ def _write_temporal(rendered, radius: int, write) -> None:
                 yield number, None, None
                 continue
             waiting[number] = path, frame
+            shape[:] = [frame.sparse.shape]
             yield number, frame.recovered[..., colour_of(frame)], frame.sparse.mask
 
-    for number, result in temporal_stream(items(), radius=radius):
+    shape = []
+
+    def no_motion(a, b):
+        return np.zeros((2, *shape[0]), dtype=np.float32)
+
+    for number, result in temporal_stream(items(), radius=radius, motion=no_motion if still else None):
         path, frame = waiting.pop(number)
         recovered = frame.recovered.copy()
         recovered[..., colour_of(frame)] = result.image
@@ -350,6 +369,10 @@ def add_render_parsers(sub, *, fraction_type, positive_int, add_method_flags, me
     render.add_argument("--scale", type=positive_int, default=1, metavar="K",
                         help="upscale: the output is K times the scene's resolution")
     render.add_argument("--frames", help="frames: 12, 1-10, 1-10:2 (a step), 1,5-7 (default: the current frame)")
+    render.add_argument("--animation", metavar="FRAMES",
+                        help="the frames of the whole animation --frames is part of, as --frames takes them (a farm "
+                        "renders it in chunks): the temporal choice, shot cuts and the still-shot test look at all "
+                        "of them, so every chunk renders alike (default: --frames)")
     render.add_argument("--temporal", type=temporal_type, default="auto", metavar="auto|off|N",
                         help="animations: the rendered pixels move with the frame and each frame is recovered with "
                         "up to N frames on each side, warped onto it by their optical flow, colour that disagrees "

@@ -6,6 +6,10 @@
 // task that depends on it (`cvr recover`, run by the same Blender with the
 // Compressive Rendering extension installed on the workers). Frames whose
 // output exists are skipped, so a requeued job redoes only what is missing.
+// Animations (`temporal` not off): every render task is told the whole frame
+// range (`--animation`), so all chunks move the lattice and decide alike, and
+// each recovery task also reads the sparse files of the frames around its
+// chunk (`--neighbours`) and depends on the render tasks that write them.
 //
 // Install: copy this file into the `scripts/` folder next to the
 // flamenco-manager executable (the Manager reads it on every request).
@@ -16,6 +20,8 @@ const METHODS = ["auto", "ss", "triharmonic", "hybrid", "tv", "cs-wavelet", "cs-
 const BACKENDS = ["auto", "camera", "grid", "mask"];
 const DENOISE = ["auto", "on", "off"];
 const GUIDES = ["auto", "on", "off"];
+// The frames on each side `cvr render --temporal auto` may recover a frame with (solvers.temporal.DEFAULT_RADIUS).
+const AUTO_RADIUS = 2;
 
 // Flamenco's Blender add-on evaluates `eval` of a visible setting only when the setting has
 // evalInfo.showLinkButton (then the value follows the scene unless the user unlinks it).
@@ -58,6 +64,8 @@ const JOB_TYPE = {
         Object.assign({ key: "guide_samples", type: "int32", required: true, propargs: { min: 1 },
                         visible: "submission", description: "Samples per pixel of the albedo guide" },
                       fromScene("C.scene.cvr.guide_samples", "16", "The scene's Compressive Rendering panel")),
+        { key: "temporal", type: "string", default: "auto", visible: "submission",
+          description: "Animations: recover each frame with up to N frames on each side (auto, off or N)" },
         { key: "samples", type: "int32", default: 0, propargs: { min: 0 }, visible: "submission",
           description: "Samples per pixel (0: the scene's)" },
         { key: "addon_module", type: "string", required: true, default: "bl_ext.user_default.compressive_rendering",
@@ -88,7 +96,12 @@ function compileJob(job) {
     const sparsePattern = path.join(renderDir, "sparse", `${framePattern}.sparse.exr`);
     const outputPattern = path.join(renderDir, `${framePattern}.exr`);
 
-    for (const chunk of frameChunker(settings.frames, settings.chunk_size)) {
+    const chunks = Array.from(frameChunker(settings.frames, settings.chunk_size));
+    const allFrames = [].concat(...chunks.map(framesOf));
+    const radius = settings.temporal === "off" ? 0 : settings.temporal === "auto" ? AUTO_RADIUS
+        : Number(settings.temporal);
+    const renderTasks = [];
+    for (const chunk of chunks) {
         const frames = framesOf(chunk);
         const renderTask = author.Task(`render-${chunk}`, "blender");
         const render = author.Command("blender-render", {
@@ -100,28 +113,43 @@ function compileJob(job) {
                                           "--frames", chunk, "--fraction", shortest(settings.fraction),
                                           "--method", settings.method, "--backend", settings.backend,
                                           "--denoise", settings.denoise, "--guides", settings.guides,
-                                          "--guide-samples", `${settings.guide_samples}`]
+                                          "--guide-samples", `${settings.guide_samples}`,
+                                          "--temporal", settings.temporal, "--animation", settings.frames]
                                          .concat(distributionArguments(settings))
                                          .concat(settings.samples > 0 ? ["--samples", `${settings.samples}`] : [])),
         });
         render.totalStepCount = frames.length;  // one "Time:" or "skipping" line per frame
         renderTask.addCommand(render);
-        job.addTask(renderTask);
+        renderTasks.push({ task: renderTask, frames: frames, chunk: chunk });
+    }
+    for (const { task: renderTask, frames, chunk } of renderTasks) {
+        // the frames around the chunk that its windows reach, and the render tasks that write them
+        const first = allFrames.indexOf(frames[0]), last = allFrames.indexOf(frames[frames.length - 1]);
+        const around = allFrames.slice(Math.max(0, first - radius), first)
+            .concat(allFrames.slice(last + 1, last + 1 + radius));
+        const neighbourTasks = renderTasks.filter((other) => other.task !== renderTask &&
+                                                   other.frames.some((frame) => around.includes(frame)));
 
         // blender-render with no blend file: the Worker finds Blender and adds {blenderArgs} as for renders,
         // and reads the output (progress, the preview PNGs announced with "Saved:")
         const recoverTask = author.Task(`recover-${chunk}`, "blender");
         const sparseFiles = frames.map((frame) => framePath(sparsePattern, frame));
+        const neighbourFiles = around.map((frame) => framePath(sparsePattern, frame));
         const recover = author.Command("blender-render", {
             exe: "{blender}",
             exeArgs: "{blenderArgs}",
             argsBefore: [],
             blendfile: "",
-            args: cvrArguments(settings, ["recover", "--progress-lines"].concat(sparseFiles, ["-o", outputPattern])),
+            args: cvrArguments(settings, ["recover", "--progress-lines"].concat(sparseFiles, ["-o", outputPattern])
+                               .concat(neighbourFiles.length ? ["--neighbours"].concat(neighbourFiles) : [])),
         });
         recover.totalStepCount = frames.length;
         recoverTask.addCommand(recover);
+        job.addTask(renderTask);  // each chunk's render, then its recovery, as the Manager lists them
         recoverTask.addDependency(renderTask);
+        for (const other of neighbourTasks) {
+            recoverTask.addDependency(other.task);
+        }
         job.addTask(recoverTask);
     }
 }
@@ -143,6 +171,13 @@ function checkedSettings(settings) {
     }
     if (missing("guide_samples")) {
         settings.guide_samples = 16;
+    }
+    if (missing("temporal")) {
+        settings.temporal = "auto";  // jobs from before the setting existed
+    }
+    settings.temporal = `${settings.temporal}`.trim().toLowerCase();
+    if (!["auto", "off"].includes(settings.temporal) && !/^[0-9]+$/.test(settings.temporal)) {
+        throw `setting "temporal" must be auto, off or a number of frames on each side, got "${settings.temporal}"`;
     }
     for (const key of ["frames", "chunk_size", "fraction", "distribution", "method", "backend", "addon_module",
                        "render_output_path", "blendfile"]) {

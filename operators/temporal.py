@@ -27,8 +27,17 @@ def parse_temporal(text) -> str | int:
     return radius
 
 
-def choose_temporal(mode, frames) -> tuple[int, str]:
-    """``(radius, why)``: how many frames on each side a frame of ``frames`` is recovered with."""
+ON_SURFACES = ("surfaces: the motion the frames' own images give is not accurate enough on edges and texture "
+               "(docs/benchmarks/animation.md), and a lattice that moves with the frame shimmers there; every frame "
+               "is recovered alone from the still's lattice (--temporal N to try it)")
+
+
+def choose_temporal(mode, frames, scene=None) -> tuple[int, str]:
+    """``(radius, why)``: how many frames on each side a frame of ``frames`` is recovered with. ``auto`` turns it
+    on for animations of volume scenes (``scene``; :func:`operators.advice.is_volume_scene`), where the
+    neighbours' samples make the frames better and steadier, and leaves surfaces alone."""
+    from .advice import is_volume_scene
+
     if mode == "off" or mode == 0:
         return 0, "as asked: every frame recovered alone"
     if mode != "auto":
@@ -36,10 +45,12 @@ def choose_temporal(mode, frames) -> tuple[int, str]:
                            "and neighbours whose colour disagrees (fast motion, a cut) are left out frame by frame")
     if len(frames) < MIN_FRAMES:
         return 0, f"{'one frame' if len(frames) == 1 else f'{len(frames)} frames'}: a still is recovered alone"
-    return DEFAULT_RADIUS, (f"an animation: the lattice moves with the frame and each frame is recovered with up to "
-                            f"{DEFAULT_RADIUS} frames on each side, warped onto it by their optical flow; colour "
-                            "that disagrees with the frame's own samples (disocclusions, fast motion, a cut) is "
-                            "left out, pixel by pixel and frame by frame")
+    if scene is not None and not is_volume_scene(scene):
+        return 0, ON_SURFACES
+    return DEFAULT_RADIUS, (f"an animation of a volume: the lattice moves with the frame and each frame is recovered "
+                            f"with up to {DEFAULT_RADIUS} frames on each side, warped onto it by their optical flow; "
+                            "colour its own samples do not support (disocclusions, fast motion, a cut) is left "
+                            "out, pixel by pixel and frame by frame")
 
 
 def shot_starts(scene, frames) -> set:
@@ -62,3 +73,49 @@ def shot_starts(scene, frames) -> set:
         if b - a != usual or (markers and camera_at(a) != camera_at(b)):
             starts.add(b)
     return starts
+
+
+def _geometry_may_move(scene) -> bool:
+    """Whether something besides object transforms can move on screen: an armature, an animated shape key,
+    modifier or object data (a deforming mesh)."""
+    for obj in scene.objects:
+        if obj.type == "ARMATURE":
+            return True
+        data = getattr(obj, "data", None)
+        keys = getattr(data, "shape_keys", None)
+        for owner in (data, keys):
+            if owner is not None and getattr(owner, "animation_data", None) is not None:
+                return True
+        if obj.animation_data is not None and obj.animation_data.action is not None:
+            for curve in obj.animation_data.action.fcurves if hasattr(obj.animation_data.action, "fcurves") else ():
+                if curve.data_path.startswith("modifiers"):
+                    return True
+    return False
+
+
+def still_shot(scene, frames) -> bool:
+    """True where nothing moves on screen over ``frames``: every object's placement and the camera's lens and shift
+    are the same in each frame (animated materials, lights or volumes' density may still change). Then the
+    motion between frames is known to be 0 and is not estimated. The scene is put back on its own frame."""
+    if _geometry_may_move(scene):
+        return False
+    current = scene.frame_current
+
+    def state():
+        camera = scene.camera
+        placed = [tuple(round(v, 6) for row in obj.matrix_world for v in row) for obj in scene.objects]
+        lens = (camera.data.lens, camera.data.shift_x, camera.data.shift_y, camera.data.ortho_scale) if camera else ()
+        return placed, lens, camera.name if camera else None
+
+    try:
+        first = None
+        for frame in frames:
+            scene.frame_set(frame)
+            now = state()
+            if first is None:
+                first = now
+            elif now != first:
+                return False
+        return True
+    finally:
+        scene.frame_set(current)

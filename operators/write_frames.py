@@ -68,9 +68,10 @@ def write_display_image(path, rgba: np.ndarray, scene) -> Path:
 
 def sparse_settings(scene, sparse, *, method: str, method_options: dict, distribution: str, seed: int = 0,
                     scale: int = 1, samples: int | None = None, denoise: bool = False, phase: int | None = None,
-                    temporal: int = 0, **_ignored) -> dict:
+                    temporal: int = 0, still_shot: bool = False, **_ignored) -> dict:
     """The header of a sparse-render file (``solvers.io.sparse_file``) for ``sparse``, a SparseRender of ``scene``;
-    ``temporal``: the frames on each side ``cvr recover`` recovers it with (its pixels moved with ``phase``)."""
+    ``temporal``: the frames on each side ``cvr recover`` recovers it with (its pixels moved with ``phase``;
+    ``still_shot``: nothing moves on screen across the frames, so the motion between them is 0)."""
     import bpy
 
     h, w = sparse.shape
@@ -82,7 +83,8 @@ def sparse_settings(scene, sparse, *, method: str, method_options: dict, distrib
         "backend": sparse.backend, "scale": scale, "samples": samples, "method": method,
         "method_options": method_options, "denoise": bool(denoise), "guides": sparse.guide is not None,
         **({"lattice_method": sparse.lattice_method} if sparse.lattice_method else {}),
-        **({"phase": int(phase), "temporal": int(temporal)} if phase is not None else {}),
+        **({"phase": int(phase), "temporal": int(temporal), "still_shot": bool(still_shot)}
+           if phase is not None else {}),
     }
 
 

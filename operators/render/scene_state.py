@@ -39,9 +39,11 @@ class RenderCopy:
         camera = self.adopt(bpy.data.objects, original.copy())
         camera.data = self.adopt(bpy.data.cameras, original.data.copy())
         self.scene.collection.objects.link(camera)
-        self.scene.camera = camera
+        # markers would switch the render back to the original camera; unbinding one applies the others at once,
+        # so all go before the copy becomes the camera
         for marker in self.scene.timeline_markers:
-            marker.camera = None  # markers would switch the render back to the original camera
+            marker.camera = None
+        self.scene.camera = camera
         return camera
 
     def remove_adopted(self) -> None:

@@ -70,6 +70,11 @@ class SparseFile:
         return int(self.settings.get("temporal") or 0)
 
     @property
+    def still_shot(self) -> bool:
+        """The render found nothing moving on screen across the animation's frames (their motion is 0)."""
+        return bool(self.settings.get("still_shot"))
+
+    @property
     def lattice_method(self) -> str | None:
         """The method the render found best on the held-out lattice (``SparseRender.lattice_method``), if any."""
         return self.settings.get("lattice_method")

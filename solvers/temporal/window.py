@@ -39,7 +39,7 @@ DEFAULT_RADIUS = 2
 #: weight of a rendered sample (an interpolated value's is at most 1)
 SAMPLE_WEIGHT = 3.0
 #: ``sigma_0``: local contrast (display units) at which an interpolated value counts half
-SMOOTH_SPREAD = 0.02
+SMOOTH_SPREAD = 0.05
 #: ``tau``: how far outside the frame's own local range (display units, of 1) a neighbour's colour is half kept
 TAU = 0.02
 #: estimated motion below this (pixels, over 5 x 5) is taken for none (:func:`_snap`)

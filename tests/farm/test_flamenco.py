@@ -66,8 +66,13 @@ def test_render_then_recover_on_the_farm_equals_a_local_render(farm, tmp_path):
         assert "--progress-lines" in args
         if task["name"].startswith("render"):
             assert args[args.index("--fraction") + 1] == "0.3"  # the float32 setting, in shortest form
+            assert args[args.index("--animation") + 1] == "1-5"  # every chunk decides for the whole animation
         else:
             assert command["parameters"]["blendfile"] == ""
+            # the frames around the chunk that its windows reach (2 on each side), another task's files
+            around = {"recover-1,2": [3, 4], "recover-3,4": [1, 2, 5], "recover-5": [3, 4]}[task["name"]]
+            listed = args[args.index("--neighbours") + 1:]
+            assert [int(p.rsplit("/", 1)[-1].split(".")[0]) for p in listed] == around
         frames = 1 if task["name"].endswith("-5") else 2
         assert task["steps_total"] == frames and task["steps_completed"] == frames, task
     log = farm.task_log(tasks[1]["id"])
@@ -75,8 +80,12 @@ def test_render_then_recover_on_the_farm_equals_a_local_render(farm, tmp_path):
     assert frames_in(out / "sparse", ".sparse.exr") == frames_in(out, ".exr") == [1, 2, 3, 4, 5]
     assert frames_in(out / "preview", ".png") == [1, 2, 3, 4, 5]
 
+    # one local run recovers each frame with its neighbours across the chunks' borders: the farm's recovery
+    # tasks, one per chunk, match it only if each read the neighbouring chunks' files after they were rendered
     local = cvr("render", blend, "-o", tmp_path / "local_######.exr", "--frames", "1-5", "--fraction", 0.3)
     assert local.returncode == 0, local.stderr
+    assert "temporal: on" in local.stdout
+    assert "temporal: 4 neighbouring frames" in farm.task_log(tasks[3]["id"])  # frame 3 of recover-3,4
     for n in range(1, 6):
         farm_frame = image_io.read_image(out / f"{n:06d}.exr")[0]
         assert np.abs(farm_frame - image_io.read_image(tmp_path / f"local_{n:06d}.exr")[0]).max() < 1e-5

@@ -56,23 +56,34 @@ def farm(tmp_path_factory):
 
 
 class Scene:
-    """A scene on the shared storage and its frames from a clean local run, recovered in one step."""
+    """A scene on the shared storage and its frames from clean local runs, recovered in one step."""
 
     def __init__(self, farm, tmp_path_factory, name, frames, size):
         self.blend = save_scene(farm.shared / f"{name}.blend", **size)
         self.frames = frames
-        local = tmp_path_factory.mktemp(f"clean-{name}")
-        result = cvr("render", self.blend, "-o", local / "######.exr", "--frames", f"1-{frames}",
-                     "--fraction", 0.3)
-        assert result.returncode == 0, result.stderr
-        self.clean = {n: image_io.read_image(local / f"{n:06d}.exr")[0] for n in range(1, frames + 1)}
+        self.folders = tmp_path_factory
+        self.name = name
+        self.runs = {}
+
+    def clean(self, last: int) -> dict:
+        """Frames 1-``last`` rendered and recovered locally, as one animation (each frame with its neighbours, as
+        a farm job of those frames recovers them)."""
+        if last not in self.runs:
+            local = self.folders.mktemp(f"clean-{self.name}-{last}")
+            result = cvr("render", self.blend, "-o", local / "######.exr", "--frames", f"1-{last}", "--fraction", 0.3)
+            assert result.returncode == 0, result.stderr
+            self.runs[last] = {n: image_io.read_image(local / f"{n:06d}.exr")[0] for n in range(1, last + 1)}
+        return self.runs[last]
 
     def lost(self, out, frames=None) -> list[int]:
-        """The frames under ``out`` that are missing or differ from the clean run."""
+        """The frames under ``out`` (of a job of frames 1 to the last of ``frames``) that are missing or differ
+        from the clean run."""
+        frames = list(frames or range(1, self.frames + 1))
+        clean = self.clean(max(frames))
         lost = []
-        for n in frames or range(1, self.frames + 1):
+        for n in frames:
             path = out / f"{n:06d}.exr"
-            if not path.exists() or np.abs(image_io.read_image(path)[0] - self.clean[n]).max() >= 1e-5:
+            if not path.exists() or np.abs(image_io.read_image(path)[0] - clean[n]).max() >= 1e-5:
                 lost.append(n)
         return lost
 

@@ -1,0 +1,289 @@
+"""Animations at equal time per frame: each frame alone, or recovered with its neighbours?
+
+    .venv/bin/python benchmarks/animation.py            # 4 scenes, 240x136, 8 frames
+    .venv/bin/python benchmarks/animation.py --quick    # 2 scenes, 48x28, 4 frames: checks the script works
+    options: --width W --height H --frames N --samples S --reference-factor K --scenes a,b --out PATH
+
+Four animated scenes: (i) a still camera on a turning volume, (ii) a camera trucking past the volume,
+(iii) the path-traced room with a camera move, (iv) a hard-edged ball crossing a textured floor
+(disocclusions). Each frame, at an equal ray budget (S samples per rendered pixel of a 2x2 lattice,
+S/4 per pixel of the full frame):
+
+- (a) the full frame at S/4 samples; (b) the same denoised by OpenImageDenoise;
+- (b-t) (b) followed by the windowed recovery of ``solvers.temporal`` (every pixel "rendered");
+- (s) a 3-frame median of (b) warped along the same optical flow (the Super Image Denoiser's temporal
+  mode, with flow in place of the Vector pass, which volumes do not have);
+- per frame: the lattice that moves with the frame, denoised, recovered alone (``auto``);
+- temporal: the same recovered with its neighbours (``--temporal 2``);
+- defaults: what ``cvr render --frames`` does unasked: the temporal route on volumes; on surfaces each frame
+  alone on the still's lattice, with the albedo guide where the frame asks for it.
+
+The reference is S x K samples per pixel, denoised (so its own noise does not count as flicker).
+Measured: mean and worst-frame display PSNR (and linear), flicker (the mean absolute change of the
+display-value error from one frame to the next, ``benchmarks/temporal.py``'s measure on display values) and
+its ratio to (b)'s, the error where the ball uncovers the floor (iv: pixels whose reference changes by
+more than 0.1 from the previous frame), and the seconds per frame. Writes docs/benchmarks/animation.md,
+per-frame PSNR plots docs/evaluation/animation_*.png and a strip of (b) beside temporal,
+docs/evaluation/animation_strip.gif (with --quick: bench_out/).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cvr import operators, solvers
+from cvr.operators import advice
+from cvr.solvers import masks
+from cvr.solvers.metrics import display_values
+from cvr.solvers.temporal import temporal_recover
+from cvr.solvers.temporal.motion import estimate_flow, luminance, warp
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+import paper_scenes  # noqa: E402
+import report  # noqa: E402
+
+FRACTION = 0.25
+SEQUENCES = ("a", "b", "b-t", "s", "per frame", "temporal", "defaults")
+LABELS = {"a": "(a) full frame, S/4 samples", "b": "(b) full frame, S/4 samples + OIDN",
+          "b-t": "(b-t) (b) + windowed recovery", "s": "(s) (b), 3-frame median along the flow",
+          "per frame": "lattice moving with the frame, each frame alone",
+          "temporal": "lattice moving with the frame, with its neighbours (--temporal 2)",
+          "defaults": "cvr render --frames at its defaults"}
+
+
+def turning_volume(width, height, samples, frames):
+    scene = paper_scenes.smooth_volume(width, height, samples)
+    cloud = next(o for o in scene.objects if o.type == "MESH")
+    for frame in (1, frames):
+        cloud.rotation_euler.z = math.radians(2.0 * (frame - 1))
+        cloud.keyframe_insert("rotation_euler", frame=frame)
+    return scene
+
+
+def trucking_volume(width, height, samples, frames):
+    scene = paper_scenes.smooth_volume(width, height, samples)
+    camera = scene.camera
+    start = camera.location.x
+    for frame in (1, frames):
+        camera.location.x = start + 0.04 * (frame - 1)
+        camera.keyframe_insert("location", frame=frame)
+    return scene
+
+
+def moving_room(width, height, samples, frames):
+    scene = paper_scenes.path_traced(width, height, samples)
+    camera = scene.camera
+    x, z = camera.location.x, camera.rotation_euler.z
+    for frame in (1, frames):
+        camera.location.x = x + 0.03 * (frame - 1)
+        camera.rotation_euler.z = z + math.radians(0.3) * (frame - 1)
+        camera.keyframe_insert("location", frame=frame)
+        camera.keyframe_insert("rotation_euler", frame=frame)
+    return scene
+
+
+def crossing_ball(width, height, samples, frames):
+    scene = paper_scenes.diffuse_texture(width, height, samples)
+    ball = next(o for o in scene.objects if o.type == "MESH" and "Ball" in o.name)
+    x = ball.location.x
+    for frame in (1, frames):
+        ball.location.x = x + 0.15 * (frame - 1)
+        ball.keyframe_insert("location", frame=frame)
+    return scene
+
+
+SCENES = {"turning volume": turning_volume, "camera past a volume": trucking_volume,
+          "room with a camera move": moving_room, "ball crossing a texture": crossing_ball}
+
+
+def flow_median(frames):
+    """(s): each frame the per-channel median of itself and its two neighbours warped onto it."""
+    out = []
+    for t, frame in enumerate(frames):
+        stack = [frame]
+        for s in (t - 1, t + 1):
+            if 0 <= s < len(frames):
+                stack.append(warp(frames[s], estimate_flow(luminance(frame), luminance(frames[s]))))
+        out.append(np.median(np.stack(stack), axis=0) if len(stack) == 3 else frame)
+    return out
+
+
+def render_scene(build, args, log):
+    scene = build(args.width, args.height, args.samples, args.frames)
+    shape = (args.height, args.width)
+    quarter = max(1, args.samples // 4)
+    operators.render_sparse(scene, FRACTION, samples=1)  # the first render of a process loads the scene
+    seq = {name: [] for name in ("reference",) + SEQUENCES}
+    seconds = {name: [] for name in SEQUENCES}
+    rendered = []
+    for frame in range(1, args.frames + 1):
+        scene.frame_set(frame)
+        scene.cycles.use_denoising = True
+        ref = operators.render_sparse(scene, 1.0, backend="mask", samples=args.samples * args.reference_factor)
+        seq["reference"].append(solvers.combined_rgb(ref.pixels, ref.channels))
+        b = operators.render_sparse(scene, 1.0, backend="mask", samples=quarter)
+        scene.cycles.use_denoising = False
+        seq["b"].append(solvers.combined_rgb(b.pixels, b.channels))
+        seconds["b"].append(b.seconds)
+        a = operators.render_sparse(scene, 1.0, backend="mask", samples=quarter)
+        seq["a"].append(solvers.combined_rgb(a.pixels, a.channels))
+        seconds["a"].append(a.seconds)
+        lattice = operators.render_compressive(scene, fraction=FRACTION, distribution="grid", denoise=True,
+                                               samples=args.samples, phase=frame)
+        seq["per frame"].append(solvers.combined_rgb(lattice.recovered, lattice.channels))
+        seconds["per frame"].append(lattice.render_seconds + lattice.recovery_seconds)
+        rendered.append(lattice.sparse.mask)
+        log(f"  frame {frame}: reference {ref.seconds:.1f} s, (b) {b.seconds:.2f} s, lattice "
+            f"{lattice.render_seconds:.2f} + {lattice.recovery_seconds:.2f} s")
+        if not advice.is_volume_scene(scene):
+            alone = operators.render_compressive(scene, fraction=FRACTION, distribution="grid", denoise=True,
+                                                 guides="auto", samples=args.samples)
+            seq["defaults"].append(solvers.combined_rgb(alone.recovered, alone.channels))
+            seconds["defaults"].append(alone.render_seconds + alone.recovery_seconds)
+    for name, source, mask_of in (("temporal", "per frame", lambda t: rendered[t]),
+                                  ("b-t", "b", lambda t: np.ones(shape, dtype=bool))):
+        results = temporal_recover(seq[source], [mask_of(t) for t in range(args.frames)])
+        seq[name] = [r.image for r in results]
+        seconds[name] = [s + r.seconds for s, r in zip(seconds[source], results)]
+    if not seq["defaults"]:
+        seq["defaults"], seconds["defaults"] = seq["temporal"], seconds["temporal"]
+    start = time.perf_counter()
+    seq["s"] = flow_median(seq["b"])
+    seconds["s"] = [s + (time.perf_counter() - start) / args.frames for s in seconds["b"]]
+    return seq, seconds
+
+
+def flicker(sequence, reference) -> float:
+    errors = [display_values(x) - display_values(r) for x, r in zip(sequence, reference)]
+    return float(np.mean([np.abs(b - a).mean() for a, b in zip(errors, errors[1:])]))
+
+
+def uncovered_error(sequence, reference):
+    """Display RMS error on the pixels whose reference changed by more than 0.1 since the previous frame."""
+    squared, count = 0.0, 0
+    for t in range(1, len(reference)):
+        changed = np.abs(display_values(reference[t]) - display_values(reference[t - 1])).max(axis=-1) > 0.1
+        diff = display_values(sequence[t]) - display_values(reference[t])
+        squared += float((diff[changed] ** 2).sum())
+        count += int(changed.sum()) * diff.shape[-1]
+    return math.sqrt(squared / count) if count else float("nan")
+
+
+def measure(seq, seconds):
+    ref = seq["reference"]
+    base_flicker, base_seconds = flicker(seq["b"], ref), float(np.mean(seconds["b"]))
+    rows = {}
+    for name in SEQUENCES:
+        display = [solvers.display_psnr(r, x) for r, x in zip(ref, seq[name])]
+        linear = [solvers.psnr(r, x, data_range=float(r.max())) for r, x in zip(ref, seq[name])]
+        value = flicker(seq[name], ref)
+        rows[name] = dict(mean=float(np.mean(display)), worst=float(np.min(display)), linear=float(np.mean(linear)),
+                          flicker=value, flicker_ratio=value / base_flicker if base_flicker else float("nan"),
+                          uncovered=uncovered_error(seq[name], ref), seconds=float(np.mean(seconds[name])),
+                          time_ratio=float(np.mean(seconds[name])) / base_seconds, per_frame=display)
+    return rows
+
+
+def plot(path, name, rows):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(6, 3.2))
+    for key in SEQUENCES:
+        axes.plot(range(1, len(rows[key]["per_frame"]) + 1), rows[key]["per_frame"], marker="o", label=LABELS[key])
+    axes.set_xlabel("frame")
+    axes.set_ylabel("display PSNR (dB)")
+    axes.set_title(name)
+    axes.legend(fontsize=6)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def strip(path, seq):
+    """A GIF: (b) on the left, temporal on the right, the reference's gamma."""
+    from PIL import Image
+
+    frames = []
+    for left, right in zip(seq["b"], seq["temporal"]):
+        both = np.concatenate([display_values(left), np.ones((left.shape[0], 4, 3)), display_values(right)], axis=1)
+        frames.append(Image.fromarray((np.clip(both, 0, 1) * 255).astype(np.uint8)))
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=120, loop=0)
+
+
+def markdown(results, args) -> str:
+    lines = [f"{args.width}x{args.height}, {args.frames} frames per scene; S = {args.samples} samples per rendered "
+             f"pixel of the 2x2 lattice, {max(1, args.samples // 4)} per pixel of the full frame (equal rays); "
+             f"reference {args.samples * args.reference_factor} samples per pixel + OpenImageDenoise. Flicker "
+             "ratio: against (b)'s; uncovered: display RMS error where the reference changed by > 0.1 since the "
+             "previous frame (disocclusions and moving edges); time: seconds per frame (render and recovery) "
+             "against (b)'s, in the same process.", ""]
+    for name, rows in results.items():
+        lines += [f"### {name}", "", "| sequence | mean PSNR (dB) | worst frame | linear PSNR | flicker | flicker / (b) "
+                  "| uncovered RMS | time / (b) |", "|---|---|---|---|---|---|---|---|"]
+        for key in SEQUENCES:
+            row = rows[key]
+            lines.append(f"| {LABELS[key]} | {row['mean']:.2f} | {row['worst']:.2f} | {row['linear']:.2f} | "
+                         f"{row['flicker']:.5f} | {row['flicker_ratio']:.2f} | {row['uncovered']:.4f} | "
+                         f"{row['time_ratio']:.2f} |")
+        lines.append("")
+    lines += ["### Targets (issue 29: at equal time per frame)", "",
+              "| scene | temporal - (b), mean dB | flicker / (b) | uncovered RMS, temporal vs per frame | "
+              "time / (b) | defaults - (b), mean dB | defaults' flicker / (b) |", "|---|---|---|---|---|---|---|"]
+    for name, rows in results.items():
+        t, p, d = rows["temporal"], rows["per frame"], rows["defaults"]
+        lines.append(f"| {name} | {t['mean'] - rows['b']['mean']:+.2f} | {t['flicker_ratio']:.2f} | "
+                     f"{t['uncovered']:.4f} vs {p['uncovered']:.4f} | {t['time_ratio']:.2f} | "
+                     f"{d['mean'] - rows['b']['mean']:+.2f} | {d['flicker_ratio']:.2f} |")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--width", type=int, default=240)
+    parser.add_argument("--height", type=int, default=136)
+    parser.add_argument("--frames", type=int, default=8)
+    parser.add_argument("--samples", type=int, default=16)
+    parser.add_argument("--reference-factor", type=int, default=8)
+    parser.add_argument("--scenes", default=",".join(SCENES))
+    parser.add_argument("--quick", action="store_true")
+    report.add_out_option(parser, "animation")
+    args = parser.parse_args(argv)
+    run = report.Report(__file__, "Animations: frames alone or with their neighbours, at equal time",
+                        "Four animated scenes rendered every way at one ray budget per frame; PSNR, flicker, "
+                        "disocclusions and time.", argv)
+    names = args.scenes.split(",")
+    if args.quick:
+        args.width, args.height, args.frames, args.samples, args.reference_factor = 48, 28, 4, 4, 2
+        names = ["camera past a volume", "ball crossing a texture"]
+    unknown = [n for n in names if n not in SCENES]
+    if unknown:
+        parser.error(f"unknown scenes {unknown}; choose from {list(SCENES)}")
+    out = report.output_path(args.out, args.quick, "animation")
+    figures = out.parent if args.quick else Path(__file__).resolve().parents[1] / "docs" / "evaluation"
+    figures.mkdir(parents=True, exist_ok=True)
+    results = {}
+    for name in names:
+        print(f"{name}:", flush=True)
+        seq, seconds = render_scene(SCENES[name], args, lambda text: print(text, flush=True))
+        results[name] = measure(seq, seconds)
+        plot(figures / f"animation_{name.replace(' ', '_').replace(',', '')}.png", name, results[name])
+        if name == "camera past a volume" or len(names) == 1:
+            strip(figures / "animation_strip.gif", seq)
+    text = markdown(results, args)
+    print()
+    print(text)
+    run.write(out, text)
+
+
+if __name__ == "__main__":
+    main()
