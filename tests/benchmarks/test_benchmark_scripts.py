@@ -176,3 +176,12 @@ def test_farm_faults_quick(tmp_path):
     found = rows(quick("farm_faults.py", tmp_path / "faults.md", timeout=600), "| none |")
     assert [row[1:5] for row in found] == [["small 1-24 by 4", "24", "0", "0"]]  # no frame lost or redone
     assert float(found[0][5]) > 0  # its seconds
+
+
+def test_animation_quick(tmp_path):
+    text = quick("animation.py", tmp_path / "animation.md", timeout=600)
+    for scene in ("camera past a volume", "ball crossing a texture"):
+        assert f"### {scene}" in text and f"| {scene} | " in text  # its table and its row of the targets
+        assert (tmp_path / f"animation_{scene.replace(' ', '_')}.png").stat().st_size > 1000
+    assert "(b-t) (b) + windowed recovery" in text and "cvr render --frames at its defaults" in text
+    assert (tmp_path / "animation_strip.gif").read_bytes()[:6] in (b"GIF87a", b"GIF89a")
