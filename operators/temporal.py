@@ -103,9 +103,10 @@ def still_shot(scene, frames) -> bool:
 
     def state():
         camera = scene.camera
+        data = camera.data if camera is not None and camera.type == "CAMERA" else None
         placed = [tuple(round(v, 6) for row in obj.matrix_world for v in row) for obj in scene.objects]
-        lens = (camera.data.lens, camera.data.shift_x, camera.data.shift_y, camera.data.ortho_scale) if camera else ()
-        return placed, lens, camera.name if camera else None
+        lens = (data.lens, data.shift_x, data.shift_y, data.ortho_scale) if data is not None else ()
+        return placed, lens, camera.name if camera else None  # a frame whose camera is no camera fails its render
 
     try:
         first = None

@@ -100,16 +100,16 @@ def test_a_failing_frame_fails_the_job_and_a_requeue_redoes_only_what_is_missing
     assert tasks["render-3,4"]["status"] == "failed" and tasks["render-1,2"]["status"] == "completed"
     log = farm.task_log(tasks["render-3,4"]["id"])
     assert "frame 3: the scene camera 'Not a camera' (frame 3) is an object of type EMPTY" in log
-    assert frames_in(out, ".exr") == [1, 2]  # frames 1-2 are whole and recovered
-    for n in (1, 2):
-        image_io.read_image(out / f"{n:06d}.exr")
+    # frames 1-2 are rendered; their recovery waits for the frames beside them (their windows reach 3 and 4)
+    assert frames_in(out / "sparse", ".sparse.exr") == [1, 2] and frames_in(out, ".exr") == []
+    assert tasks["recover-1,2"]["status"] != "completed"
     kept = {p: p.stat().st_mtime_ns for p in [*(out / "sparse").glob("*"), *out.glob("*.exr")]}
 
     save_scene(blend)  # the cause removed: the same scene without the broken marker
     farm.requeue(job, "camera marker fixed")
     assert farm.wait(job, timeout=900)["status"] == "completed"
     assert frames_in(out, ".exr") == [1, 2, 3, 4]
-    assert {p: p.stat().st_mtime_ns for p in kept} == kept  # frames 1-2 were not rendered or recovered again
+    assert {p: p.stat().st_mtime_ns for p in kept} == kept  # frames 1-2 were not rendered again
     logs = {t["name"]: farm.task_log(t["id"]) for t in farm.tasks(job)}
     runs = {name: log.count("going to run") for name, log in logs.items()}
     # the Manager requeued the failed task and what waited for it; the frames done were not touched
