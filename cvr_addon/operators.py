@@ -58,6 +58,10 @@ class _CompressiveRender:
     def frames(self, scene):
         return None
 
+    def temporal(self, scene):
+        """A still is recovered alone; an animation as its setting says."""
+        return "off" if self.frames(scene) is None else scene.cvr.temporal
+
     def output(self, context):
         return None
 
@@ -108,7 +112,7 @@ class _CompressiveRender:
         return CompressiveJob(
             scene, render_options=render_options(settings), method=settings.method,
             options=recovery_options(context, settings), frames=self.frames(scene), output=self.output(context),
-            keep_sparse=settings.keep_sparse, on_frame=on_frame)
+            keep_sparse=settings.keep_sparse, temporal=self.temporal(scene), on_frame=on_frame)
 
     def make_background_job(self, context, executable: str):
         """The job whose pixels a background Blender renders from a copy of the open file."""
@@ -126,6 +130,7 @@ class _CompressiveRender:
             blend_name=os.path.basename(bpy.data.filepath) or "untitled.blend", render_options=options,
             method=settings.method, options=recovery_options(context, settings), frames=self.frames(scene),
             output=self.output(context), keep_sparse=settings.keep_sparse, compare=settings.compare and still,
+            temporal=self.temporal(scene),
             stages=preview_stages(options["fraction"], options) if live else None, **self._callbacks(context))
 
     def execute(self, context):

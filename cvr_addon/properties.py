@@ -36,6 +36,11 @@ DENOISE_ITEMS = [
     ("on", "On", "Render lattices (grid: 1/4, 1/2, 3/4, 1/9, ... of the pixels), denoise each at its resolution, then recover"),
     ("off", "Off", "Recover the samples as rendered"),
 ]
+TEMPORAL_ITEMS = [
+    ("auto", "Automatic", "Animations of volume scenes: move the rendered pixels with the frame and recover each "
+     "frame with the frames on each side of it (surfaces: each frame alone)"),
+    ("off", "Off", "Recover every frame of an animation alone"),
+]
 GUIDE_ITEMS = [
     ("auto", "Automatic", "Decided for each frame from its denoised samples: on where a guided recovery predicts "
      "held-out samples better (texture), off where the shading does not follow the albedo (gloss); off for volumes"),
@@ -94,6 +99,10 @@ class CompressiveSettings(bpy.types.PropertyGroup):
     upscale: IntProperty(
         name="Upscale", default=1, min=1, max=8,
         description="Output at this many times the scene's resolution")
+    temporal: EnumProperty(
+        name="Across Frames", items=TEMPORAL_ITEMS, default="auto",
+        description="Animations: recover each frame with its neighbours' samples, warped onto it by their motion "
+        "(colour its own samples do not support is left out)")
     keep_sparse: BoolProperty(
         name="Keep Sparse Pixels", default=False,
         description="Write the rendered pixels beside each animation frame (name.sparse.exr, what `cvr recover` "
@@ -137,6 +146,14 @@ class CompressiveSettings(bpy.types.PropertyGroup):
         if self.guides == "on" and not denoise:
             return False, "the guide upsamples denoised lattices: set Denoise Samples on"
         return choose_guides(self.id_data, self.guides, denoise=denoise)
+
+    def temporal_choice(self) -> tuple[int, str]:
+        """(frames on each side, why) for an animation of the scene's frame range."""
+        from ..operators.temporal import choose_temporal
+
+        scene = self.id_data
+        return choose_temporal(self.temporal, range(scene.frame_start, scene.frame_end + 1, max(1, scene.frame_step)),
+                               scene)
 
     def method_options(self) -> dict:
         if self.smooths_automatically and self.auto_smoothing:

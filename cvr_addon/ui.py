@@ -140,6 +140,10 @@ class RENDER_PT_compressive_output(CompressivePanel, bpy.types.Panel):
     def draw(self, context):
         layout, settings = settings_layout(self.layout, context)
         layout.prop(settings, "upscale")
+        layout.prop(settings, "temporal")
+        radius, why = settings.temporal_choice()
+        for line in _wrap(f"Animation: {f'{radius} frames each side' if radius else 'each frame alone'}: {why}", 48):
+            layout.label(text=line)
         layout.prop(settings, "keep_sparse")
         layout.prop(settings, "compare")
         layout.prop(settings, "output")

@@ -66,6 +66,8 @@ def frame_steps(library, scene, options: dict, stages: list, adaptive: float) ->
 def render_frame(library, scene, job: dict, frame: int, out: Path) -> None:
     adaptive_refine = importlib.import_module(PACKAGE + ".operators.render.adaptive").adaptive_refine
     options = dict(job["render_options"])
+    if job.get("temporal"):  # an animation recovered with its neighbours: the pixels move with the frame
+        options["phase"] = frame
     steps = frame_steps(library, scene, options, list(job.get("stages") or [options["fraction"]]),
                         options.pop("adaptive", 0.0))
     backend, samples = options.get("backend", "auto"), options.get("samples")

@@ -94,7 +94,8 @@ class BackgroundJob(FrameJob):
         self._rendered = 0  # pixels the background Blender has rendered of the current frame
         self._target = 0  # ... once the render under way is done
         job = {"scene": scene.name, "frames": self.frames, "render_options": self.render_options,
-               "stages": self.stages, "compare": compare, "method": self.method, "method_options": self.options}
+               "stages": self.stages, "compare": compare, "method": self.method, "method_options": self.options,
+               "temporal": self.temporal}
         self.process = BackgroundRender(executable, job, save_copy=save_copy, blend_name=blend_name).start()
 
     @property
@@ -111,6 +112,8 @@ class BackgroundJob(FrameJob):
 
     def cancel(self) -> str:
         self.process.cancel()
+        if self.window is not None:
+            self.window.close()
         for running in (self._final, self._preview):
             if running is not None:
                 running[1].cancel()
@@ -166,9 +169,24 @@ class BackgroundJob(FrameJob):
         return CompressiveFrame(sparse=render, recovered=job.result, render_seconds=render.seconds,
                                 recovery_seconds=job.seconds)
 
+    def _emit(self, number: int, frame: CompressiveFrame) -> None:
+        if self.output:
+            self.written += write_frame_files(self.scene, frame, frame_path(self.output, number),
+                                              keep_sparse=self.keep_sparse, method=self.method,
+                                              options=self.options, render_options=self.render_options)
+        if self.on_frame:
+            self.on_frame(frame)
+        if self.compare:
+            self._recovered[number] = frame
+        self._frames_done += 1
+        self.status = f"frame {number}: done"
+
     def _advance(self) -> str:
         for event in self.process.events():
             self._take(event)
+        if self.window is not None:
+            for number, frame in self.window.poll():
+                self._emit(number, frame)
         if self._preview is not None and self._preview[1].done:
             event, job = self._preview
             self._preview = None
@@ -178,18 +196,9 @@ class BackgroundJob(FrameJob):
             (event, job), self._final = self._final, None
             if job.error is not None:
                 raise job.error
-            frame = self._frame(event, job)
-            if self.output:
-                self.written += write_frame_files(self.scene, frame, frame_path(self.output, event["frame"]),
-                                                  keep_sparse=self.keep_sparse, method=self.method,
-                                                  options=self.options, render_options=self.render_options)
-            if self.on_frame:
-                self.on_frame(frame)
-            if self.compare:
-                self._recovered[event["frame"]] = frame
-            self._frames_done += 1
+            for number, frame in self._deliver(event["frame"], self._frame(event, job)):
+                self._emit(number, frame)
             self._rendered = 0
-            self.status = f"frame {event['frame']}: done"
         if self._final is None and self._finals:
             event = self._finals.pop(0)
             self._final = (event, RecoveryJob.from_file(event["path"], self.method, self.options).start())
@@ -208,7 +217,8 @@ class BackgroundJob(FrameJob):
         if self.process.ended:
             if self.process.returncode != 0:
                 raise BackgroundRenderError(self.process.failure())
-            if self._final is None and not self._finals and not self._references:
+            if self._final is None and not self._finals and not self._references \
+                    and not self._waiting_for_window(rendering_done=True):
                 if self._preview is not None:
                     self._preview[1].cancel()
                     self._preview = None

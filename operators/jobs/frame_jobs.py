@@ -12,11 +12,13 @@ the job ends, however it ends.
 
 from __future__ import annotations
 
+import time
 from typing import Callable
 
 from ...solvers.io.image_io import frame_path
 from ..compressive_frame import CompressiveFrame
 from .recovery_thread import RecoveryJob
+from .temporal_window import TemporalWindow
 from ..write_frames import save_sparse, sparse_path, sparse_settings, write_frame
 from ..compressive_frame import render_samples
 
@@ -39,8 +41,10 @@ class FrameJob:
     """What a compressive job holds: the scene, what to render and how to recover it, where frames go."""
 
     def __init__(self, scene, *, render_options: dict, method: str = "auto", options: dict | None = None,
-                 frames=None, output=None, keep_sparse: bool = False,
+                 frames=None, output=None, keep_sparse: bool = False, temporal="off",
                  on_frame: Callable[[CompressiveFrame], None] | None = None):
+        from ..temporal import choose_temporal, shot_starts, still_shot
+
         self.scene = scene
         self.render_options = dict(render_options)
         self.method = method
@@ -51,6 +55,30 @@ class FrameJob:
         self.on_frame = on_frame
         self.written = []
         self._state = RUNNING
+        #: frames on each side each frame is recovered with (``temporal``: auto, off or N), and why
+        self.temporal, self.temporal_why = choose_temporal(temporal, self.frames, scene)
+        self.cuts = shot_starts(scene, self.frames) if self.temporal else set()
+        self.window = None
+        if self.temporal:
+            self.window = TemporalWindow(self.temporal, still=still_shot(scene, self.frames))
+
+    def _deliver(self, number: int, frame: CompressiveFrame) -> list:
+        """A frame recovered alone: ``[(number, frame)]`` to write now, or (with the temporal window) those the
+        window has finished."""
+        if self.window is None:
+            return [(number, frame)]
+        if number in self.cuts:
+            self.window.gap(number)
+        self.window.add(number, frame)
+        return self.window.poll()
+
+    def _waiting_for_window(self, rendering_done: bool) -> bool:
+        """Whether frames are still in the temporal window (closing it once the rendering is done)."""
+        if self.window is None:
+            return False
+        if rendering_done:
+            self.window.close()
+        return self.window.pending
 
     def step(self) -> str:
         """Advance the job; returns RUNNING, FINISHED or CANCELLED (errors are raised after :meth:`_abort`)."""
@@ -106,6 +134,8 @@ class CompressiveJob(FrameJob):
             self._job.cancel()
             self._job.wait()
         self._job = None
+        if self.window is not None:
+            self.window.close()
         self.status = "cancelled"
         return self._finish(CANCELLED)
 
@@ -115,16 +145,33 @@ class CompressiveJob(FrameJob):
             self._job.cancel()
         self._finish(CANCELLED)
 
+    def _emit(self, number: int, frame: CompressiveFrame) -> None:
+        if self.output:
+            self.written += write_frame_files(self.scene, frame, frame_path(self.output, number),
+                                              keep_sparse=self.keep_sparse, method=self.method,
+                                              options=self.options, render_options=self.render_options)
+        if self.on_frame:
+            self.on_frame(frame)
+        self.status = f"frame {number}: done"
+
     def _advance(self) -> str:
+        if self.window is not None:
+            for number, frame in self.window.poll():
+                self._emit(number, frame)
         if self._job is None:
             if self._index >= len(self.frames):
+                if self._waiting_for_window(rendering_done=True):
+                    self.status = "recovering the last frames with their neighbours"
+                    return RUNNING
                 self.status = "done"
                 return self._finish(FINISHED)
             number = self.frames[self._index]
             if self.scene.frame_current != number:
                 self.scene.frame_set(number)
             self.status = f"frame {number}: rendering"
-            self._sparse = render_samples(self.scene, method=self.method, options=self.options, **self.render_options)
+            phase = {"phase": number} if self.temporal else {}
+            self._sparse = render_samples(self.scene, method=self.method, options=self.options, **self.render_options,
+                                          **phase)
             self._job = RecoveryJob(self._sparse, self.method, self.options).start()
             self.status = f"frame {number}: recovering with {self.method}"
             return RUNNING
@@ -136,14 +183,9 @@ class CompressiveJob(FrameJob):
         frame = CompressiveFrame(sparse=self._sparse, recovered=job.result, render_seconds=self._sparse.seconds,
                                  recovery_seconds=job.seconds)
         number = self.frames[self._index]
-        if self.output:
-            self.written += write_frame_files(self.scene, frame, frame_path(self.output, number),
-                                              keep_sparse=self.keep_sparse, method=self.method,
-                                              options=self.options, render_options=self.render_options)
-        if self.on_frame:
-            self.on_frame(frame)
+        for done, finished in self._deliver(number, frame):
+            self._emit(done, finished)
         self._index += 1
-        self.status = f"frame {number}: done"
         return RUNNING
 
     def run(self, poll_seconds: float = 0.05) -> str:
@@ -152,5 +194,7 @@ class CompressiveJob(FrameJob):
         while state == RUNNING:
             if self._job is not None:
                 self._job.wait(poll_seconds)
+            elif self.window is not None and self._index >= len(self.frames):
+                time.sleep(poll_seconds)  # the last frames, recovered with their neighbours
             state = self.step()
         return state

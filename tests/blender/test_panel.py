@@ -438,3 +438,31 @@ def test_the_albedo_guide_recovers_the_panels_denoised_surface(where, monkeypatc
     assert np.abs(rgb(library) - rgb(plain)).mean() > 0.005  # and the guide made a difference
     scene.cvr.denoise = "off"
     assert scene.cvr.guides_choice()[0] is False
+
+
+@pytest.mark.parametrize("where", ["background", "here"])
+def test_an_animation_of_a_volume_is_recovered_with_its_neighbours_as_cvr_render_does(where, tmp_path, monkeypatch):
+    from commands import cvr as cvr_command
+
+    if where == "here":
+        monkeypatch.delenv("CVR_BLENDER")
+    scene = demo_scene.build_demo_scene(width=48, height=28, samples=4)
+    scene.frame_start, scene.frame_end = 1, 4
+    scene.cvr.output = str(tmp_path / "panel" / "frame_####.exr")
+    radius, why = scene.cvr.temporal_choice()
+    assert radius == 2 and "volume" in why
+    blend = tmp_path / "volume.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
+    run = drive(bpy.types.CVR_OT_render_compressive_animation)
+    assert run.state == "FINISHED", run.reports
+    assert isinstance(run.job, BackgroundJob) == (where == "background")
+    assert run.job.temporal == 2
+    assert sorted(p.name for p in (tmp_path / "panel").iterdir()) == [f"frame_{n:04d}.exr" for n in range(1, 5)]
+    local = cvr_command("render", blend, "-o", tmp_path / "cli" / "frame_####.exr", "--frames", "1-4")
+    assert local.returncode == 0, local.stderr
+    assert "note: temporal: 3 neighbouring frames" in local.stdout
+    for n in range(1, 5):
+        panel = image_io.read_image(tmp_path / "panel" / f"frame_{n:04d}.exr")[0]
+        assert np.abs(panel - image_io.read_image(tmp_path / "cli" / f"frame_{n:04d}.exr")[0]).max() < 1e-4
+    scene.cvr.temporal = "off"
+    assert scene.cvr.temporal_choice()[0] == 0
