@@ -39,7 +39,6 @@ import numpy as np
 
 from cvr import operators, solvers
 from cvr.operators import advice
-from cvr.solvers import masks
 from cvr.solvers.metrics import display_values
 from cvr.solvers.temporal import temporal_recover
 from cvr.solvers.temporal.motion import estimate_flow, luminance, warp
@@ -228,8 +227,8 @@ def markdown(results, args) -> str:
              "previous frame (disocclusions and moving edges); time: seconds per frame (render and recovery) "
              "against (b)'s, in the same process.", ""]
     for name, rows in results.items():
-        lines += [f"### {name}", "", "| sequence | mean PSNR (dB) | worst frame | linear PSNR | flicker | flicker / (b) "
-                  "| uncovered RMS | time / (b) |", "|---|---|---|---|---|---|---|---|"]
+        lines += [f"### {name}", "", "| sequence | mean PSNR (dB) | worst frame | linear PSNR | flicker "
+                  "| flicker / (b) | uncovered RMS | time / (b) |", "|---|---|---|---|---|---|---|---|"]
         for key in SEQUENCES:
             row = rows[key]
             lines.append(f"| {LABELS[key]} | {row['mean']:.2f} | {row['worst']:.2f} | {row['linear']:.2f} | "

@@ -2,14 +2,17 @@
 
 Every file is first recovered alone (in worker processes, a few frames ahead); each frame that is to be
 written is then recovered again with the frames on each side of it and written as :mod:`.recover_sequence`
-writes (its preview first, each file under a temporary name then renamed). Neighbours are read as needed, also those whose own output exists
-(they are recovered in memory, not written again), so re-running after a crash writes only the missing frames
-and each with the same neighbours. A frame missing from the numbering, or one whose file is damaged, is named
-in one line and its neighbours are recovered without it; the first and last frames use the side they have.
+writes (its preview first, each file under a temporary name then renamed). Neighbours are read as needed,
+also those whose own output exists (they are recovered in memory, not written again), so re-running after a
+crash writes only the missing frames and each with the same neighbours. A frame missing from the numbering
+is named in one line and its neighbours are recovered without it; the first and last frames use the side
+they have. A damaged file fails its own frame and the frames whose window it is in (named in their line): they
+are recovered once it is whole, with the neighbours a clean run gives them, rather than written without it.
 """
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -21,7 +24,8 @@ import numpy as np
 from ..solvers.io.sparse_file import read_sparse
 from ..solvers.passes import is_colour, recover_sparse
 from ..solvers.temporal import temporal_stream
-from .recover_sequence import SequenceResult, _bar, _worker_init, expand_inputs, frame_number, output_for, write_recovered
+from .recover_sequence import (SequenceResult, _bar, _worker_init, expand_inputs, frame_number, output_for,
+                               write_recovered)
 
 
 def recorded_radius(sources) -> int:
@@ -111,10 +115,11 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
                 recovered, channels, mask, still = job.result() if pool else job(sources[i], method, options)
             except (OSError, ValueError, KeyError) as error:
                 reason = str(error).strip().splitlines()[0]
+                damaged.add(i)
                 if wanted[i]:
                     result.failed.append((sources[i], reason))
                 else:
-                    say(f"{sources[i]}: cannot be read ({reason}); its neighbours are recovered without it")
+                    say(f"{sources[i]}: cannot be read ({reason})")
                 yield ("gap", i), None, None
                 continue
             colour = [c for c, name in enumerate(channels) if is_colour(name)]
@@ -123,6 +128,14 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
             yield i, recovered[..., colour], mask
 
     still_of = {}
+    damaged = set()  # indices of the files that could not be read
+
+    def damaged_beside(key):
+        """A damaged file within the frame's window: the frame waits for it rather than being written without it
+        for good (its output would then be skipped on every later run)."""
+        near = [j for j in damaged if j != key and numbers[j] is not None and numbers[key] is not None
+                and abs(numbers[j] - numbers[key]) <= radius * usual]
+        return sources[min(near, key=lambda j: abs(numbers[j] - numbers[key]))] if near else None
 
     def motion(a, b):
         """0 between frames whose render found nothing moving on screen; otherwise estimated."""
@@ -134,6 +147,11 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
         for key, frame in temporal_stream(items(pool), radius=radius, motion=motion):
             recovered, channels, colour = channels_of.pop(key)
             if not wanted[key]:
+                continue
+            blocker = damaged_beside(key)
+            if blocker is not None:
+                result.failed.append((sources[key], f"{sources[key]}: not recovered: the frame beside it, "
+                                      f"{blocker.name}, cannot be read (recover again once it is whole)"))
                 continue
             recovered = recovered.copy()
             recovered[..., colour] = frame.image
@@ -157,7 +175,11 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
         run(None)
     else:
         threads = max(1, (os.cpu_count() or 1) // jobs)
-        with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(threads,)) as pool:
+        # not forked: this process has read files already (the recorded window), and a fork of OpenImageIO's
+        # threads can leave a worker waiting forever on a lock no thread of its own holds
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init,
+                                 initargs=(threads,)) as pool:
             run(pool)
     if stream is not None:
         stream.write("\n")

@@ -22,14 +22,13 @@ from __future__ import annotations
 import threading
 from typing import Callable
 
-from ...solvers.io.image_io import frame_path
 from ...solvers.io.sparse_file import read_sparse
 from ..errors import BackgroundRenderError
 from .background_blender import BackgroundRender
 from ..compressive_frame import CompressiveFrame
 from .recovery_thread import QUICK_FILL, RecoveryJob
 from ..render.sparse import SparseRender, frame_shape
-from .frame_jobs import CANCELLED, FINISHED, RUNNING, FrameJob, write_frame_files
+from .frame_jobs import CANCELLED, FINISHED, RUNNING, FrameJob
 
 #: fractions of the frame's pixels rendered as live-preview stages before the rest of a still
 PREVIEW_STAGES = (0.01, 0.04)
@@ -170,16 +169,10 @@ class BackgroundJob(FrameJob):
                                 recovery_seconds=job.seconds)
 
     def _emit(self, number: int, frame: CompressiveFrame) -> None:
-        if self.output:
-            self.written += write_frame_files(self.scene, frame, frame_path(self.output, number),
-                                              keep_sparse=self.keep_sparse, method=self.method,
-                                              options=self.options, render_options=self.render_options)
-        if self.on_frame:
-            self.on_frame(frame)
+        super()._emit(number, frame)
         if self.compare:
             self._recovered[number] = frame
         self._frames_done += 1
-        self.status = f"frame {number}: done"
 
     def _advance(self) -> str:
         for event in self.process.events():

@@ -62,6 +62,16 @@ class FrameJob:
         if self.temporal:
             self.window = TemporalWindow(self.temporal, still=still_shot(scene, self.frames))
 
+    def _emit(self, number: int, frame: CompressiveFrame) -> None:
+        """A finished frame: written (if the job has an output) and handed to ``on_frame``."""
+        if self.output:
+            self.written += write_frame_files(self.scene, frame, frame_path(self.output, number),
+                                              keep_sparse=self.keep_sparse, method=self.method,
+                                              options=self.options, render_options=self.render_options)
+        if self.on_frame:
+            self.on_frame(frame)
+        self.status = f"frame {number}: done"
+
     def _deliver(self, number: int, frame: CompressiveFrame) -> list:
         """A frame recovered alone: ``[(number, frame)]`` to write now, or (with the temporal window) those the
         window has finished."""
@@ -144,15 +154,6 @@ class CompressiveJob(FrameJob):
         if self._job is not None:
             self._job.cancel()
         self._finish(CANCELLED)
-
-    def _emit(self, number: int, frame: CompressiveFrame) -> None:
-        if self.output:
-            self.written += write_frame_files(self.scene, frame, frame_path(self.output, number),
-                                              keep_sparse=self.keep_sparse, method=self.method,
-                                              options=self.options, render_options=self.render_options)
-        if self.on_frame:
-            self.on_frame(frame)
-        self.status = f"frame {number}: done"
 
     def _advance(self) -> str:
         if self.window is not None:

@@ -9,5 +9,5 @@
 from .motion import compose_flows, estimate_flow, warp
 from .window import DEFAULT_RADIUS, TemporalFrame, temporal_frame, temporal_recover, temporal_stream
 
-__all__ = ["estimate_flow", "warp", "compose_flows", "temporal_frame", "temporal_recover", "temporal_stream", "TemporalFrame",
-           "DEFAULT_RADIUS"]
+__all__ = ["estimate_flow", "warp", "compose_flows", "temporal_frame", "temporal_recover", "temporal_stream",
+           "TemporalFrame", "DEFAULT_RADIUS"]

@@ -270,8 +270,9 @@ def temporal_stream(items, *, radius: int = DEFAULT_RADIUS, colour=None, motion=
     """The windowed recovery of a sequence that arrives frame by frame, holding at most ``2 radius + 1`` frames.
 
     ``items`` yields ``(key, frame, mask)`` in order; a ``frame`` of None is a gap (a frame that is not there,
-    or a cut: no window reaches across it). Yields ``(key, TemporalFrame)`` for each frame as soon as the ``radius`` frames after it have arrived
-    (or the sequence has ended). ``motion(key a, key b)`` as in :func:`temporal_frame`.
+    or a cut: no window reaches across it). Yields ``(key, TemporalFrame)`` for each frame as soon as the
+    ``radius`` frames after it have arrived (or the sequence has ended). ``motion(key a, key b)`` as in
+    :func:`temporal_frame`.
     """
     keys, frames, masks, gaps = [], [], [], set()
     flows: dict = {}

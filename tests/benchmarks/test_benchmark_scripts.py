@@ -19,7 +19,7 @@ BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
 HELPERS = {"advice_scenes.py", "cycles_renders.py", "paper_scenes.py", "report.py"}
 #: every benchmark script, each checked by a test below
 SCRIPTS = {"adaptive.py", "advice.py", "equal_time.py", "farm_faults.py", "guides.py", "lattices.py", "paper.py",
-           "recovery.py", "render.py", "render_cost.py", "temporal.py"}
+           "recovery.py", "render.py", "render_cost.py", "temporal.py", "animation.py"}
 
 
 def run(script, *args, timeout=300):

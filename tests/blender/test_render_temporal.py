@@ -67,8 +67,7 @@ def test_a_still_shot_renders_every_pixel_once_in_four_frames_and_each_frame_gai
     for n in range(1, 5):
         with_neighbours = solvers.display_psnr(reference, combined(tmp_path / f"on_{n:04d}.exr"))
         alone = solvers.display_psnr(reference, combined(tmp_path / f"off_{n:04d}.exr"))
-        print(n, with_neighbours, alone)
-        assert with_neighbours > alone + 0.5, f"frame {n}: {with_neighbours:.2f} dB with its neighbours, {alone:.2f} alone"
+        assert with_neighbours > alone + 0.5, f"frame {n}: {with_neighbours:.2f} dB with neighbours, {alone:.2f} alone"
 
 
 def test_sparse_files_recovered_in_two_farm_chunks_equal_the_one_step_render(still, tmp_path):

@@ -175,9 +175,9 @@ def test_two_workers_render_and_recover_every_frame_exactly_once(farm, small, le
     print(f"two Workers, 24 frames by 4: {seconds:.0f} s")
 
 
-def test_a_damaged_sparse_file_is_named_the_others_are_recovered_and_a_rerender_finishes(farm, small, ledger):
+def test_a_damaged_sparse_file_is_named_its_neighbours_wait_and_a_rerender_finishes(farm, small, ledger):
     """Truncated, bytes flipped in the compressed pixels, values changed under an intact header: each is named
-    by the recovery and none becomes a frame; the chunk's other frames are recovered. Requeueing the chunk's
+    by the recovery and none becomes a frame; the frames whose window holds one wait for it (named too). Requeueing the chunk's
     render task renders exactly the damaged frames again (a render task checks the files it would skip), and
     the recovery task then finishes the job."""
     clean_start = time.monotonic()
@@ -210,12 +210,16 @@ def test_a_damaged_sparse_file_is_named_the_others_are_recovered_and_a_rerender_
     tasks = {t["name"]: t for t in farm.tasks(job)}
     log = farm.task_log(tasks["recover-1-6"]["id"]).split("going to run")[-1]
     errors = [line.split("> ", 1)[1] for line in log.splitlines() if "cvr recover: error:" in line]
-    assert len(errors) == 3, log
-    assert re.search(r"000002\.sparse\.exr: the file is damaged or truncated", errors[0])
-    assert re.search(r"000003\.sparse\.exr: the file is damaged or truncated", errors[1])
-    assert re.search(r"000005\.sparse\.exr: damaged: its pixels do not match the checksum", errors[2])
-    assert frames_in(out, ".exr") == [1, 4, 6]  # the others recovered; the damaged ones not at all
-    assert not small.lost(out, (1, 4, 6))
+    assert len(errors) == 6, log
+    assert any(re.search(r"000002\.sparse\.exr: the file is damaged or truncated", e) for e in errors)
+    assert any(re.search(r"000003\.sparse\.exr: the file is damaged or truncated", e) for e in errors)
+    assert any(re.search(r"000005\.sparse\.exr: damaged: its pixels do not match the checksum", e) for e in errors)
+    # an animation of a volume: each other frame has a damaged one within its window (two frames on each side),
+    # and waits for it rather than being written for good without it
+    for frame, beside in ((1, 2), (4, 3), (6, 5)):
+        assert any(f"{frame:06d}.sparse.exr: not recovered: the frame beside it, {beside:06d}.sparse.exr" in e
+                   for e in errors), errors
+    assert frames_in(out, ".exr") == []
     kept = stamps(out)
     whole = stamps(out / "sparse")
 
@@ -228,7 +232,7 @@ def test_a_damaged_sparse_file_is_named_the_others_are_recovered_and_a_rerender_
     record(ledger, "3 of 6 sparse files damaged (truncated, bytes flipped, values changed)", "small 1-6 by 6", 6,
            lost, logs_of(farm, job), seconds)
     assert not lost
-    assert {p: t for p, t in stamps(out).items() if p in kept} == kept  # frames 1, 4, 6 were not written again
+    assert kept == {}  # nothing was written while a damaged file was in a window
     rerun = farm.task_log(tasks["render-1-6"]["id"]).split("going to run")[-1]
     assert re.findall(r"> frame (\d+): rendered ", rerun) == ["2", "3", "5"]
     assert {p for p, t in stamps(out / "sparse").items() if whole[p] == t} == {sparse[n] for n in (1, 4, 6)}
