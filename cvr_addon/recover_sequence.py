@@ -11,6 +11,7 @@ processes (outside Blender), each with its share of the CPU cores.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import re
 import sys
@@ -114,6 +115,15 @@ def _worker_init(threads: int) -> None:
     os.environ["CVR_THREADS"] = str(threads)
 
 
+def worker_pool(jobs: int) -> ProcessPoolExecutor:
+    """``jobs`` worker processes, each with its share of the cores. They are spawned, not forked: the caller may
+    have read files already (the window a render recorded), and a fork of OpenImageIO's threads can leave a
+    worker waiting forever on a lock that no thread of its own holds."""
+    threads = max(1, (os.cpu_count() or 1) // jobs)
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_worker_init, initargs=(threads,))
+
+
 def _bar(done: int, total: int, failed: int, width: int = 30) -> str:
     filled = int(width * done / max(total, 1))
     tail = f", {failed} failed" if failed else ""
@@ -163,8 +173,7 @@ def recover_sequence(inputs, output=None, *, method=None, options=None, jobs=Non
             finished += 1
             report()
     else:
-        threads = max(1, (os.cpu_count() or 1) // jobs)
-        with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(threads,)) as pool:
+        with worker_pool(jobs) as pool:
             futures = {pool.submit(recover_file, s, t, method, options, announce is not None): (s, t)
                        for s, t in todo}
             for future in as_completed(futures):

@@ -12,10 +12,8 @@ are recovered once it is whole, with the neighbours a clean run gives them, rath
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
 
 from pathlib import Path
 
@@ -24,7 +22,7 @@ import numpy as np
 from ..solvers.io.sparse_file import read_sparse
 from ..solvers.passes import is_colour, recover_sparse
 from ..solvers.temporal import temporal_stream
-from .recover_sequence import (SequenceResult, _bar, _worker_init, expand_inputs, frame_number, output_for,
+from .recover_sequence import (SequenceResult, _bar, expand_inputs, frame_number, output_for, worker_pool,
                                write_recovered)
 
 
@@ -174,12 +172,7 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
     if jobs == 1 or "bpy" in sys.modules:
         run(None)
     else:
-        threads = max(1, (os.cpu_count() or 1) // jobs)
-        # not forked: this process has read files already (the recorded window), and a fork of OpenImageIO's
-        # threads can leave a worker waiting forever on a lock no thread of its own holds
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init,
-                                 initargs=(threads,)) as pool:
+        with worker_pool(jobs) as pool:
             run(pool)
     if stream is not None:
         stream.write("\n")
