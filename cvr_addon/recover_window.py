@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..solvers.io.sparse_file import read_sparse
-from ..solvers.passes import is_colour, recover_sparse
+from ..solvers.passes import colour_channels, recover_sparse
 from ..solvers.temporal import temporal_stream
 from .recover_sequence import (SequenceResult, _bar, expand_inputs, frame_number, output_for, worker_pool,
                                write_recovered)
@@ -120,7 +120,7 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
                     say(f"{sources[i]}: cannot be read ({reason})")
                 yield ("gap", i), None, None
                 continue
-            colour = [c for c, name in enumerate(channels) if is_colour(name)]
+            colour = colour_channels(channels)
             channels_of[i] = recovered, channels, colour
             still_of[i] = still, mask.shape
             yield i, recovered[..., colour], mask

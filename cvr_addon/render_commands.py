@@ -228,13 +228,10 @@ def command_render(args, method_options: dict) -> None:
 def _write_temporal(rendered, radius: int, write, still: bool = False) -> None:
     """Each frame's colour recovered with its neighbours' (``solvers.temporal``) and written as soon as its window
     is complete; the frames wait in memory until then. ``still``: nothing moves on screen (the motion is 0)."""
-    from ..solvers.passes import is_colour
+    from ..solvers.passes import colour_channels
     from ..solvers.temporal import temporal_stream
 
     waiting = {}
-
-    def colour_of(frame):
-        return [i for i, name in enumerate(frame.channels) if is_colour(name)]
 
     def items():
         for number, path, frame in rendered:
@@ -243,7 +240,7 @@ def _write_temporal(rendered, radius: int, write, still: bool = False) -> None:
                 continue
             waiting[number] = path, frame
             shape[:] = [frame.sparse.shape]
-            yield number, frame.recovered[..., colour_of(frame)], frame.sparse.mask
+            yield number, frame.recovered[..., colour_channels(frame.channels)], frame.sparse.mask
 
     shape = []
 
@@ -253,7 +250,7 @@ def _write_temporal(rendered, radius: int, write, still: bool = False) -> None:
     for number, result in temporal_stream(items(), radius=radius, motion=no_motion if still else None):
         path, frame = waiting.pop(number)
         recovered = frame.recovered.copy()
-        recovered[..., colour_of(frame)] = result.image
+        recovered[..., colour_channels(frame.channels)] = result.image
         write(number, path, frame, recovered, result.seconds, result.note)
 
 

@@ -45,6 +45,11 @@ def is_colour(channel: str) -> bool:
     return letter in ("R", "G", "B") and group.rsplit(".", 1)[-1] not in DATA_PASSES and not _keeps_values(group)
 
 
+def colour_channels(channels) -> list[int]:
+    """The indices of ``channels`` that hold colour (:func:`is_colour`): what work across frames averages."""
+    return [i for i, name in enumerate(channels) if is_colour(name)]
+
+
 def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str = "auto", *,
                      perceptual: bool = True, denoised: bool = False, progress=None, report=None,
                      **options) -> np.ndarray:

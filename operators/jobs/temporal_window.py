@@ -14,7 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ...solvers.passes import is_colour
+from ...solvers.passes import colour_channels
 from ...solvers.temporal import temporal_stream
 
 _END = object()
@@ -44,15 +44,11 @@ class TemporalWindow:
             self._out.put((None, error))
         self._out.put((None, _END))
 
-    @staticmethod
-    def _colour(frame):
-        return [i for i, name in enumerate(frame.channels) if is_colour(name)]
-
     def add(self, number: int, frame) -> None:
         """``frame`` (a CompressiveFrame), frame ``number`` recovered alone."""
         self._waiting[number] = frame
         self._shape[:] = [frame.sparse.mask.shape]
-        self._in.put((number, frame.recovered[..., self._colour(frame)], frame.sparse.mask))
+        self._in.put((number, frame.recovered[..., colour_channels(frame.channels)], frame.sparse.mask))
 
     def gap(self, number: int) -> None:
         """No window reaches across here (a cut before ``number``, or a frame that is not rendered)."""
@@ -84,7 +80,7 @@ class TemporalWindow:
                 raise result
             frame = self._waiting.pop(number)
             recovered = frame.recovered.copy()
-            recovered[..., self._colour(frame)] = result.image
+            recovered[..., colour_channels(frame.channels)] = result.image
             sparse = replace(frame.sparse, notes=list(frame.sparse.notes) + [result.note])
             done.append((number, replace(frame, sparse=sparse, recovered=recovered,
                                          recovery_seconds=frame.recovery_seconds + result.seconds)))
