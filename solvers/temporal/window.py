@@ -5,7 +5,7 @@ neighbours are warped onto it along the flow ``f_ts`` (known motion where the ca
 optical flow of :mod:`.motion` where not) and averaged with it,
 
     x_t' = sum_s w_s x_s(p + f_ts(p)) / sum_s w_s,
-    w_s(p) = k_s(p) (c M_s(p + f_ts(p)) + u(p)),
+    w_s(p) = e_s k_s(p) (c M_s(p + f_ts(p)) + u(p)),
     k_s(p) = exp(-(d_s(p) / (tau + sigma(p)))^2) exp(-(|f_ts(p) + f_st(p + f_ts(p))| / rho)^2),
     u(p) = 1 / (1 + (sigma(p) / sigma_0)^2).
 
@@ -13,7 +13,10 @@ optical flow of :mod:`.motion` where not) and averaged with it,
 lattice whose phase moves each frame fills frame ``t``'s missing pixels from real samples); ``u``
 is the weight of an interpolated value: as much as a sample's where the frame's own samples around
 ``p`` are smooth (``sigma``, their standard deviation over 5 x 5, small: averaging there removes
-noise), next to nothing on texture and edges, which only samples resolve. ``k_s`` rejects: ``d_s``
+noise), next to nothing on texture and edges, which only samples resolve. ``e_s`` is 1/2 for the two
+frames at the window's edges ``s = t +/- r`` and 1 inside (a trapezoid): a 2 x 2 lattice's phase comes
+back every 4 frames, so with ``r = 2`` each phase then counts once, instead of the one shared by both
+edges twice, which changed from frame to frame (flicker). ``k_s`` rejects: ``d_s``
 is how far the warped neighbour's display values fall outside the range of the frame's own samples
 over the 5 x 5 neighbourhood (TAA's neighbourhood clamp, widened where those samples vary, since
 between samples that differ an interpolation cannot tell what lies), and a pixel that does not come back to
@@ -36,8 +39,11 @@ from .motion import compose_flows, estimate_flow, inside, luminance, warp
 
 #: frames on each side a window reaches by default
 DEFAULT_RADIUS = 2
-#: weight of a rendered sample (an interpolated value's is at most 1)
+#: ``c``: weight of a rendered sample beyond an interpolated value's (at most 1): on detail at the pixel scale
+#: only a sample is right, so the frame of the window that rendered a pixel outweighs those that guessed it
 SAMPLE_WEIGHT = 3.0
+#: ``e_s`` of the frames at the window's edges
+EDGE_WEIGHT = 0.5
 #: ``sigma_0``: local contrast (display units) at which an interpolated value counts half
 SMOOTH_SPREAD = 0.05
 #: ``tau``: how far outside the frame's own local range (display units, of 1) a neighbour's colour is half kept
@@ -240,7 +246,8 @@ def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, c
                                     "(fast motion or a cut)")
                 break
             rendered = warp(np.asarray(masks[s], dtype=np.float32), there, channel_axis=None)
-            w = keep * (interpolated + SAMPLE_WEIGHT * rendered)
+            edge = EDGE_WEIGHT if distance == radius else 1.0
+            w = edge * keep * (interpolated + SAMPLE_WEIGHT * rendered)
             total += w[..., None] * neighbour
             weights += w
             result.agreement[s - index] = agreement
