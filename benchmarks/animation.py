@@ -1,8 +1,15 @@
 """Animations at equal time per frame: each frame alone, or recovered with its neighbours?
 
     .venv/bin/python benchmarks/animation.py            # 4 scenes, 240x136, 8 frames
+    .venv/bin/python benchmarks/animation.py --full     # 4 scenes, 960x540, 24 frames (hours: see below)
     .venv/bin/python benchmarks/animation.py --quick    # 2 scenes, 48x28, 4 frames: checks the script works
-    options: --width W --height H --frames N --samples S --reference-factor K --scenes a,b --out PATH
+    options: --width W --height H --frames N --samples S --reference-factor K --scenes a,b --out PATH --fresh
+
+A run (not --quick) can be done a scene at a time (``--scenes``): the results of each scene are kept in a JSON file beside
+the Markdown (docs/benchmarks/animation.json, animation_full.json), and the Markdown is written from all the
+scenes measured at the same settings, each with its date and command. Every frame's renders are kept in
+.cache/animation/ (ignored by git), so a run that stops resumes at the frame it reached, and a change to the
+windowed recovery is measured again without rendering (``--fresh`` renders everything anew).
 
 Four animated scenes: (i) a still camera on a turning volume, (ii) a camera trucking past the volume,
 (iii) the path-traced room with a camera move, (iv) a hard-edged ball crossing a textured floor
@@ -24,12 +31,15 @@ display-value error from one frame to the next, ``benchmarks/temporal.py``'s mea
 its ratio to (b)'s, the error where the ball uncovers the floor (iv: pixels whose reference changes by
 more than 0.1 from the previous frame), and the seconds per frame. Writes docs/benchmarks/animation.md,
 per-frame PSNR plots docs/evaluation/animation_*.png and a strip of (b) beside temporal,
-docs/evaluation/animation_strip.gif (with --quick: bench_out/).
+docs/evaluation/animation_strip.gif (with --quick: bench_out/; with --full: animation_full*). The reference's own
+noise is stated: the first two frames are rendered again with another seed, and the table gives the PSNR between
+the two references and the flicker of one measured against the other (what a perfect sequence would score).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
@@ -98,6 +108,10 @@ def crossing_ball(width, height, samples, frames):
     return scene
 
 
+CACHE = Path(__file__).resolve().parents[1] / ".cache" / "animation"
+#: frames rendered again with another seed to state the reference's own noise
+NOISE_FRAMES = 2
+
 SCENES = {"turning volume": turning_volume, "camera past a volume": trucking_volume,
           "room with a camera move": moving_room, "ball crossing a texture": crossing_ball}
 
@@ -114,49 +128,108 @@ def flow_median(frames):
     return out
 
 
-def render_scene(build, args, log):
-    scene = build(args.width, args.height, args.samples, args.frames)
-    shape = (args.height, args.width)
+def cache_folder(name, args) -> Path:
+    import bpy
+
+    version = "-".join(str(v) for v in bpy.app.version)
+    return CACHE / (f"{name.replace(' ', '_')}-{args.width}x{args.height}-{args.frames}f-s{args.samples}"
+                    f"-k{args.reference_factor}-blender{version}")
+
+
+def render_frame(scene, frame, args, log) -> dict:
+    """Every render of one frame: ``{sequence: image}``, the lattice's ``mask`` and ``{sequence: seconds}``."""
     quarter = max(1, args.samples // 4)
-    operators.render_sparse(scene, FRACTION, samples=1)  # the first render of a process loads the scene
-    seq = {name: [] for name in ("reference",) + SEQUENCES}
-    seconds = {name: [] for name in SEQUENCES}
-    rendered = []
+    scene.frame_set(frame)
+    images, seconds = {}, {}
+    scene.cycles.use_denoising = True
+    ref = operators.render_sparse(scene, 1.0, backend="mask", samples=args.samples * args.reference_factor)
+    images["reference"] = solvers.combined_rgb(ref.pixels, ref.channels)
+    if frame <= NOISE_FRAMES:
+        seed = scene.cycles.seed
+        scene.cycles.seed = seed + 1
+        try:
+            again = operators.render_sparse(scene, 1.0, backend="mask", samples=args.samples * args.reference_factor)
+        finally:
+            scene.cycles.seed = seed
+        images["reference, another seed"] = solvers.combined_rgb(again.pixels, again.channels)
+    b = operators.render_sparse(scene, 1.0, backend="mask", samples=quarter)
+    scene.cycles.use_denoising = False
+    images["b"], seconds["b"] = solvers.combined_rgb(b.pixels, b.channels), b.seconds
+    a = operators.render_sparse(scene, 1.0, backend="mask", samples=quarter)
+    images["a"], seconds["a"] = solvers.combined_rgb(a.pixels, a.channels), a.seconds
+    lattice = operators.render_compressive(scene, fraction=FRACTION, distribution="grid", denoise=True,
+                                           samples=args.samples, phase=frame)
+    images["per frame"] = solvers.combined_rgb(lattice.recovered, lattice.channels)
+    seconds["per frame"] = lattice.render_seconds + lattice.recovery_seconds
+    images["mask"] = lattice.sparse.mask
+    log(f"  frame {frame}: reference {ref.seconds:.1f} s, (b) {b.seconds:.2f} s, lattice "
+        f"{lattice.render_seconds:.2f} + {lattice.recovery_seconds:.2f} s")
+    if not advice.is_volume_scene(scene):
+        alone = operators.render_compressive(scene, fraction=FRACTION, distribution="grid", denoise=True,
+                                             guides="auto", samples=args.samples)
+        images["defaults"] = solvers.combined_rgb(alone.recovered, alone.channels)
+        seconds["defaults"] = alone.render_seconds + alone.recovery_seconds
+    return {"images": images, "seconds": seconds}
+
+
+def cached_frame(folder: Path | None, frame: int, render, fresh: bool) -> tuple[dict, bool]:
+    """Frame ``frame``'s renders from ``folder`` (``True``), or ``render()`` stored there (``False``); no
+    ``folder``: rendered, not stored."""
+    if folder is None:
+        return render(), False
+    path = folder / f"frame_{frame:04d}.npz"
+    if path.exists() and not fresh:
+        with np.load(path) as stored:
+            images = {key[len("image "):]: stored[key] for key in stored.files if key.startswith("image ")}
+            seconds = json.loads(str(stored["seconds"]))
+        return {"images": images, "seconds": seconds}, True
+    made = render()
+    folder.mkdir(parents=True, exist_ok=True)
+    partial = path.with_suffix(".partial.npz")
+    np.savez_compressed(partial, seconds=json.dumps(made["seconds"]),
+                        **{f"image {key}": value for key, value in made["images"].items()})
+    partial.replace(path)  # a run stopped while writing leaves no half frame behind
+    return made, False
+
+
+def render_scene(name, args, log):
+    scene = SCENES[name](args.width, args.height, args.samples, args.frames)
+    shape = (args.height, args.width)
+    folder = None if args.quick else cache_folder(name, args)  # the quick check renders what it measures
+    seq = {key: [] for key in ("reference", "reference, another seed") + SEQUENCES}
+    seconds = {key: [] for key in SEQUENCES}
+    rendered, reused, loaded = [], 0, False
+
+    def render(frame):
+        nonlocal loaded
+        if not loaded:  # the first render of a process loads the scene: not timed
+            operators.render_sparse(scene, FRACTION, samples=1)
+            loaded = True
+        return render_frame(scene, frame, args, log)
+
     for frame in range(1, args.frames + 1):
-        scene.frame_set(frame)
-        scene.cycles.use_denoising = True
-        ref = operators.render_sparse(scene, 1.0, backend="mask", samples=args.samples * args.reference_factor)
-        seq["reference"].append(solvers.combined_rgb(ref.pixels, ref.channels))
-        b = operators.render_sparse(scene, 1.0, backend="mask", samples=quarter)
-        scene.cycles.use_denoising = False
-        seq["b"].append(solvers.combined_rgb(b.pixels, b.channels))
-        seconds["b"].append(b.seconds)
-        a = operators.render_sparse(scene, 1.0, backend="mask", samples=quarter)
-        seq["a"].append(solvers.combined_rgb(a.pixels, a.channels))
-        seconds["a"].append(a.seconds)
-        lattice = operators.render_compressive(scene, fraction=FRACTION, distribution="grid", denoise=True,
-                                               samples=args.samples, phase=frame)
-        seq["per frame"].append(solvers.combined_rgb(lattice.recovered, lattice.channels))
-        seconds["per frame"].append(lattice.render_seconds + lattice.recovery_seconds)
-        rendered.append(lattice.sparse.mask)
-        log(f"  frame {frame}: reference {ref.seconds:.1f} s, (b) {b.seconds:.2f} s, lattice "
-            f"{lattice.render_seconds:.2f} + {lattice.recovery_seconds:.2f} s")
-        if not advice.is_volume_scene(scene):
-            alone = operators.render_compressive(scene, fraction=FRACTION, distribution="grid", denoise=True,
-                                                 guides="auto", samples=args.samples)
-            seq["defaults"].append(solvers.combined_rgb(alone.recovered, alone.channels))
-            seconds["defaults"].append(alone.render_seconds + alone.recovery_seconds)
-    for name, source, mask_of in (("temporal", "per frame", lambda t: rendered[t]),
-                                  ("b-t", "b", lambda t: np.ones(shape, dtype=bool))):
+        made, from_cache = cached_frame(folder, frame, lambda: render(frame), args.fresh)
+        reused += from_cache
+        for key, image in made["images"].items():
+            if key == "mask":
+                rendered.append(image)
+            else:
+                seq[key].append(image)
+        for key, value in made["seconds"].items():
+            seconds[key].append(value)
+    if reused:
+        log(f"  {reused} of {args.frames} frames' renders from {folder}")
+    for key, source, mask_of in (("temporal", "per frame", lambda t: rendered[t]),
+                                 ("b-t", "b", lambda t: np.ones(shape, dtype=bool))):
         results = temporal_recover(seq[source], [mask_of(t) for t in range(args.frames)])
-        seq[name] = [r.image for r in results]
-        seconds[name] = [s + r.seconds for s, r in zip(seconds[source], results)]
+        seq[key] = [r.image for r in results]
+        seconds[key] = [s + r.seconds for s, r in zip(seconds[source], results)]
     if not seq["defaults"]:
         seq["defaults"], seconds["defaults"] = seq["temporal"], seconds["temporal"]
     start = time.perf_counter()
     seq["s"] = flow_median(seq["b"])
     seconds["s"] = [s + (time.perf_counter() - start) / args.frames for s in seconds["b"]]
-    return seq, seconds
+    return seq, seconds, reused
 
 
 def flicker(sequence, reference) -> float:
@@ -175,10 +248,22 @@ def uncovered_error(sequence, reference):
     return math.sqrt(squared / count) if count else float("nan")
 
 
+def reference_noise(seq) -> dict:
+    """The reference's own noise: PSNR between it and the same frames rendered with another seed, and the
+    flicker of one measured against the other as a share of (b)'s over the same frames (about what a
+    noise-free sequence would score: some of it is either reference's noise)."""
+    ref, again = seq["reference"][:NOISE_FRAMES], seq["reference, another seed"]
+    if len(again) < 2:
+        return {}
+    base = flicker(seq["b"][:len(again)], ref[:len(again)])
+    return dict(psnr=float(np.mean([solvers.display_psnr(r, x) for r, x in zip(ref, again)])),
+                flicker_ratio=flicker(again, ref[:len(again)]) / base if base else float("nan"))
+
+
 def measure(seq, seconds):
     ref = seq["reference"]
     base_flicker, base_seconds = flicker(seq["b"], ref), float(np.mean(seconds["b"]))
-    rows = {}
+    rows = {"reference noise": reference_noise(seq)}
     for name in SEQUENCES:
         display = [solvers.display_psnr(r, x) for r, x in zip(ref, seq[name])]
         linear = [solvers.psnr(r, x, data_range=float(r.max())) for r, x in zip(ref, seq[name])]
@@ -219,15 +304,41 @@ def strip(path, seq):
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=120, loop=0)
 
 
+def settings(args) -> dict:
+    return dict(width=args.width, height=args.height, frames=args.frames, samples=args.samples,
+                reference_factor=args.reference_factor)
+
+
+def load_results(path: Path, args) -> dict:
+    """The scenes measured earlier at ``args``' settings, from the JSON file beside the Markdown."""
+    if not path.exists():
+        return {}
+    stored = json.loads(path.read_text())
+    return stored["scenes"] if stored.get("settings") == settings(args) else {}
+
+
 def markdown(results, args) -> str:
     lines = [f"{args.width}x{args.height}, {args.frames} frames per scene; S = {args.samples} samples per rendered "
              f"pixel of the 2x2 lattice, {max(1, args.samples // 4)} per pixel of the full frame (equal rays); "
              f"reference {args.samples * args.reference_factor} samples per pixel + OpenImageDenoise. Flicker "
              "ratio: against (b)'s; uncovered: display RMS error where the reference changed by > 0.1 since the "
              "previous frame (disocclusions and moving edges); time: seconds per frame (render and recovery) "
-             "against (b)'s, in the same process.", ""]
-    for name, rows in results.items():
-        lines += [f"### {name}", "", "| sequence | mean PSNR (dB) | worst frame | linear PSNR | flicker "
+             "against (b)'s, in the same process. Reference noise: its first frames rendered again with another "
+             "seed; the PSNR between the two and the flicker of one measured against the other, against (b)'s "
+             "(a noise-free sequence would score about that: flicker ratios near it are at the measure's floor).",
+             ""]
+    missing = [name for name in SCENES if name not in results]
+    if missing:
+        lines += [f"Not measured at these settings yet: {', '.join(missing)}.", ""]
+    for name, entry in results.items():
+        rows = entry["rows"]
+        lines += [f"### {name}", "", f"_Measured {entry['date']} by `{entry['command']}` ({entry['blender']}); "
+                  f"{entry['reused']} of {args.frames} frames' renders from the cache._", ""]
+        noise = rows.get("reference noise") or {}
+        if noise:
+            lines += [f"Reference noise: {noise['psnr']:.2f} dB between two seeds; flicker of one against the other "
+                      f"{noise['flicker_ratio']:.2f} of (b)'s.", ""]
+        lines += ["| sequence | mean PSNR (dB) | worst frame | linear PSNR | flicker "
                   "| flicker / (b) | uncovered RMS | time / (b) |", "|---|---|---|---|---|---|---|---|"]
         for key in SEQUENCES:
             row = rows[key]
@@ -238,7 +349,8 @@ def markdown(results, args) -> str:
     lines += ["### Targets (issue 29: at equal time per frame)", "",
               "| scene | temporal - (b), mean dB | flicker / (b) | uncovered RMS, temporal vs per frame | "
               "time / (b) | defaults - (b), mean dB | defaults' flicker / (b) |", "|---|---|---|---|---|---|---|"]
-    for name, rows in results.items():
+    for name, entry in results.items():
+        rows = entry["rows"]
         t, p, d = rows["temporal"], rows["per frame"], rows["defaults"]
         lines.append(f"| {name} | {t['mean'] - rows['b']['mean']:+.2f} | {t['flicker_ratio']:.2f} | "
                      f"{t['uncovered']:.4f} vs {p['uncovered']:.4f} | {t['time_ratio']:.2f} | "
@@ -253,35 +365,44 @@ def main(argv=None):
     parser.add_argument("--frames", type=int, default=8)
     parser.add_argument("--samples", type=int, default=16)
     parser.add_argument("--reference-factor", type=int, default=8)
-    parser.add_argument("--scenes", default=",".join(SCENES))
+    parser.add_argument("--scenes", help=f"some of: {', '.join(SCENES)} (default: all; with --quick, two)")
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--full", action="store_true", help="960x540, 24 frames (the issue's size; hours here)")
+    parser.add_argument("--fresh", action="store_true", help="render every frame anew, not from .cache/animation")
     report.add_out_option(parser, "animation")
     args = parser.parse_args(argv)
     run = report.Report(__file__, "Animations: frames alone or with their neighbours, at equal time",
                         "Four animated scenes rendered every way at one ray budget per frame; PSNR, flicker, "
                         "disocclusions and time.", argv)
-    names = args.scenes.split(",")
+    names = args.scenes.split(",") if args.scenes else list(SCENES)
     if args.quick:
         args.width, args.height, args.frames, args.samples, args.reference_factor = 48, 28, 4, 4, 2
-        names = ["camera past a volume", "ball crossing a texture"]
+        names = names if args.scenes else ["camera past a volume", "ball crossing a texture"]
+    elif args.full:
+        args.width, args.height, args.frames = 960, 540, 24
     unknown = [n for n in names if n not in SCENES]
     if unknown:
         parser.error(f"unknown scenes {unknown}; choose from {list(SCENES)}")
-    out = report.output_path(args.out, args.quick, "animation")
+    stem = "animation_full" if args.full else "animation"
+    out = report.output_path(args.out, args.quick, stem)
     figures = out.parent if args.quick else Path(__file__).resolve().parents[1] / "docs" / "evaluation"
     figures.mkdir(parents=True, exist_ok=True)
-    results = {}
+    store = out.with_suffix(".json")
+    results = load_results(store, args)
     for name in names:
         print(f"{name}:", flush=True)
-        seq, seconds = render_scene(SCENES[name], args, lambda text: print(text, flush=True))
-        results[name] = measure(seq, seconds)
-        plot(figures / f"animation_{name.replace(' ', '_').replace(',', '')}.png", name, results[name])
+        seq, seconds, reused = render_scene(name, args, lambda text: print(text, flush=True))
+        results[name] = dict(rows=measure(seq, seconds), date=f"{time.strftime('%Y-%m-%d %H:%M %Z')}",
+                             command=run.command, blender=report.blender_version(), reused=reused)
+        plot(figures / f"{stem}_{name.replace(' ', '_').replace(',', '')}.png", name, results[name]["rows"])
         if name == "camera past a volume" or len(names) == 1:
-            strip(figures / "animation_strip.gif", seq)
-    text = markdown(results, args)
+            strip(figures / f"{stem}_strip.gif", seq)
+        # each scene is kept as soon as it is measured: a long run stopped later loses only the scene under way
+        store.write_text(json.dumps(dict(settings=settings(args), scenes=results), indent=1))
+        results = {key: results[key] for key in SCENES if key in results}
+        run.write(out, markdown(results, args))
     print()
-    print(text)
-    run.write(out, text)
+    print(markdown(results, args))
 
 
 if __name__ == "__main__":

@@ -185,3 +185,11 @@ def test_animation_quick(tmp_path):
         assert (tmp_path / f"animation_{scene.replace(' ', '_')}.png").stat().st_size > 1000
     assert "(b-t) (b) + windowed recovery" in text and "cvr render --frames at its defaults" in text
     assert (tmp_path / "animation_strip.gif").read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+    assert len(re.findall(r"Reference noise: \d+\.\d\d dB between two seeds", text)) == 2
+    # a scene at a time: the one measured again is replaced, the other is kept with the run that measured it
+    again = quick("animation.py", tmp_path / "animation.md", "--scenes", "ball crossing a texture", timeout=600)
+    first = shlex.join(["--quick", "--out", str(tmp_path / "animation.md")]) + "`"
+    second = shlex.join(["--quick", "--out", str(tmp_path / "animation.md"), "--scenes", "ball crossing a texture"])
+    kept, remeasured = again.split("### ball crossing a texture")
+    assert "### camera past a volume" in kept and first in kept and second in remeasured.split("### Targets")[0]
+    assert "| camera past a volume | " in again and "| ball crossing a texture | " in again
