@@ -121,4 +121,8 @@ def render_pixels(setup, indices: np.ndarray, shape, *, factor: int, offsets=Non
         if values is None:
             values = np.empty((len(indices), lowres.shape[-1]), dtype=np.float32)
         values[chosen] = lowres[rows[chosen] // factor, cols[chosen] // factor]
+    # Cycles' motion vectors count the low-resolution render's pixels: in the frame's, they are factor times longer
+    motion = [i for i, name in enumerate(channels or ()) if ".Vector." in name]
+    if motion:
+        values[:, motion] *= factor
     return values, channels

@@ -1,11 +1,15 @@
-"""Motion between two frames, from the images themselves.
+"""Motion between two frames: from the renderer's motion vectors where it wrote them, else from the images.
 
 For each pixel ``p`` of frame ``t`` the flow ``f(p)`` is where it lies in frame ``s``:
-``I_t(p) ~= I_s(p + f(p))``. It is the iterative Lucas-Kanade estimate (coarse to fine,
-``skimage.registration.optical_flow_ilk``) of the frames' display luminance, computed at half
-resolution and interpolated back: the per-frame recoveries it is computed on are smooth at the
-pixel scale, so half resolution loses no accuracy and costs a quarter (Hanika et al., JCGT 2021,
-align frames without motion vectors the same way, by block matching).
+``I_t(p) ~= I_s(p + f(p))``.
+
+- :func:`vector_flows`: Cycles' Vector pass, exact for surfaces (each pixel's own surface point, its
+  object's and the camera's motion), nothing for volumes and the world.
+- :func:`estimate_flow`: the iterative Lucas-Kanade estimate (coarse to fine,
+  ``skimage.registration.optical_flow_ilk``) of the frames' display luminance, computed at half
+  resolution and interpolated back: the per-frame recoveries it is computed on are smooth at the
+  pixel scale, so half resolution loses no accuracy and costs a quarter (Hanika et al., JCGT 2021,
+  align frames without motion vectors the same way, by block matching).
 """
 
 from __future__ import annotations
@@ -16,6 +20,8 @@ from ..metrics import display_values
 
 #: the Lucas-Kanade window's radius, in half-resolution pixels
 FLOW_RADIUS = 5
+#: a depth at or beyond this is no surface (Cycles writes 1e10 where a ray meets only volumes and the world)
+NO_SURFACE = 1e9
 
 
 def luminance(image: np.ndarray, *, channel_axis: int | None = -1) -> np.ndarray:
@@ -83,3 +89,40 @@ def compose_flows(first: np.ndarray, second: np.ndarray) -> np.ndarray:
     """The flow ``t -> u`` from ``first`` (``t -> s``) and ``second`` (``s -> u``):
     ``f(p) = first(p) + second(p + first(p))``."""
     return first + warp(second, first, channel_axis=0)
+
+
+def vector_flows(vector: np.ndarray, rendered: np.ndarray | None = None, depth: np.ndarray | None = None):
+    """``(to the previous frame, to the next frame)``, two ``(2, H, W)`` flows, from a Cycles Vector pass.
+
+    Parameters
+    ----------
+    vector : (H, W, 4) array
+        The pass as Cycles writes it, rows from the top: ``X, Y`` the motion to the previous frame, ``Z, W``
+        from the next, in pixels, ``y`` up: a pixel at ``(row, col)`` was at ``(row - Y, col + X)`` one frame
+        earlier and is at ``(row + W, col - Z)`` one frame later (checked on every Blender line by the tests).
+    rendered : (H, W) bool array, optional
+        The pixels that hold the pass as rendered; every other pixel takes its nearest rendered pixel's motion
+        (an interpolation between a moving edge and what lies behind it would move neither).
+    depth : (H, W) array, optional
+        The Depth pass: where it is :data:`NO_SURFACE` or more, the ray met no surface, Cycles' 0 there is not a
+        motion, and the flows are NaN (unknown: the caller estimates them).
+    """
+    from scipy import ndimage
+
+    vector = np.asarray(vector, dtype=np.float32)
+    if vector.ndim != 3 or vector.shape[-1] != 4:
+        raise ValueError(f"a Vector pass is (H, W, 4), got {vector.shape}")
+    unknown = ~np.isfinite(vector).all(axis=-1)
+    if depth is not None:
+        unknown |= ~(np.asarray(depth) < NO_SURFACE)
+    if rendered is not None and not np.all(rendered):
+        rendered = np.asarray(rendered, dtype=bool)
+        if not rendered.any():
+            raise ValueError("no pixel holds the Vector pass as rendered")
+        nearest = ndimage.distance_transform_edt(~rendered, return_distances=False, return_indices=True)
+        vector, unknown = vector[nearest[0], nearest[1]], unknown[nearest[0], nearest[1]]
+    x, y, z, w = np.moveaxis(vector, -1, 0)
+    previous, following = np.stack([-y, x]), np.stack([w, -z])
+    previous[:, unknown] = np.nan
+    following[:, unknown] = np.nan
+    return previous, following

@@ -2,7 +2,7 @@
 
 Each frame has first been recovered alone (``x_s``, from its own samples ``M_s``). Its
 neighbours are warped onto it along the flow ``f_ts`` (known motion where the caller has it, the
-optical flow of :mod:`.motion` where not) and averaged with it,
+frames' Vector pass on surfaces, the optical flow of :mod:`.motion` elsewhere) and averaged with it,
 
     x_t' = sum_s w_s x_s(p + f_ts(p)) / sum_s w_s,
     w_s(p) = e_s k_s(p) (c M_s(p + f_ts(p)) + u(p)),
@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..metrics import display_values
-from .motion import compose_flows, estimate_flow, inside, luminance, warp
+from .motion import compose_flows, estimate_flow, inside, luminance, vector_flows, warp
 
 #: frames on each side a window reaches by default
 DEFAULT_RADIUS = 2
@@ -135,13 +135,23 @@ def _snap(flow: np.ndarray) -> np.ndarray:
 
 
 class _Flows:
-    """Flows between consecutive frames, computed once and chained for farther neighbours."""
+    """Flows between consecutive frames, computed once and chained for farther neighbours: the caller's known
+    motion, else the frames' Vector pass, else (and where the Vector pass has none) estimated."""
 
-    def __init__(self, frames, colour, cache, keys, motion):
+    def __init__(self, frames, colour, cache, keys, motion, masks=None, vectors=None, depth=None):
         self.frames, self.colour, self.motion = frames, colour, motion
+        self.masks, self.vectors, self.depth = masks, vectors, depth
         self.cache = {} if cache is None else cache
         self.keys = list(range(len(frames))) if keys is None else list(keys)
         self.lumas = {}
+
+    def from_vectors(self, a, b):
+        """Frame ``a``'s Vector pass towards ``b`` (its neighbour), NaN where it has none."""
+        frame = np.asarray(self.frames[a])
+        depth = frame[..., self.depth] if self.depth is not None else None
+        mask = self.masks[a] if self.masks is not None else None
+        previous, following = vector_flows(frame[..., list(self.vectors)], mask, depth)
+        return following if b > a else previous
 
     def luma(self, i):
         if i not in self.lumas:
@@ -152,10 +162,16 @@ class _Flows:
         key = (self.keys[a], self.keys[b])
         if key not in self.cache:
             known = self.motion(*key) if self.motion is not None else None
+            if known is None and self.vectors is not None:
+                known = self.from_vectors(a, b)
             if known is None:
                 self.cache[key] = _snap(estimate_flow(self.luma(a), self.luma(b)))
             else:
-                self.cache[key] = np.asarray(known, dtype=np.float32)
+                known = np.asarray(known, dtype=np.float32)
+                unknown = np.isnan(known)
+                if unknown.any():  # no surface there (volumes, the world): estimated
+                    known = np.where(unknown, _snap(estimate_flow(self.luma(a), self.luma(b))), known)
+                self.cache[key] = known
         return self.cache[key]
 
     def chain(self, t, s, previous):
@@ -168,7 +184,7 @@ class _Flows:
 
 
 def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, cuts=(), colour=None,
-                   flows: dict | None = None, keys=None, motion=None) -> TemporalFrame:
+                   flows: dict | None = None, keys=None, motion=None, vectors=None, depth=None) -> TemporalFrame:
     """Frame ``index`` of ``frames`` recovered with its neighbours (the module's equation).
 
     Parameters
@@ -192,8 +208,14 @@ def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, c
         Each frame's key in ``flows`` (default its index), for a window that slides along a longer sequence.
     motion : callable, optional
         ``motion(key a, key b)``: the known ``(2, H, W)`` flow from frame ``a`` to the next or previous frame ``b``
-        (zeros for a shot that holds still, the renderer's motion vectors), or None where it is not known; the
-        flow is estimated from the images (:func:`.motion.estimate_flow`) where it is not.
+        (zeros for a shot that holds still), or None where it is not known, and NaN in the pixels where it is not;
+        the flow is taken from the Vector pass (``vectors``) or estimated from the images
+        (:func:`.motion.estimate_flow`) where it is not known.
+    vectors : sequence of 4 int, optional
+        The channels of the frames' Cycles Vector pass (X, Y, Z, W; :func:`.motion.vector_flows`), for consecutive
+        frames of the animation: the motion of surfaces, the flow estimated only where there is none.
+    depth : int, optional
+        The channel of the frames' Depth pass: with ``vectors``, it tells where a ray met no surface.
 
     Returns
     -------
@@ -220,7 +242,7 @@ def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, c
     weight = interpolated + SAMPLE_WEIGHT * own.astype(np.float32)
     total = weight[..., None] * centre[..., colour]
     weights = weight.copy()
-    chain = _Flows(frames, colour, flows, keys, motion)
+    chain = _Flows(frames, colour, flows, keys, motion, masks, vectors, depth)
     for side in (-1, 1):
         flow = None
         for distance in range(1, int(radius) + 1):
@@ -258,14 +280,14 @@ def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, c
 
 
 def temporal_recover(frames, masks, *, radius: int = DEFAULT_RADIUS, cuts=(), colour=None, motion=None,
-                     progress=None) -> list:
+                     vectors=None, depth=None, progress=None) -> list:
     """Every frame of a sequence recovered with its neighbours (:func:`temporal_frame`; ``motion`` takes frame
     indices); a list of :class:`TemporalFrame`. ``progress(done, total)`` is called after each frame."""
     flows: dict = {}
     out = []
     for index in range(len(frames)):
         out.append(temporal_frame(frames, masks, index, radius=radius, cuts=cuts, colour=colour, flows=flows,
-                                  motion=motion))
+                                  motion=motion, vectors=vectors, depth=depth))
         for key in [key for key in flows if max(key) < index - radius]:
             del flows[key]  # the window has moved past them
         if progress:
@@ -273,13 +295,13 @@ def temporal_recover(frames, masks, *, radius: int = DEFAULT_RADIUS, cuts=(), co
     return out
 
 
-def temporal_stream(items, *, radius: int = DEFAULT_RADIUS, colour=None, motion=None):
+def temporal_stream(items, *, radius: int = DEFAULT_RADIUS, colour=None, motion=None, vectors=None, depth=None):
     """The windowed recovery of a sequence that arrives frame by frame, holding at most ``2 radius + 1`` frames.
 
     ``items`` yields ``(key, frame, mask)`` in order; a ``frame`` of None is a gap (a frame that is not there,
     or a cut: no window reaches across it). Yields ``(key, TemporalFrame)`` for each frame as soon as the
-    ``radius`` frames after it have arrived (or the sequence has ended). ``motion(key a, key b)`` as in
-    :func:`temporal_frame`.
+    ``radius`` frames after it have arrived (or the sequence has ended). ``motion(key a, key b)``, ``vectors``
+    and ``depth`` as in :func:`temporal_frame`.
     """
     keys, frames, masks, gaps = [], [], [], set()
     flows: dict = {}
@@ -287,7 +309,7 @@ def temporal_stream(items, *, radius: int = DEFAULT_RADIUS, colour=None, motion=
     def finish(i):
         local_cuts = {j for j in range(1, len(frames)) if (keys[j - 1], keys[j]) in gaps}
         return keys[i], temporal_frame(frames, masks, i, radius=radius, cuts=local_cuts, colour=colour,
-                                       flows=flows, keys=keys, motion=motion)
+                                       flows=flows, keys=keys, motion=motion, vectors=vectors, depth=depth)
 
     pending = 0  # buffer index of the next frame to yield
     previous_gap = False

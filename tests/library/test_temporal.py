@@ -6,7 +6,7 @@ import pytest
 from cvr import solvers
 from cvr.solvers import masks
 from cvr.solvers.temporal import estimate_flow, temporal_frame, temporal_recover, temporal_stream, warp
-from cvr.solvers.temporal.motion import compose_flows, luminance
+from cvr.solvers.temporal.motion import compose_flows, luminance, vector_flows
 
 
 @pytest.mark.parametrize("factor, count", [(2, 1), (2, 2), (3, 1), (4, 1), (4, 2), (4, 4)])
@@ -112,6 +112,40 @@ def test_a_moving_checker_with_known_motion_is_reprojected_exactly():
         assert alone_error.max() > 0.2, "alone the lattice cannot resolve 4-pixel squares"
         assert error.mean() < 0.3 * alone_error.mean() and error.max() < 0.1, \
             f"frame {t}: the window's samples of the moving checker land off by {error.mean()} (max {error.max()})"
+
+
+def test_the_checker_moves_as_exactly_along_its_vector_pass_and_the_flow_is_estimated_where_it_has_none():
+    shape, step = (48, 64), (2, 2)
+    big = checker((shape[0] + 20, shape[1] + 20))
+    truth = [big[10 - step[0] * t: 10 - step[0] * t + shape[0], 10 - step[1] * t: 10 - step[1] * t + shape[1]]
+             for t in range(4)]
+    rendered = moving_masks(shape, 4)
+    alone = per_frame(truth, rendered)
+    # Cycles' Vector pass of each frame (a pixel was at (row - Y, col + X), will be at (row + W, col - Z)), only
+    # at the rendered pixels, and its depth
+    vector = np.zeros((*shape, 4), dtype=np.float32)
+    vector[..., 0], vector[..., 1], vector[..., 2], vector[..., 3] = -step[1], step[0], -step[1], step[0]
+    depth = np.full(shape, 3.0, dtype=np.float32)
+    frames = [np.concatenate([a, np.where(m[..., None], vector, 0), (depth * m)[..., None]], axis=-1)
+              for a, m in zip(alone, rendered)]
+    previous, following = vector_flows(vector, rendered[0], depth)
+    assert np.allclose(previous, uniform_flow(shape, -step[0], -step[1])) and \
+        np.allclose(following, uniform_flow(shape, *step))
+    result = temporal_recover(frames, rendered, radius=3, colour=[0, 1, 2], vectors=[3, 4, 5, 6], depth=7)
+    core = (slice(8, -8), slice(8, -8))
+    for t in range(4):
+        error = np.abs(result[t].image[..., :3] - truth[t])[core]
+        assert error.mean() < 0.3 * np.abs(alone[t] - truth[t])[core].mean() and error.max() < 0.1
+        assert np.array_equal(result[t].image[..., 3:], frames[t][..., 3:]), "the passes stay the frame's own"
+    # where no surface was met (depth 1e10) the Vector pass says nothing: those pixels' flow is estimated
+    far = np.zeros(shape, dtype=bool)
+    far[:, :20] = True
+    previous, _ = vector_flows(vector, None, np.where(far, 1e10, 3.0))
+    assert np.isnan(previous[:, far]).all() and not np.isnan(previous[:, ~far]).any()
+    for frame in frames:
+        frame[..., 7] = np.where(far, 1e10, 3.0)
+    estimated = temporal_recover(frames, rendered, radius=1, colour=[0, 1, 2], vectors=[3, 4, 5, 6], depth=7)
+    assert all(np.isfinite(r.image).all() for r in estimated)
 
 
 def test_the_optical_flow_finds_a_smooth_shift():
