@@ -318,7 +318,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "are read, whatever the others hold), or upscale a low-resolution frame.")
     recover.add_argument("input", type=Path, nargs="+", metavar="SPARSE",
                          help="sparse-render EXR(s) from `cvr render --sparse-only` (a list, or a pattern with #), "
-                         "or one image holding the rendered pixels with --mask / --scale")
+                         "or one image holding the rendered pixels with --mask / --scale, or with --temporal N the "
+                         "frames of an animation rendered in full (each kept as rendered and recovered with its "
+                         "neighbours, along their Vector pass where they have one)")
     source = recover.add_mutually_exclusive_group()
     source.add_argument("--mask", type=Path, help="mask image: nonzero means rendered")
     source.add_argument("--scale", type=_positive_int, metavar="K", help="upscale a full low-resolution frame by K")
@@ -329,8 +331,9 @@ def build_parser() -> argparse.ArgumentParser:
     recover.add_argument("--jobs", type=_positive_int, help="frames recovered at once (default: one per core)")
     recover.add_argument("--overwrite", action="store_true", help="recover frames whose output exists too")
     recover.add_argument("--temporal", type=_temporal_type, default="auto", metavar="auto|off|N",
-                         help="an animation's sparse files: recover each frame with up to N frames on each side "
-                         "(auto, the default: as `cvr render --temporal` recorded in the files; off: each alone)")
+                         help="an animation's sparse files or full frames: recover each frame with up to N frames on "
+                         "each side (auto, the default: as `cvr render --temporal` recorded in the sparse files; off: "
+                         "each alone)")
     recover.add_argument("--neighbours", type=Path, nargs="+", action="extend", metavar="SPARSE",
                          help="sparse files of the frames around these (another farm task's), read for the temporal "
                          "window only, not recovered; one that is missing is named and left out")

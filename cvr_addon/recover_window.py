@@ -1,4 +1,5 @@
-"""``cvr recover`` of an animation's sparse-render files with each frame's neighbours (``solvers.temporal``).
+"""``cvr recover`` of an animation's sparse-render files, or of its frames rendered in full, with each frame's
+neighbours (``solvers.temporal``, along the frames' Vector pass where they have one).
 
 Every file is first recovered alone (in worker processes, a few frames ahead); each frame that is to be
 written is then recovered again with the frames on each side of it and written as :mod:`.recover_sequence`
@@ -12,6 +13,7 @@ are recovered once it is whole, with the neighbours a clean run gives them, rath
 
 from __future__ import annotations
 
+import itertools
 import os
 import sys
 
@@ -19,8 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..solvers.io.sparse_file import read_sparse
-from ..solvers.passes import colour_channels, recover_sparse
+from ..solvers.io import image_io
+from ..solvers.io.sparse_file import is_sparse_attributes, read_sparse, sparse_from_image
+from ..solvers.passes import recover_sparse, window_channels
 from ..solvers.temporal import temporal_stream
 from .recover_sequence import (SequenceResult, _bar, expand_inputs, frame_number, output_for, worker_pool,
                                write_recovered)
@@ -37,7 +40,12 @@ def recorded_radius(sources) -> int:
 
 
 def _recover_alone(source, method, options):
-    sparse = read_sparse(source)
+    """``(recovered, channels, rendered mask, still shot)`` of one file: a sparse render recovered alone, or a
+    frame rendered in full (any image: every pixel rendered, kept as it is)."""
+    pixels, channels, attributes = image_io.read_image(source)
+    if not is_sparse_attributes(attributes):
+        return pixels, list(channels), np.ones(pixels.shape[:2], dtype=bool), False
+    sparse = sparse_from_image(source, pixels, channels, attributes)
     recovered = recover_sparse(sparse, method or sparse.method,
                                **(sparse.method_options if options is None else options))
     return recovered, list(sparse.channels), sparse.mask, sparse.still_shot
@@ -64,6 +72,9 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
     sources = sorted(set(own) | set(extra), key=lambda p: (frame_number(p) is None, frame_number(p) or 0, str(p)))
     numbers = [frame_number(s) for s in sources]
     targets = [output_for(s, output, n) for s, n in zip(sources, numbers)]
+    for source, target in zip(sources, targets):
+        if source in mine and Path(target).resolve() == Path(source).resolve():
+            raise ValueError(f"{source}: -o would write the recovered frame over it; name another file")
     wanted = []
     for source, target in zip(sources, targets):
         if source not in mine:
@@ -120,12 +131,20 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
                     say(f"{sources[i]}: cannot be read ({reason})")
                 yield ("gap", i), None, None
                 continue
-            colour = colour_channels(channels)
-            channels_of[i] = recovered, channels, colour
+            picked, keywords = window_channels(channels)
+            if window.setdefault("keywords", keywords) != keywords:
+                damaged.add(i)
+                if wanted[i]:
+                    result.failed.append((sources[i], f"{sources[i]}: its passes are not those of the frames "
+                                                      "before it"))
+                yield ("gap", i), None, None
+                continue
+            channels_of[i] = recovered, channels, picked[: len(keywords["colour"])]
             still_of[i] = still, mask.shape
-            yield i, recovered[..., colour], mask
+            yield i, recovered[..., picked], mask
 
     still_of = {}
+    window = {}  # the channels every frame hands to the window: the first frame's
     damaged = set()  # indices of the files that could not be read
 
     def damaged_beside(key):
@@ -142,7 +161,18 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
 
     def run(pool):
         nonlocal finished
-        for key, frame in temporal_stream(items(pool), radius=radius, motion=motion):
+        def frames_in_window():  # which channels are colour and motion: the first frame read says
+            frames, head = items(pool), []
+            for item in frames:
+                head.append(item)
+                if item[1] is not None:
+                    break
+            keywords = dict(window.get("keywords") or {})
+            if usual != 1:  # a Vector pass is the motion to the next and previous frames of the animation
+                keywords["vectors"] = keywords["depth"] = None
+            yield from temporal_stream(itertools.chain(head, frames), radius=radius, motion=motion, **keywords)
+
+        for key, frame in frames_in_window():
             recovered, channels, colour = channels_of.pop(key)
             if not wanted[key]:
                 continue
@@ -152,7 +182,7 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
                                       f"{blocker.name}, cannot be read (recover again once it is whole)"))
                 continue
             recovered = recovered.copy()
-            recovered[..., colour] = frame.image
+            recovered[..., colour] = frame.image[..., : len(colour)]
             target = targets[key]
             target.parent.mkdir(parents=True, exist_ok=True)
             try:

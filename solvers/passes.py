@@ -50,6 +50,36 @@ def colour_channels(channels) -> list[int]:
     return [i for i, name in enumerate(channels) if is_colour(name)]
 
 
+def motion_channels(channels) -> tuple[list[int] | None, int | None]:
+    """The channels of the first view layer's Vector pass (X, Y, Z, W) and of that layer's Depth: the motion
+    ``solvers.temporal`` follows on surfaces. ``(None, None)`` where there is no complete Vector pass."""
+    names = list(channels)
+    for index, name in enumerate(names):
+        if name.endswith(".Vector.X"):
+            layer = name[: -len(".Vector.X")]
+            wanted = [f"{layer}.Vector.{axis}" for axis in "XYZW"]
+            if all(channel in names for channel in wanted):
+                depth = next((names.index(f"{layer}.Depth.{c}") for c in "ZV" if f"{layer}.Depth.{c}" in names), None)
+                return [names.index(channel) for channel in wanted], depth
+    return None, None
+
+
+def window_channels(channels) -> tuple[list[int], dict]:
+    """What a frame hands to ``solvers.temporal``: ``(indices of channels, keywords)``, the indices its colour
+    channels and, where it has them, its Vector and Depth passes; the keywords (``colour``, ``vectors``,
+    ``depth``) say where each lies among them."""
+    colour = colour_channels(channels)
+    vectors, depth = motion_channels(channels)
+    picked, keywords = list(colour), dict(colour=list(range(len(colour))), vectors=None, depth=None)
+    if vectors is not None:
+        keywords["vectors"] = list(range(len(picked), len(picked) + 4))
+        picked += vectors
+        if depth is not None:
+            keywords["depth"] = len(picked)
+            picked.append(depth)
+    return picked, keywords
+
+
 def recover_channels(pixels: np.ndarray, channels, mask: np.ndarray, method: str = "auto", *,
                      perceptual: bool = True, denoised: bool = False, progress=None, report=None,
                      **options) -> np.ndarray:

@@ -118,9 +118,15 @@ def is_sparse_attributes(attributes: dict) -> bool:
 
 def read_sparse(path) -> SparseFile:
     """Read a sparse render written by :func:`write_sparse` (clear errors for other or damaged files)."""
-    pixels, channels, attributes = image_io.read_image(path)
+    return sparse_from_image(path, *image_io.read_image(path))
+
+
+def sparse_from_image(path, pixels, channels, attributes) -> SparseFile:
+    """The sparse render in an image read already (``image_io.read_image``'s ``pixels, channels, attributes``;
+    ``path`` names it in errors)."""
     if not is_sparse_attributes(attributes):
-        raise SparseFileError(f"{path}: not a sparse render (no {_PREFIX}format header); give --mask or --scale")
+        raise SparseFileError(f"{path}: not a sparse render (no {_PREFIX}format header); give --mask or --scale, "
+                              "or --temporal N for the frames of an animation rendered in full")
     if MASK_CHANNEL not in channels:
         raise SparseFileError(f"{path}: the sparse render has no {MASK_CHANNEL} channel")
     written = attributes.get(_PREFIX + DIGEST)

@@ -68,6 +68,8 @@ class TemporalFrame:
     stops: list = field(default_factory=list)
     #: the time the windowed recovery took (flows, warps, weights)
     seconds: float = 0.0
+    #: where the motion came from: "known" (the caller's), "the Vector pass", "estimated" (from the images)
+    motion: tuple = ()
 
     @property
     def note(self) -> str:
@@ -76,7 +78,9 @@ class TemporalFrame:
             return f"temporal: the frame alone ({why})"
         kept = ", ".join(f"{offset:+d}: {self.agreement[offset]:.0%}" for offset in self.neighbours)
         stops = f"; {'; '.join(self.stops)}" if self.stops else ""
-        return f"temporal: {len(self.neighbours)} neighbouring frames, colour kept on ({kept}){stops}"
+        motion = {"known": "known", "the Vector pass": "from the Vector pass", "estimated": "estimated"}
+        how = f", motion {' and '.join(motion[m] for m in self.motion)}" if self.motion else ""
+        return f"temporal: {len(self.neighbours)} neighbouring frames{how}, colour kept on ({kept}){stops}"
 
 
 def _check(frames, masks):
@@ -144,10 +148,14 @@ class _Flows:
         self.cache = {} if cache is None else cache
         self.keys = list(range(len(frames))) if keys is None else list(keys)
         self.lumas = {}
+        self.used = set()
 
     def from_vectors(self, a, b):
-        """Frame ``a``'s Vector pass towards ``b`` (its neighbour), NaN where it has none."""
+        """Frame ``a``'s Vector pass towards ``b`` (its neighbour), NaN where it has none; None where the pass is 0
+        everywhere (Cycles writes no motion with motion blur on, nor for volumes: estimated then)."""
         frame = np.asarray(self.frames[a])
+        if not np.any(frame[..., list(self.vectors)]):
+            return None
         depth = frame[..., self.depth] if self.depth is not None else None
         mask = self.masks[a] if self.masks is not None else None
         previous, following = vector_flows(frame[..., list(self.vectors)], mask, depth)
@@ -159,20 +167,26 @@ class _Flows:
         return self.lumas[i]
 
     def step(self, a, b):
+        """The flow from frame ``a`` to its neighbour ``b``; what it came from is added to ``self.used``."""
         key = (self.keys[a], self.keys[b])
         if key not in self.cache:
+            source = "known"
             known = self.motion(*key) if self.motion is not None else None
             if known is None and self.vectors is not None:
-                known = self.from_vectors(a, b)
+                known, source = self.from_vectors(a, b), "the Vector pass"
             if known is None:
-                self.cache[key] = _snap(estimate_flow(self.luma(a), self.luma(b)))
+                self.cache[key] = _snap(estimate_flow(self.luma(a), self.luma(b))), ("estimated",)
             else:
                 known = np.asarray(known, dtype=np.float32)
                 unknown = np.isnan(known)
+                sources = (source,)
                 if unknown.any():  # no surface there (volumes, the world): estimated
                     known = np.where(unknown, _snap(estimate_flow(self.luma(a), self.luma(b))), known)
-                self.cache[key] = known
-        return self.cache[key]
+                    sources += ("estimated",)
+                self.cache[key] = known, sources
+        flow, sources = self.cache[key]
+        self.used.update(sources)
+        return flow
 
     def chain(self, t, s, previous):
         """Flows ``t -> s`` and ``s -> t`` from those of ``t`` and ``s -/+ 1`` (None when ``s`` is next to ``t``)."""
@@ -202,8 +216,8 @@ def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, c
     colour : sequence of int, optional
         The channels averaged (default all); the others are frame ``index``'s own.
     flows : dict, optional
-        A cache of flows between consecutive frames, ``(key a, key b) -> (2, H, W)``, shared by the calls for one
-        sequence.
+        A cache of flows between consecutive frames, ``(key a, key b) -> ((2, H, W), sources)``, shared by the
+        calls for one sequence.
     keys : sequence, optional
         Each frame's key in ``flows`` (default its index), for a window that slides along a longer sequence.
     motion : callable, optional
@@ -274,6 +288,7 @@ def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, c
             weights += w
             result.agreement[s - index] = agreement
     result.neighbours = tuple(sorted(result.agreement))
+    result.motion = tuple(source for source in ("known", "the Vector pass", "estimated") if source in chain.used)
     result.image[..., colour] = total / weights[..., None]
     result.seconds = time.perf_counter() - start
     return result

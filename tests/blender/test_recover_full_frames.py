@@ -1,0 +1,80 @@
+"""``cvr recover --temporal N`` on an animation rendered in full by Blender (multilayer EXRs with the Vector pass):
+each frame kept as rendered and recovered with its neighbours along its motion vectors (real Cycles renders)."""
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from blender_scenes import diffuse_checker_scene  # noqa: E402
+from commands import cvr  # noqa: E402
+from cvr import solvers  # noqa: E402
+from cvr.solvers.io import image_io  # noqa: E402
+
+FRAMES = range(1, 6)
+
+
+def render_animation(folder, samples, *, vector=True):
+    """The checker floor under a camera that trucks across it, rendered by Blender itself as the artist would:
+    frames 1-5 as 32-bit multilayer EXRs (Combined, Depth and, with ``vector``, Vector), motion blur off."""
+    scene = diffuse_checker_scene(width=64, height=36, samples=samples)
+    camera = scene.camera
+    camera.keyframe_insert("location", frame=1)
+    camera.location.x += 0.5
+    camera.keyframe_insert("location", frame=5)
+    scene.frame_start, scene.frame_end = FRAMES[0], FRAMES[-1]
+    layer = scene.view_layers[0]
+    layer.use_pass_z, layer.use_pass_vector = True, vector
+    scene.render.use_motion_blur = False
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):  # Blender 5.0 and later
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format, settings.color_depth = "OPEN_EXR_MULTILAYER", "32"
+    scene.render.filepath = str(folder / "frame_####")
+    assert "FINISHED" in bpy.ops.render.render(animation=True, scene=scene.name)
+    return [folder / f"frame_{n:04d}.exr" for n in FRAMES]
+
+
+@pytest.fixture(scope="module")
+def animation(tmp_path_factory):
+    noisy = render_animation(tmp_path_factory.mktemp("noisy"), samples=4)
+    reference = render_animation(tmp_path_factory.mktemp("reference"), samples=256)
+    return noisy, [solvers.combined_rgb(*image_io.read_image(path)[:2]) for path in reference]
+
+
+def test_a_full_render_is_recovered_with_its_neighbours_along_its_vector_pass(animation, tmp_path):
+    noisy, reference = animation
+    result = cvr("recover", *noisy, "--temporal", "2", "-o", tmp_path / "steady_####.exr")
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.count("motion from the Vector pass") == len(FRAMES), result.stdout
+    gains = []
+    for number, source, truth in zip(FRAMES, noisy, reference):
+        before, channels, _ = image_io.read_image(source)
+        after, after_channels, _ = image_io.read_image(tmp_path / f"steady_{number:04d}.exr")
+        assert after_channels == channels
+        colour = solvers.passes.colour_channels(channels)
+        data = [i for i in range(len(channels)) if i not in colour]
+        assert np.array_equal(after[..., data], before[..., data]), "the Vector, Depth and alpha stay as rendered"
+        gains.append(solvers.display_psnr(truth, solvers.combined_rgb(after, channels))
+                     - solvers.display_psnr(truth, solvers.combined_rgb(before, channels)))
+    # five frames' samples where each frame had its own: the noise falls (most in the middle, least at the ends)
+    assert min(gains) > 2.0 and gains[2] > 3.0, gains
+    for path in noisy:
+        assert path.exists(), "the renders themselves are left as they are"
+
+
+def test_full_frames_need_a_window_asked_for_and_are_never_written_over(animation, tmp_path):
+    noisy, _ = animation
+    alone = cvr("recover", *noisy, "-o", tmp_path / "x_####.exr")
+    assert alone.returncode != 0 and "--temporal N for the frames of an animation rendered in full" in alone.stderr
+    over = cvr("recover", *noisy, "--temporal", "2", "-o", noisy[0].parent / "frame_####.exr")
+    assert over.returncode != 0 and "would write the recovered frame over it" in over.stderr
+    before = image_io.read_image(noisy[0])[0]
+    assert np.array_equal(before, image_io.read_image(noisy[0])[0])
+
+
+def test_without_a_vector_pass_the_motion_is_estimated(tmp_path):
+    frames = render_animation(tmp_path, samples=4, vector=False)
+    result = cvr("recover", *frames, "--temporal", "1", "-o", tmp_path / "out_####.exr")
+    assert result.returncode == 0, result.stderr
+    assert "motion from the Vector pass" not in result.stdout and result.stdout.count("motion estimated") == 5
