@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..operators.temporal import usual_step
 from ..solvers.io import image_io
 from ..solvers.io.sparse_file import is_sparse_attributes, read_sparse, sparse_from_image
 from ..solvers.passes import recover_sparse, window_channels
@@ -91,8 +92,7 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
     # a frame is read if it is written or a neighbour of one
     needed = [any(wanted[j] for j in range(max(0, i - radius), min(len(sources), i + radius + 1)))
               for i in range(len(sources))]
-    steps = [b - a for a, b in zip(numbers, numbers[1:]) if a is not None and b is not None]
-    usual = max(sorted(set(steps)), key=steps.count) if steps else 1
+    usual = usual_step(n for n in numbers if n is not None)
     total, finished = sum(wanted), 0
     jobs = max(1, min(jobs or os.cpu_count() or 1, total or 1))
     channels_of = {}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import re
 from pathlib import Path
 
@@ -106,7 +107,7 @@ def _check_frame_fits(scene, args, distribution: str) -> None:
 def command_render(args, method_options: dict) -> None:
     from .. import operators
     from ..operators.advice import choose_denoise, choose_guides
-    from ..operators.temporal import choose_temporal, shot_starts, still_shot
+    from ..operators.temporal import choose_temporal, shot_starts, still_shot, usual_step
 
     scene = _open_blend(args.scene)
     args.output = blend_relative(args.output)
@@ -222,35 +223,43 @@ def command_render(args, method_options: dict) -> None:
             if frame is not None:
                 write(number, path, frame, frame.recovered)
         return
-    _write_temporal(frames_to_write(), radius, write, still=motion == "still")
+    _write_temporal(frames_to_write(), radius, write, still=motion == "still", step=usual_step(frames))
 
 
-def _write_temporal(rendered, radius: int, write, still: bool = False) -> None:
-    """Each frame's colour recovered with its neighbours' (``solvers.temporal``) and written as soon as its window
-    is complete; the frames wait in memory until then. ``still``: nothing moves on screen (the motion is 0)."""
-    from ..solvers.passes import colour_channels
+def _write_temporal(rendered, radius: int, write, still: bool = False, step: int = 1) -> None:
+    """Each frame's colour recovered with its neighbours' (``solvers.temporal``, along the frames' Vector pass where
+    they have one) and written as soon as its window is complete; the frames wait in memory until then.
+    ``still``: nothing moves on screen (the motion is 0); ``step``: frames of the animation between two rendered."""
+    from ..solvers.passes import colour_channels, window_channels
     from ..solvers.temporal import temporal_stream
 
-    waiting = {}
+    waiting, shape, head = {}, [], []
+    frames = iter(rendered)
+    for item in frames:  # the first frame rendered says which channels are colour and which the motion
+        head.append(item)
+        if item[2] is not None:
+            break
+    picked, keywords = window_channels(head[-1][2].channels) if head and head[-1][2] is not None else ([], {})
+    if step != 1:  # a Vector pass is the motion to the next and previous frames of the animation
+        keywords.update(vectors=None, depth=None)
 
     def items():
-        for number, path, frame in rendered:
+        for number, path, frame in itertools.chain(head, frames):
             if frame is None:
                 yield number, None, None
                 continue
             waiting[number] = path, frame
             shape[:] = [frame.sparse.shape]
-            yield number, frame.recovered[..., colour_channels(frame.channels)], frame.sparse.mask
-
-    shape = []
+            yield number, frame.recovered[..., picked], frame.sparse.mask
 
     def no_motion(a, b):
         return np.zeros((2, *shape[0]), dtype=np.float32)
 
-    for number, result in temporal_stream(items(), radius=radius, motion=no_motion if still else None):
+    for number, result in temporal_stream(items(), radius=radius, motion=no_motion if still else None, **keywords):
         path, frame = waiting.pop(number)
         recovered = frame.recovered.copy()
-        recovered[..., colour_channels(frame.channels)] = result.image
+        colour = colour_channels(frame.channels)
+        recovered[..., colour] = result.image[..., : len(colour)]
         write(number, path, frame, recovered, result.seconds, result.note)
 
 

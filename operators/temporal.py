@@ -27,9 +27,10 @@ def parse_temporal(text) -> str | int:
     return radius
 
 
-ON_SURFACES = ("surfaces: the motion the frames' own images give is not accurate enough on edges and texture "
-               "(docs/benchmarks/animation.md), and a lattice that moves with the frame shimmers there; every frame "
-               "is recovered alone from the still's lattice (--temporal N to try it)")
+ON_SURFACES = ("surfaces: a lattice that moves with the frame shimmers on texture and edges, and each frame alone "
+               "on the still's lattice (with the albedo guide where it helps) measured better on textured surfaces "
+               "(docs/benchmarks/animation.md); --temporal N recovers each frame with its neighbours along the "
+               "Vector pass instead")
 
 
 def choose_temporal(mode, frames, scene=None) -> tuple[int, str]:
@@ -53,6 +54,13 @@ def choose_temporal(mode, frames, scene=None) -> tuple[int, str]:
                             "out, pixel by pixel and frame by frame")
 
 
+def usual_step(frames) -> int:
+    """The commonest step between consecutive frames of ``frames`` (1 for ``1-10``, 2 for ``1-10:2``)."""
+    frames = list(frames)
+    steps = [b - a for a, b in zip(frames, frames[1:])]
+    return max(sorted(set(steps)), key=steps.count) if steps else 1
+
+
 def shot_starts(scene, frames) -> set:
     """The frames of ``frames`` where a new shot starts: a camera marker switches the camera there, or the
     frames asked for jump (``1-10,50-60``: 50 starts a shot of its own)."""
@@ -66,8 +74,7 @@ def shot_starts(scene, frames) -> set:
         return bound
 
     frames = list(frames)
-    steps = [b - a for a, b in zip(frames, frames[1:])]
-    usual = max(sorted(set(steps)), key=steps.count) if steps else 1
+    usual = usual_step(frames)
     starts = set()
     for a, b in zip(frames, frames[1:]):
         if b - a != usual or (markers and camera_at(a) != camera_at(b)):

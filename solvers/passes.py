@@ -20,7 +20,7 @@ from ._numerics import fill
 from . import noise
 from .recover import METHODS, method_options, recover
 
-NEAREST_PASSES = ("Depth", "Z", "IndexOB", "IndexMA", "CryptoObject", "CryptoMaterial", "CryptoAsset")
+NEAREST_PASSES = ("Depth", "Z", "IndexOB", "IndexMA", "CryptoObject", "CryptoMaterial", "CryptoAsset", "Vector")
 #: passes holding data, not colour: recovered as they are, never in the perceptual domain
 DATA_PASSES = ("Normal", "Vector", "UV", "Position", "Mist", "Denoising Normal", "Denoising Depth")
 

@@ -43,7 +43,7 @@ class FrameJob:
     def __init__(self, scene, *, render_options: dict, method: str = "auto", options: dict | None = None,
                  frames=None, output=None, keep_sparse: bool = False, temporal="off",
                  on_frame: Callable[[CompressiveFrame], None] | None = None):
-        from ..temporal import choose_temporal, shot_starts, still_shot
+        from ..temporal import choose_temporal, shot_starts, still_shot, usual_step
 
         self.scene = scene
         self.render_options = dict(render_options)
@@ -60,7 +60,8 @@ class FrameJob:
         self.cuts = shot_starts(scene, self.frames) if self.temporal else set()
         self.window = None
         if self.temporal:
-            self.window = TemporalWindow(self.temporal, still=still_shot(scene, self.frames))
+            self.window = TemporalWindow(self.temporal, still=still_shot(scene, self.frames),
+                                         step=usual_step(self.frames))
 
     def _emit(self, number: int, frame: CompressiveFrame) -> None:
         """A finished frame: written (if the job has an output) and handed to ``on_frame``."""

@@ -8,26 +8,28 @@ The job's main thread (Blender's interface) never waits for it.
 
 from __future__ import annotations
 
+import itertools
 import queue
 import threading
 from dataclasses import replace
 
 import numpy as np
 
-from ...solvers.passes import colour_channels
+from ...solvers.passes import colour_channels, window_channels
 from ...solvers.temporal import temporal_stream
 
 _END = object()
 
 
 class TemporalWindow:
-    """``radius`` frames on each side; ``still``: nothing moves on screen (the motion is 0, not estimated)."""
+    """``radius`` frames on each side; ``still``: nothing moves on screen (the motion is 0, not estimated);
+    ``step``: frames of the animation between two frames handed in (a Vector pass is followed only at 1)."""
 
-    def __init__(self, radius: int, *, still: bool = False):
-        self.radius = radius
+    def __init__(self, radius: int, *, still: bool = False, step: int = 1):
+        self.radius, self.step = radius, step
         self._waiting = {}  # number -> CompressiveFrame recovered alone
         self._in, self._out = queue.Queue(), queue.Queue()
-        self._shape = []
+        self._shape, self._picked, self._keywords = [], None, {}
         self.finished = self.closed = False
         motion = self._no_motion if still else None
         self._thread = threading.Thread(target=self._run, args=(motion,), name="cvr-temporal", daemon=True)
@@ -38,7 +40,14 @@ class TemporalWindow:
 
     def _run(self, motion):
         try:
-            for number, result in temporal_stream(iter(self._in.get, _END), radius=self.radius, motion=motion):
+            frames = iter(self._in.get, _END)
+            head = []
+            for item in frames:  # the channels handed in are known once the first frame is
+                head.append(item)
+                if item[1] is not None:
+                    break
+            for number, result in temporal_stream(itertools.chain(head, frames), radius=self.radius, motion=motion,
+                                                  **self._keywords):
                 self._out.put((number, result))
         except Exception as error:  # handed to the job's thread
             self._out.put((None, error))
@@ -48,7 +57,12 @@ class TemporalWindow:
         """``frame`` (a CompressiveFrame), frame ``number`` recovered alone."""
         self._waiting[number] = frame
         self._shape[:] = [frame.sparse.mask.shape]
-        self._in.put((number, frame.recovered[..., colour_channels(frame.channels)], frame.sparse.mask))
+        if self._picked is None:  # before the frame goes in: the worker reads the keywords once it has it
+            self._picked, keywords = window_channels(frame.channels)
+            if self.step != 1:  # a Vector pass is the motion to the next and previous frames of the animation
+                keywords.update(vectors=None, depth=None)
+            self._keywords.update(keywords)
+        self._in.put((number, frame.recovered[..., self._picked], frame.sparse.mask))
 
     def gap(self, number: int) -> None:
         """No window reaches across here (a cut before ``number``, or a frame that is not rendered)."""
@@ -80,7 +94,8 @@ class TemporalWindow:
                 raise result
             frame = self._waiting.pop(number)
             recovered = frame.recovered.copy()
-            recovered[..., colour_channels(frame.channels)] = result.image
+            colour = colour_channels(frame.channels)
+            recovered[..., colour] = result.image[..., : len(colour)]
             sparse = replace(frame.sparse, notes=list(frame.sparse.notes) + [result.note])
             done.append((number, replace(frame, sparse=sparse, recovered=recovered,
                                          recovery_seconds=frame.recovery_seconds + result.seconds)))

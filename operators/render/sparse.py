@@ -185,10 +185,23 @@ def _split_denoising_passes(scene, values, channels):
     return tuple((values[:, part], [channels[i] for i in part]) for part in (kept, undenoised, albedo))
 
 
-def _render(scene, indices, shape, backend: str, lattice, samples, report, denoise=False):
+def wants_motion_passes(scene) -> bool:
+    """Whether a frame rendered for the windowed recovery (``phase``) renders the Vector and Depth passes too: the
+    motion ``solvers.temporal`` follows on surfaces. Not with motion blur (Cycles then writes no motion vectors),
+    not for a scene of volumes only (none for them either), not with the OSL camera (it cannot give them), and
+    only with Cycles."""
+    from ..advice import is_volume_scene  # it reads this module
+
+    return scene.render.engine == "CYCLES" and not scene.render.use_motion_blur and not is_volume_scene(scene)
+
+
+def _render(scene, indices, shape, backend: str, lattice, samples, report, denoise=False, motion_passes=False):
     if report:
         report(f"rendering {len(indices)} of {shape[0] * shape[1]} pixels ({backend} back-end)")
     with render_copy(scene) as setup:
+        if motion_passes:  # the copy's view layers: the user's keep their own passes
+            for layer in setup.scene.view_layers:
+                layer.use_pass_vector, layer.use_pass_z = True, True
         if shape != frame_shape(scene):  # an upscaled frame: same view, more pixels
             render = setup.scene.render
             render.resolution_percentage = 100
@@ -315,7 +328,8 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
     phase : int, optional
         For a frame of an animation recovered with its neighbours (``solvers.temporal``), usually the frame
         number: a lattice moves through its block with it (``solvers.masks.moving_lattice``: every ``k^2 / m``
-        consecutive frames render every pixel once), LPS, random and Poisson masks take ``seed + phase``.
+        consecutive frames render every pixel once), LPS, random and Poisson masks take ``seed + phase``; on
+        surfaces the Vector and Depth passes come too (:func:`wants_motion_passes`), the motion the window follows.
     report : callable, optional
         Called with a line of text at each stage.
 
@@ -339,7 +353,8 @@ def render_sparse(scene, fraction: float | None = 0.25, *, distribution: str = "
     for note in notes:
         if report:
             report(note)
-    values, channels = _render(scene, indices, shape, chosen, lattice, samples, report, denoise)
+    motion_passes = phase is not None and chosen != "camera" and wants_motion_passes(scene)
+    values, channels = _render(scene, indices, shape, chosen, lattice, samples, report, denoise, motion_passes)
     undenoised, undenoised_channels, albedo, albedo_channels = None, [], None, []
     if denoise:
         (values, channels), (noisy, undenoised_channels), (albedo, albedo_channels) = _split_denoising_passes(

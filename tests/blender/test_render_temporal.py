@@ -109,7 +109,7 @@ def test_a_camera_marker_starts_a_new_shot(tmp_path):
     assert "nothing moves on screen" not in result.stdout  # the camera changes at the cut
 
 
-def test_surfaces_are_recovered_alone_unless_asked_and_a_moving_camera_estimates_the_motion(tmp_path):
+def test_surfaces_are_recovered_alone_unless_asked_and_then_follow_their_vector_pass(tmp_path):
     blend = save_moving_camera_blend(tmp_path / "moving.blend", width=40, height=30)
     result = cvr("render", blend, "-o", tmp_path / "a_####.exr", "--frames", "1-3", "--keep-sparse", tmp_path / "sp")
     assert result.returncode == 0, result.stderr
@@ -120,6 +120,9 @@ def test_surfaces_are_recovered_alone_unless_asked_and_a_moving_camera_estimates
     assert asked.returncode == 0, asked.stderr
     assert "temporal: on, 2 frames each side (up to 2 frames on each side, as asked" in asked.stdout
     assert "nothing moves on screen" not in asked.stdout
-    assert asked.stdout.count("note: temporal: 2 neighbouring frames") == 3
+    assert asked.stdout.count("note: temporal: 2 neighbouring frames, motion from the Vector pass") == 3
     for n in range(1, 4):
-        assert np.isfinite(image_io.read_image(tmp_path / f"m_{n:04d}.exr")[0]).all()
+        pixels, names, _ = image_io.read_image(tmp_path / f"m_{n:04d}.exr")
+        assert np.isfinite(pixels).all()
+        assert "ViewLayer.Vector.X" in names, "the frame carries the motion its window followed"
+    assert "ViewLayer.Vector.X" not in image_io.read_image(tmp_path / "a_0001.exr")[1], "not asked, not rendered"
