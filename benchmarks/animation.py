@@ -17,11 +17,13 @@ Four animated scenes: (i) a still camera on a turning volume, (ii) a camera truc
 S/4 per pixel of the full frame):
 
 - (a) the full frame at S/4 samples; (b) the same denoised by OpenImageDenoise;
-- (b-t) (b) followed by the windowed recovery of ``solvers.temporal`` (every pixel "rendered");
-- (s) a 3-frame median of (b) warped along the same optical flow (the Super Image Denoiser's temporal
-  mode, with flow in place of the Vector pass, which volumes do not have);
+- (b-t) (b) followed by the windowed recovery of ``solvers.temporal`` (every pixel "rendered"), what
+  ``cvr recover --temporal 2`` does to an animation rendered in full (on surfaces along its Vector pass);
+- (s) a 3-frame median of (b) warped onto each frame (the Super Image Denoiser's temporal mode): along the
+  Vector pass on surfaces, along the optical flow where there is none (volumes);
 - per frame: the lattice that moves with the frame, denoised, recovered alone (``auto``);
-- temporal: the same recovered with its neighbours (``--temporal 2``);
+- temporal: the same recovered with its neighbours (``--temporal 2``; on surfaces along the lattice's Vector
+  pass, which a frame rendered for its window has);
 - defaults: what ``cvr render --frames`` does unasked: the temporal route on volumes; on surfaces each frame
   alone on the still's lattice, with the albedo guide where the frame asks for it.
 
@@ -50,8 +52,9 @@ import numpy as np
 from cvr import operators, solvers
 from cvr.operators import advice
 from cvr.solvers.metrics import display_values
+from cvr.solvers.passes import motion_channels
 from cvr.solvers.temporal import temporal_recover
-from cvr.solvers.temporal.motion import estimate_flow, luminance, warp
+from cvr.solvers.temporal.motion import estimate_flow, luminance, vector_flows, warp
 
 sys.path.insert(0, str(Path(__file__).parent))
 
@@ -61,7 +64,7 @@ import report  # noqa: E402
 FRACTION = 0.25
 SEQUENCES = ("a", "b", "b-t", "s", "per frame", "temporal", "defaults")
 LABELS = {"a": "(a) full frame, S/4 samples", "b": "(b) full frame, S/4 samples + OIDN",
-          "b-t": "(b-t) (b) + windowed recovery", "s": "(s) (b), 3-frame median along the flow",
+          "b-t": "(b-t) (b) + windowed recovery", "s": "(s) (b), 3-frame median along the motion",
           "per frame": "lattice moving with the frame, each frame alone",
           "temporal": "lattice moving with the frame, with its neighbours (--temporal 2)",
           "defaults": "cvr render --frames at its defaults"}
@@ -116,14 +119,19 @@ SCENES = {"turning volume": turning_volume, "camera past a volume": trucking_vol
           "room with a camera move": moving_room, "ball crossing a texture": crossing_ball}
 
 
-def flow_median(frames):
-    """(s): each frame the per-channel median of itself and its two neighbours warped onto it."""
+def flow_median(frames, motion=()):
+    """(s): each frame the per-channel median of itself and its two neighbours warped onto it, along the Vector pass
+    where ``motion`` (each frame's, :func:`motion_of`) has it, else along the estimated flow."""
     out = []
     for t, frame in enumerate(frames):
         stack = [frame]
-        for s in (t - 1, t + 1):
+        towards = vector_flows(motion[t][..., :4], None, motion[t][..., 4]) if len(motion) else (None, None)
+        for s, known in zip((t - 1, t + 1), towards):
             if 0 <= s < len(frames):
-                stack.append(warp(frames[s], estimate_flow(luminance(frame), luminance(frames[s]))))
+                flow = estimate_flow(luminance(frame), luminance(frames[s]))
+                if known is not None:
+                    flow = np.where(np.isnan(known), flow, known)
+                stack.append(warp(frames[s], flow))
         out.append(np.median(np.stack(stack), axis=0) if len(stack) == 3 else frame)
     return out
 
@@ -152,9 +160,15 @@ def render_frame(scene, frame, args, log) -> dict:
         finally:
             scene.cycles.seed = seed
         images["reference, another seed"] = solvers.combined_rgb(again.pixels, again.channels)
+    surfaces = not advice.is_volume_scene(scene)
+    layer = scene.view_layers[0]
+    layer.use_pass_vector = layer.use_pass_z = surfaces  # an artist's full render for the window, on surfaces
     b = operators.render_sparse(scene, 1.0, backend="mask", samples=quarter)
+    layer.use_pass_vector = layer.use_pass_z = False
     scene.cycles.use_denoising = False
     images["b"], seconds["b"] = solvers.combined_rgb(b.pixels, b.channels), b.seconds
+    if surfaces:
+        images["b motion"] = motion_of(b.pixels, b.channels)
     a = operators.render_sparse(scene, 1.0, backend="mask", samples=quarter)
     images["a"], seconds["a"] = solvers.combined_rgb(a.pixels, a.channels), a.seconds
     lattice = operators.render_compressive(scene, fraction=FRACTION, distribution="grid", denoise=True,
@@ -162,14 +176,24 @@ def render_frame(scene, frame, args, log) -> dict:
     images["per frame"] = solvers.combined_rgb(lattice.recovered, lattice.channels)
     seconds["per frame"] = lattice.render_seconds + lattice.recovery_seconds
     images["mask"] = lattice.sparse.mask
+    if surfaces:  # the lattice of a frame rendered for its window has them on surfaces, as cvr render's
+        images["per frame motion"] = motion_of(lattice.recovered, lattice.channels)
     log(f"  frame {frame}: reference {ref.seconds:.1f} s, (b) {b.seconds:.2f} s, lattice "
         f"{lattice.render_seconds:.2f} + {lattice.recovery_seconds:.2f} s")
-    if not advice.is_volume_scene(scene):
+    if surfaces:
         alone = operators.render_compressive(scene, fraction=FRACTION, distribution="grid", denoise=True,
                                              guides="auto", samples=args.samples)
         images["defaults"] = solvers.combined_rgb(alone.recovered, alone.channels)
         seconds["defaults"] = alone.render_seconds + alone.recovery_seconds
     return {"images": images, "seconds": seconds}
+
+
+def motion_of(pixels, channels) -> np.ndarray:
+    """``(H, W, 5)``: the Vector pass (X, Y, Z, W) and the Depth of a render that has them."""
+    vectors, depth = motion_channels(channels)
+    if vectors is None or depth is None:
+        raise RuntimeError("the render has no Vector and Depth passes")
+    return pixels[..., vectors + [depth]]
 
 
 def cached_frame(folder: Path | None, frame: int, render, fresh: bool) -> tuple[dict, bool]:
@@ -196,7 +220,7 @@ def render_scene(name, args, log):
     scene = SCENES[name](args.width, args.height, args.samples, args.frames)
     shape = (args.height, args.width)
     folder = None if args.quick else cache_folder(name, args)  # the quick check renders what it measures
-    seq = {key: [] for key in ("reference", "reference, another seed") + SEQUENCES}
+    seq = {key: [] for key in ("reference", "reference, another seed", "b motion", "per frame motion") + SEQUENCES}
     seconds = {key: [] for key in SEQUENCES}
     rendered, reused, loaded = [], 0, False
 
@@ -221,13 +245,17 @@ def render_scene(name, args, log):
         log(f"  {reused} of {args.frames} frames' renders from {folder}")
     for key, source, mask_of in (("temporal", "per frame", lambda t: rendered[t]),
                                  ("b-t", "b", lambda t: np.ones(shape, dtype=bool))):
-        results = temporal_recover(seq[source], [mask_of(t) for t in range(args.frames)])
-        seq[key] = [r.image for r in results]
+        frames, motion = seq[source], {}
+        if seq[source + " motion"]:  # surfaces: along the Vector pass, as cvr render and cvr recover follow it
+            frames = [np.concatenate([x, m], axis=-1) for x, m in zip(frames, seq[source + " motion"])]
+            motion = dict(colour=[0, 1, 2], vectors=[3, 4, 5, 6], depth=7)
+        results = temporal_recover(frames, [mask_of(t) for t in range(args.frames)], **motion)
+        seq[key] = [r.image[..., :3] for r in results]
         seconds[key] = [s + r.seconds for s, r in zip(seconds[source], results)]
     if not seq["defaults"]:
         seq["defaults"], seconds["defaults"] = seq["temporal"], seconds["temporal"]
     start = time.perf_counter()
-    seq["s"] = flow_median(seq["b"])
+    seq["s"] = flow_median(seq["b"], seq["b motion"])
     seconds["s"] = [s + (time.perf_counter() - start) / args.frames for s in seconds["b"]]
     return seq, seconds, reused
 
