@@ -13,7 +13,6 @@ are recovered once it is whole, with the neighbours a clean run gives them, rath
 
 from __future__ import annotations
 
-import itertools
 import os
 import sys
 
@@ -24,8 +23,8 @@ import numpy as np
 from ..operators.temporal import usual_step
 from ..solvers.io import image_io
 from ..solvers.io.sparse_file import is_sparse_attributes, read_sparse, sparse_from_image
-from ..solvers.passes import recover_sparse, window_channels
-from ..solvers.temporal import temporal_stream
+from ..solvers.passes import recover_sparse
+from ..solvers.temporal import temporal_stream_passes
 from .recover_sequence import (SequenceResult, _bar, expand_inputs, frame_number, output_for, worker_pool,
                                write_recovered)
 
@@ -119,7 +118,7 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
                 missing = ", ".join(str(n) for n in range(numbers[previous] + usual, numbers[i], usual))
                 say(f"frame(s) {missing} missing: frames {numbers[previous]} and {numbers[i]} are recovered "
                     "without them")
-                yield ("gap", i), None, None
+                yield ("gap", i), None, None, None
             try:
                 recovered, channels, mask, still = job.result() if pool else job(sources[i], method, options)
             except (OSError, ValueError, KeyError) as error:
@@ -129,22 +128,21 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
                     result.failed.append((sources[i], reason))
                 else:
                     say(f"{sources[i]}: cannot be read ({reason})")
-                yield ("gap", i), None, None
+                yield ("gap", i), None, None, None
                 continue
-            picked, keywords = window_channels(channels)
-            if window.setdefault("keywords", keywords) != keywords:
+            if first_channels.setdefault("names", channels) != channels:  # the window takes the first frame's
                 damaged.add(i)
                 if wanted[i]:
                     result.failed.append((sources[i], f"{sources[i]}: its passes are not those of the frames "
                                                       "before it"))
-                yield ("gap", i), None, None
+                yield ("gap", i), None, None, None
                 continue
-            channels_of[i] = recovered, channels, picked[: len(keywords["colour"])]
+            channels_of[i] = channels
             still_of[i] = still, mask.shape
-            yield i, recovered[..., picked], mask
+            yield i, recovered, channels, mask
 
     still_of = {}
-    window = {}  # the channels every frame hands to the window: the first frame's
+    first_channels = {}
     damaged = set()  # indices of the files that could not be read
 
     def damaged_beside(key):
@@ -161,19 +159,8 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
 
     def run(pool):
         nonlocal finished
-        def frames_in_window():  # which channels are colour and motion: the first frame read says
-            frames, head = items(pool), []
-            for item in frames:
-                head.append(item)
-                if item[1] is not None:
-                    break
-            keywords = dict(window.get("keywords") or {})
-            if usual != 1:  # a Vector pass is the motion to the next and previous frames of the animation
-                keywords["vectors"] = keywords["depth"] = None
-            yield from temporal_stream(itertools.chain(head, frames), radius=radius, motion=motion, **keywords)
-
-        for key, frame in frames_in_window():
-            recovered, channels, colour = channels_of.pop(key)
+        for key, frame in temporal_stream_passes(items(pool), radius=radius, motion=motion, step=usual):
+            channels = channels_of.pop(key)
             if not wanted[key]:
                 continue
             blocker = damaged_beside(key)
@@ -181,8 +168,7 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
                 result.failed.append((sources[key], f"{sources[key]}: not recovered: the frame beside it, "
                                       f"{blocker.name}, cannot be read (recover again once it is whole)"))
                 continue
-            recovered = recovered.copy()
-            recovered[..., colour] = frame.image[..., : len(colour)]
+            recovered = frame.image
             target = targets[key]
             target.parent.mkdir(parents=True, exist_ok=True)
             try:

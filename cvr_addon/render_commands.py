@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import re
 from pathlib import Path
 
@@ -230,37 +229,26 @@ def _write_temporal(rendered, radius: int, write, still: bool = False, step: int
     """Each frame's colour recovered with its neighbours' (``solvers.temporal``, along the frames' Vector pass where
     they have one) and written as soon as its window is complete; the frames wait in memory until then.
     ``still``: nothing moves on screen (the motion is 0); ``step``: frames of the animation between two rendered."""
-    from ..solvers.passes import colour_channels, window_channels
-    from ..solvers.temporal import temporal_stream
+    from ..solvers.temporal import temporal_stream_passes
 
-    waiting, shape, head = {}, [], []
-    frames = iter(rendered)
-    for item in frames:  # the first frame rendered says which channels are colour and which the motion
-        head.append(item)
-        if item[2] is not None:
-            break
-    picked, keywords = window_channels(head[-1][2].channels) if head and head[-1][2] is not None else ([], {})
-    if step != 1:  # a Vector pass is the motion to the next and previous frames of the animation
-        keywords.update(vectors=None, depth=None)
+    waiting, shape = {}, []
 
     def items():
-        for number, path, frame in itertools.chain(head, frames):
+        for number, path, frame in rendered:
             if frame is None:
-                yield number, None, None
+                yield number, None, None, None
                 continue
             waiting[number] = path, frame
             shape[:] = [frame.sparse.shape]
-            yield number, frame.recovered[..., picked], frame.sparse.mask
+            yield number, frame.recovered, frame.channels, frame.sparse.mask
 
     def no_motion(a, b):
         return np.zeros((2, *shape[0]), dtype=np.float32)
 
-    for number, result in temporal_stream(items(), radius=radius, motion=no_motion if still else None, **keywords):
+    for number, result in temporal_stream_passes(items(), radius=radius, motion=no_motion if still else None,
+                                                 step=step):
         path, frame = waiting.pop(number)
-        recovered = frame.recovered.copy()
-        colour = colour_channels(frame.channels)
-        recovered[..., colour] = result.image[..., : len(colour)]
-        write(number, path, frame, recovered, result.seconds, result.note)
+        write(number, path, frame, result.image, result.seconds, result.note)
 
 
 def temporal_type(text):

@@ -1,22 +1,20 @@
 """An animation's frames recovered with their neighbours while the job goes on (``solvers.temporal``).
 
 Each frame, once recovered alone, is handed in (:meth:`TemporalWindow.add`); a worker thread recovers it again
-with the frames on each side as soon as they are there (``solvers.temporal.temporal_stream``), and
+with the frames on each side as soon as they are there (``solvers.temporal.temporal_stream_passes``), and
 :meth:`TemporalWindow.poll` hands back, without waiting, the frames finished since the last call, in order.
 The job's main thread (Blender's interface) never waits for it.
 """
 
 from __future__ import annotations
 
-import itertools
 import queue
 import threading
 from dataclasses import replace
 
 import numpy as np
 
-from ...solvers.passes import colour_channels, window_channels
-from ...solvers.temporal import temporal_stream
+from ...solvers.temporal import temporal_stream_passes
 
 _END = object()
 
@@ -29,7 +27,7 @@ class TemporalWindow:
         self.radius, self.step = radius, step
         self._waiting = {}  # number -> CompressiveFrame recovered alone
         self._in, self._out = queue.Queue(), queue.Queue()
-        self._shape, self._picked, self._keywords = [], None, {}
+        self._shape = []
         self.finished = self.closed = False
         motion = self._no_motion if still else None
         self._thread = threading.Thread(target=self._run, args=(motion,), name="cvr-temporal", daemon=True)
@@ -40,14 +38,8 @@ class TemporalWindow:
 
     def _run(self, motion):
         try:
-            frames = iter(self._in.get, _END)
-            head = []
-            for item in frames:  # the channels handed in are known once the first frame is
-                head.append(item)
-                if item[1] is not None:
-                    break
-            for number, result in temporal_stream(itertools.chain(head, frames), radius=self.radius, motion=motion,
-                                                  **self._keywords):
+            for number, result in temporal_stream_passes(iter(self._in.get, _END), radius=self.radius,
+                                                         motion=motion, step=self.step):
                 self._out.put((number, result))
         except Exception as error:  # handed to the job's thread
             self._out.put((None, error))
@@ -57,16 +49,11 @@ class TemporalWindow:
         """``frame`` (a CompressiveFrame), frame ``number`` recovered alone."""
         self._waiting[number] = frame
         self._shape[:] = [frame.sparse.mask.shape]
-        if self._picked is None:  # before the frame goes in: the worker reads the keywords once it has it
-            self._picked, keywords = window_channels(frame.channels)
-            if self.step != 1:  # a Vector pass is the motion to the next and previous frames of the animation
-                keywords.update(vectors=None, depth=None)
-            self._keywords.update(keywords)
-        self._in.put((number, frame.recovered[..., self._picked], frame.sparse.mask))
+        self._in.put((number, frame.recovered, frame.channels, frame.sparse.mask))
 
     def gap(self, number: int) -> None:
         """No window reaches across here (a cut before ``number``, or a frame that is not rendered)."""
-        self._in.put((number, None, None))
+        self._in.put((number, None, None, None))
 
     def close(self) -> None:
         """No more frames: the last ones are finished with the side they have (again: nothing)."""
@@ -93,9 +80,6 @@ class TemporalWindow:
             if isinstance(result, Exception):
                 raise result
             frame = self._waiting.pop(number)
-            recovered = frame.recovered.copy()
-            colour = colour_channels(frame.channels)
-            recovered[..., colour] = result.image[..., : len(colour)]
             sparse = replace(frame.sparse, notes=list(frame.sparse.notes) + [result.note])
-            done.append((number, replace(frame, sparse=sparse, recovered=recovered,
+            done.append((number, replace(frame, sparse=sparse, recovered=result.image,
                                          recovery_seconds=frame.recovery_seconds + result.seconds)))

@@ -7,7 +7,8 @@
 """
 
 from .motion import compose_flows, estimate_flow, warp
-from .window import DEFAULT_RADIUS, TemporalFrame, temporal_frame, temporal_recover, temporal_stream
+from .window import (DEFAULT_RADIUS, TemporalFrame, temporal_frame, temporal_recover, temporal_stream,
+                     temporal_stream_passes)
 
 __all__ = ["estimate_flow", "warp", "compose_flows", "temporal_frame", "temporal_recover", "temporal_stream",
-           "TemporalFrame", "DEFAULT_RADIUS"]
+           "temporal_stream_passes", "TemporalFrame", "DEFAULT_RADIUS"]

@@ -29,6 +29,7 @@ the frame's own.
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass, field
 
@@ -350,3 +351,41 @@ def temporal_stream(items, *, radius: int = DEFAULT_RADIUS, colour=None, motion=
     while pending < len(frames):
         yield finish(pending)
         pending += 1
+
+
+def temporal_stream_passes(items, *, radius: int = DEFAULT_RADIUS, motion=None, step: int = 1):
+    """:func:`temporal_stream` over frames with all their passes (a render's, a file's).
+
+    ``items`` yields ``(key, frame, channels, mask)``, ``frame`` ``(H, W, C)`` with the channel names ``channels``,
+    or ``(key, None, None, None)`` for a gap. The first frame's names say which channels are colour (averaged) and
+    which its Vector and Depth passes (the motion followed on surfaces, where ``step``, the frames of the animation
+    between two frames given, is 1: ``solvers.passes.window_channels``); the later frames have the same channels.
+    Yields ``(key, TemporalFrame)``, its ``image`` the whole frame: the colour recovered with the neighbours, every
+    other channel as it was.
+    """
+    from ..passes import window_channels
+
+    items = iter(items)
+    head, frames = [], {}
+    for item in items:
+        head.append(item)
+        if item[1] is not None:
+            break
+    picked, keywords = window_channels(head[-1][2]) if head and head[-1][1] is not None else ([], {})
+    if step != 1:  # a Vector pass is the motion to the next and previous frames of the animation
+        keywords.update(vectors=None, depth=None)
+    colour = picked[: len(keywords.get("colour", ()))]
+
+    def window_items():
+        for key, frame, channels, mask in itertools.chain(head, items):
+            if frame is None:
+                yield key, None, None
+                continue
+            frames[key] = frame
+            yield key, np.asarray(frame)[..., picked], mask
+
+    for key, result in temporal_stream(window_items(), radius=radius, motion=motion, **keywords):
+        whole = np.array(frames.pop(key), dtype=np.float32)
+        whole[..., colour] = result.image[..., : len(colour)]
+        result.image = whole
+        yield key, result

@@ -5,7 +5,8 @@ import pytest
 
 from cvr import solvers
 from cvr.solvers import masks
-from cvr.solvers.temporal import estimate_flow, temporal_frame, temporal_recover, temporal_stream, warp
+from cvr.solvers.temporal import (estimate_flow, temporal_frame, temporal_recover, temporal_stream,
+                                  temporal_stream_passes, warp)
 from cvr.solvers.temporal.motion import compose_flows, luminance, vector_flows
 
 
@@ -266,3 +267,30 @@ def test_only_the_colour_channels_are_averaged():
               for t in range(3)]
     out = temporal_frame(frames, moving_masks(shape, 3), 1, colour=[0, 1, 2])
     assert np.allclose(out.image[..., 3], 1.0), "a data channel (an id, a depth) must stay the frame's own"
+
+
+def test_a_stream_of_whole_frames_averages_their_colour_along_their_vector_pass_and_keeps_every_other_pass():
+    shape, step = (48, 64), (2, 2)
+    big = checker((shape[0] + 20, shape[1] + 20))
+    truth = [big[10 - step[0] * t: 10 - step[0] * t + shape[0], 10 - step[1] * t: 10 - step[1] * t + shape[1]]
+             for t in range(4)]
+    rendered = moving_masks(shape, 4)
+    alone = per_frame(truth, rendered)
+    names = ["V.Combined.R", "V.Combined.G", "V.Combined.B", "V.Combined.A", "V.IndexOB.X",
+             "V.Vector.X", "V.Vector.Y", "V.Vector.Z", "V.Vector.W", "V.Depth.Z"]
+    motion = np.broadcast_to(np.array([-step[1], step[0], -step[1], step[0], 3.0], np.float32), (*shape, 5))
+    frames = [np.concatenate([a, np.ones((*shape, 1)), np.full((*shape, 1), 7.0 + t), motion], axis=-1)
+              for t, a in enumerate(alone)]
+    items = [(10 + t, f, names, m) for t, (f, m) in enumerate(zip(frames, rendered))]
+    streamed = dict(temporal_stream_passes(iter(items[:2] + [(12, None, None, None)] + items[2:]), radius=3))
+    assert sorted(streamed) == [10, 11, 12, 13]
+    before_gap = temporal_recover([f[..., [0, 1, 2, 5, 6, 7, 8, 9]] for f in frames[:2]], rendered[:2], radius=3,
+                                  colour=[0, 1, 2], vectors=[3, 4, 5, 6], depth=7)
+    assert np.allclose(streamed[10].image[..., :3], before_gap[0].image[..., :3], atol=1e-6)
+    assert not np.allclose(streamed[10].image[..., :3], frames[0][..., :3], atol=1e-3)
+    for key, frame in zip((10, 11, 12, 13), frames):
+        assert np.array_equal(streamed[key].image[..., 3:], frame[..., 3:]), "alpha, ids and motion stay as they were"
+        assert "motion from the Vector pass" in streamed[key].note
+    # every second frame of an animation: the Vector pass counts one frame, not the step between two given
+    stepped = dict(temporal_stream_passes(iter(items), radius=1, step=2))
+    assert all("motion estimated" in result.note for result in stepped.values())
