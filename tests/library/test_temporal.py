@@ -293,4 +293,5 @@ def test_a_stream_of_whole_frames_averages_their_colour_along_their_vector_pass_
         assert "motion from the Vector pass" in streamed[key].note
     # every second frame of an animation: the Vector pass counts one frame, not the step between two given
     stepped = dict(temporal_stream_passes(iter(items), radius=1, step=2))
-    assert all("motion estimated" in result.note for result in stepped.values())
+    notes = [result.note for result in stepped.values()]
+    assert not any("Vector pass" in note for note in notes) and any("motion estimated" in note for note in notes)
