@@ -5,8 +5,8 @@
     .venv/bin/python benchmarks/animation.py --quick    # 2 scenes, 48x28, 4 frames: checks the script works
     options: --width W --height H --frames N --samples S --reference-factor K --scenes a,b --out PATH --fresh
 
-A run (not --quick) can be done a scene at a time (``--scenes``): the results of each scene are kept in a JSON file beside
-the Markdown (docs/benchmarks/animation.json, animation_full.json), and the Markdown is written from all the
+A run (not --quick) can be done a scene at a time (``--scenes``): the results of each scene are kept in a JSON file
+beside the Markdown (docs/benchmarks/animation.json, animation_full.json), and the Markdown is written from all the
 scenes measured at the same settings, each with its date and command. Every frame's renders are kept in
 .cache/animation/ (ignored by git), so a run that stops resumes at the frame it reached, and a change to the
 windowed recovery is measured again without rendering (``--fresh`` renders everything anew).
