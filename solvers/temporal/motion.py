@@ -5,8 +5,8 @@ For each pixel ``p`` of frame ``t`` the flow ``f(p)`` is where it lies in frame 
 
 - :func:`vector_flows`: Cycles' Vector pass, exact for surfaces (each pixel's own surface point, its
   object's and the camera's motion), nothing for volumes and the world.
-- :func:`estimate_flow`: the iterative Lucas-Kanade estimate (coarse to fine,
-  ``skimage.registration.optical_flow_ilk``) of the frames' display luminance, computed at half
+- :func:`estimate_flow`: the iterative Lucas-Kanade estimate (coarse to fine, as
+  ``skimage.registration.optical_flow_ilk`` computes it) of the frames' display luminance, computed at half
   resolution and interpolated back: the per-frame recoveries it is computed on are smooth at the
   pixel scale, so half resolution loses no accuracy and costs a quarter (Hanika et al., JCGT 2021,
   align frames without motion vectors the same way, by block matching).
@@ -41,18 +41,63 @@ def _half(image: np.ndarray) -> np.ndarray:
     return image[: 2 * h2, : 2 * w2].reshape(h2, 2, w2, 2).mean(axis=(1, 3))
 
 
+def _lucas_kanade(reference: np.ndarray, moving: np.ndarray, flow: np.ndarray, radius: int, warps: int = 10):
+    """One pyramid level of iterative Lucas-Kanade from ``flow`` on: ``warps`` times, ``moving`` is warped along the
+    flow and the flow solved again from the 2 x 2 normal equations summed over a ``(2 radius + 1)^2`` window
+    (``skimage.registration.optical_flow_ilk``'s ``_ilk``, the systems solved in closed form, not one by one)."""
+    from scipy import ndimage
+
+    size = 2 * radius + 1
+
+    def window(values):
+        return ndimage.uniform_filter(values, size=size, mode="mirror")
+
+    rows, cols = np.meshgrid(*(np.arange(n, dtype=np.float32) for n in reference.shape), indexing="ij", sparse=True)
+    for _ in range(warps):
+        warped = ndimage.map_coordinates(moving, [rows + flow[0], cols + flow[1]], order=1, mode="nearest")
+        dr, dc = np.gradient(warped)
+        error = dr * flow[0] + dc * flow[1] + reference - warped
+        a, b, c = window(dr * dr), window(dr * dc), window(dc * dc)
+        e, f = window(dr * error), window(dc * error)
+        determinant = a * c - b * b
+        solvable = np.abs(determinant) >= 1e-14  # a flat window tells nothing: no motion there
+        safe = np.where(solvable, determinant, 1.0)
+        flow = np.stack([np.where(solvable, (c * e - b * f) / safe, 0.0),
+                         np.where(solvable, (a * f - b * e) / safe, 0.0)]).astype(np.float32)
+    return flow
+
+
+def _lucas_kanade_pyramid(reference: np.ndarray, moving: np.ndarray, radius: int) -> np.ndarray:
+    """Coarse to fine, as ``skimage.registration.optical_flow_ilk``: halved (Gaussian pyramid) while the smaller side
+    exceeds 32 pixels, at most 10 levels; each level starts from the coarser one's flow, scaled up."""
+    from scipy import ndimage
+    from skimage.transform import pyramid_reduce
+
+    levels = [(reference, moving)]
+    while len(levels) < 10 and min(levels[-1][0].shape) > 2 * 16:
+        levels.append(tuple(pyramid_reduce(image, 2, channel_axis=None).astype(np.float32) for image in levels[-1]))
+    levels.reverse()
+    flow = np.zeros((2, *levels[0][0].shape), dtype=np.float32)
+    for number, (level_reference, level_moving) in enumerate(levels):
+        if number:
+            scale = [n / o for n, o in zip(level_reference.shape, flow.shape[1:])]
+            flow = (ndimage.zoom(flow, [1] + scale, order=0, mode="nearest", prefilter=False)
+                    * np.array(scale, dtype=np.float32)[:, None, None])
+        flow = _lucas_kanade(level_reference, level_moving, flow, radius)
+    return flow
+
+
 def estimate_flow(frame: np.ndarray, other: np.ndarray) -> np.ndarray:
     """``(2, H, W)`` flow (rows, columns) from ``frame`` to ``other``, both ``(H, W)`` luminance images."""
     from scipy import ndimage
-    from skimage.registration import optical_flow_ilk
 
     frame, other = np.asarray(frame, dtype=np.float32), np.asarray(other, dtype=np.float32)
     if frame.shape != other.shape or frame.ndim != 2:
         raise ValueError(f"flow needs two (H, W) images of one shape, got {frame.shape} and {other.shape}")
     h, w = frame.shape
     if min(h, w) < 8:
-        return optical_flow_ilk(frame, other, radius=FLOW_RADIUS).astype(np.float32)
-    half = optical_flow_ilk(_half(frame), _half(other), radius=FLOW_RADIUS).astype(np.float32) * 2.0
+        return _lucas_kanade_pyramid(frame, other, FLOW_RADIUS)
+    half = _lucas_kanade_pyramid(_half(frame), _half(other), FLOW_RADIUS) * 2.0
     # half-resolution pixel i covers full pixels 2i, 2i + 1: its centre is at 2i + 1/2
     rows = (np.arange(h, dtype=np.float32) - 0.5) / 2.0
     cols = (np.arange(w, dtype=np.float32) - 0.5) / 2.0

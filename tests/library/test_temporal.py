@@ -162,6 +162,18 @@ def test_the_optical_flow_finds_a_smooth_shift():
     assert np.abs(warp(frame0, flow) - frame1)[core].mean() < 0.01
 
 
+def test_the_lucas_kanade_flow_is_scikit_images():
+    from scipy import ndimage
+    from skimage.registration import optical_flow_ilk
+
+    from cvr.solvers.temporal import motion
+
+    base = ndimage.gaussian_filter(np.random.default_rng(1).random((90, 130)).astype(np.float32), 2)
+    a, b = base[5:85, 5:125], base[3:83, 6:126]
+    ours, theirs = motion._lucas_kanade_pyramid(a, b, 5), optical_flow_ilk(a, b, radius=5)
+    assert np.abs(theirs).max() > 1.0 and np.allclose(ours, theirs, atol=1e-3)
+
+
 def test_flows_compose_along_a_chain():
     shape = (20, 30)
     one = np.stack([np.full(shape, 1.0), np.full(shape, -2.0)]).astype(np.float32)
