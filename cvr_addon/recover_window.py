@@ -130,11 +130,12 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
                     say(f"{sources[i]}: cannot be read ({reason})")
                 yield ("gap", i), None, None, None
                 continue
-            if first_channels.setdefault("names", channels) != channels:  # the window takes the first frame's
+            layout = list(channels), mask.shape
+            if first_layout.setdefault("frame", layout) != layout:  # the window takes the first frame's
                 damaged.add(i)
                 if wanted[i]:
-                    result.failed.append((sources[i], f"{sources[i]}: its passes are not those of the frames "
-                                                      "before it"))
+                    result.failed.append((sources[i], f"{sources[i]}: its size or passes are not those of the "
+                                                      "frames before it"))
                 yield ("gap", i), None, None, None
                 continue
             channels_of[i] = channels
@@ -142,7 +143,7 @@ def recover_sequence_temporal(inputs, output=None, *, radius: int, neighbours=()
             yield i, recovered, channels, mask
 
     still_of = {}
-    first_channels = {}
+    first_layout = {}
     damaged = set()  # indices of the files that could not be read
 
     def damaged_beside(key):

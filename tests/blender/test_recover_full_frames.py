@@ -78,3 +78,20 @@ def test_without_a_vector_pass_the_motion_is_estimated(tmp_path):
     result = cvr("recover", *frames, "--temporal", "1", "-o", tmp_path / "out_####.exr")
     assert result.returncode == 0, result.stderr
     assert "motion from the Vector pass" not in result.stdout and result.stdout.count("motion estimated") == 5
+
+
+def test_a_frame_of_another_size_fails_with_the_frames_whose_window_holds_it(animation, tmp_path):
+    import shutil
+
+    noisy, _ = animation
+    frames = []
+    for path in noisy:
+        frames.append(tmp_path / path.name)
+        shutil.copy(path, frames[-1])
+    pixels, channels, _ = image_io.read_image(noisy[-1])
+    image_io.write_image(frames[-1], pixels[:-2], channels)  # two rows short
+    result = cvr("recover", *frames, "--temporal", "2", "-o", tmp_path / "out_####.exr")
+    assert result.returncode == 2
+    assert "frame_0005.exr: its size or passes are not those of the frames before it" in result.stderr
+    assert [p.name for p in sorted(tmp_path.glob("out_*.exr"))] == ["out_0001.exr", "out_0002.exr"]
+    assert result.stderr.count("frame_0005.exr, cannot be read") == 2  # frames 3 and 4 wait for it
