@@ -91,13 +91,17 @@ def uniform_flow(shape, rows, cols):
     return np.stack([np.full(shape, float(rows)), np.full(shape, float(cols))]).astype(np.float32)
 
 
-def test_a_moving_checker_with_known_motion_is_reprojected_exactly():
-    # every pixel moves 2 down and 2 right a frame (an odd step can follow the phase and render the same pixels)
-    shape, step = (48, 64), (2, 2)
+def moving_checker(shape=(48, 64), step=(2, 2), frames=4):
+    """Frames of a checker whose every pixel moves ``step`` (rows, columns) a frame: frame t's pixel p is at
+    p - t step in frame 0 (an odd step could follow the lattice's phase and render the same pixels)."""
     big = checker((shape[0] + 20, shape[1] + 20))
-    truth = [big[10 - step[0] * t: 10 - step[0] * t + shape[0], 10 - step[1] * t: 10 - step[1] * t + shape[1]]
-             for t in range(4)]
-    # frame t's pixel p is at p - t step in frame 0
+    return [big[10 - step[0] * t: 10 - step[0] * t + shape[0], 10 - step[1] * t: 10 - step[1] * t + shape[1]]
+            for t in range(frames)]
+
+
+def test_a_moving_checker_with_known_motion_is_reprojected_exactly():
+    shape, step = (48, 64), (2, 2)
+    truth = moving_checker(shape, step)
     core = (slice(8, -8), slice(8, -8))
     assert np.abs(warp(truth[0], uniform_flow(shape, -step[0], -step[1])) - truth[1])[core].max() < 1e-6
     rendered = moving_masks(shape, 4)
@@ -117,9 +121,7 @@ def test_a_moving_checker_with_known_motion_is_reprojected_exactly():
 
 def test_the_checker_moves_as_exactly_along_its_vector_pass_and_the_flow_is_estimated_where_it_has_none():
     shape, step = (48, 64), (2, 2)
-    big = checker((shape[0] + 20, shape[1] + 20))
-    truth = [big[10 - step[0] * t: 10 - step[0] * t + shape[0], 10 - step[1] * t: 10 - step[1] * t + shape[1]]
-             for t in range(4)]
+    truth = moving_checker(shape, step)
     rendered = moving_masks(shape, 4)
     alone = per_frame(truth, rendered)
     # Cycles' Vector pass of each frame (a pixel was at (row - Y, col + X), will be at (row + W, col - Z)), only
@@ -283,9 +285,7 @@ def test_only_the_colour_channels_are_averaged():
 
 def test_a_stream_of_whole_frames_averages_their_colour_along_their_vector_pass_and_keeps_every_other_pass():
     shape, step = (48, 64), (2, 2)
-    big = checker((shape[0] + 20, shape[1] + 20))
-    truth = [big[10 - step[0] * t: 10 - step[0] * t + shape[0], 10 - step[1] * t: 10 - step[1] * t + shape[1]]
-             for t in range(4)]
+    truth = moving_checker(shape, step)
     rendered = moving_masks(shape, 4)
     alone = per_frame(truth, rendered)
     names = ["V.Combined.R", "V.Combined.G", "V.Combined.B", "V.Combined.A", "V.IndexOB.X",
