@@ -155,11 +155,12 @@ class _Flows:
         """Frame ``a``'s Vector pass towards ``b`` (its neighbour), NaN where it has none; None where the pass is 0
         everywhere (Cycles writes no motion with motion blur on, nor for volumes: estimated then)."""
         frame = np.asarray(self.frames[a])
-        if not np.any(frame[..., list(self.vectors)]):
+        vector = frame[..., list(self.vectors)]
+        if not np.any(vector):
             return None
         depth = frame[..., self.depth] if self.depth is not None else None
         mask = self.masks[a] if self.masks is not None else None
-        previous, following = vector_flows(frame[..., list(self.vectors)], mask, depth)
+        previous, following = vector_flows(vector, mask, depth)
         return following if b > a else previous
 
     def luma(self, i):
