@@ -328,13 +328,19 @@ def kill_mid_task(farm, job, prefix, folder, suffix):
 
 
 def finish_after_kill(farm, job, task, victim, killed_at):
-    """Wait for the job; the killed task must have been finished by the other Worker. Start the victim again."""
-    assert farm.wait(job, timeout=600)["status"] == "completed"
-    seconds = time.monotonic() - killed_at
-    again = next(t for t in farm.tasks(job) if t["id"] == task["id"])
-    assert again["worker"]["name"] != victim
-    farm.start_worker(victim)
-    wait_for(lambda: workers_awake(farm) == set(WORKERS), "the killed Worker back", timeout=120, every=0.5)
+    """Wait for the job; the killed task must have been finished by the other Worker. Start the victim again
+    (after a failure too: the cases after this one need both Workers)."""
+    try:
+        assert farm.wait(job, timeout=600)["status"] == "completed"
+        seconds = time.monotonic() - killed_at
+        again = next(t for t in farm.tasks(job) if t["id"] == task["id"])
+        assert again["worker"]["name"] != victim
+    except BaseException:
+        farm.cancel(job, "the test failed")  # so it holds no Worker from the next case
+        raise
+    finally:
+        farm.start_worker(victim)
+        wait_for(lambda: workers_awake(farm) == set(WORKERS), "the killed Worker back", timeout=120, every=0.5)
     return seconds
 
 

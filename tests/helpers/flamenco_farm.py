@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -247,9 +248,20 @@ restart_exit_code: 0
             if job["status"] in statuses:
                 return job
             if time.monotonic() > deadline:
-                raise FlamencoError(f"job {job_id} is still {job['status']} after {timeout} s; worker log: "
-                                    + self.log("worker")[-3000:])
+                raise FlamencoError(f"job {job_id} is still {job['status']} after {timeout} s\n"
+                                    + self.state_of(job_id))
             time.sleep(1.0)
+
+    def state_of(self, job_id: str, tail: int = 2500) -> str:
+        """What a stuck job's failure should show: its tasks (status, Worker, last update) and the end of every
+        log of the farm."""
+        lines = [f"task {t['name']}: {t['status']} on {(t.get('worker') or {}).get('name')}, updated "
+                 f"{t.get('updated')}, activity {t.get('activity')!r}" for t in self.tasks(job_id)]
+        names = ["manager", *(self.worker_name(n) for n in range(1, self.worker_count + 1))]
+        for name in names:
+            text = re.sub(r"\x1b\[[0-9;]*m", "", self.log(name))
+            lines.append(f"--- the end of the {name} log:\n{text[-tail:]}")
+        return "\n".join(lines)
 
     def set_job_status(self, job_id: str, status: str, reason: str) -> None:
         self.call("POST", f"/jobs/{job_id}/setstatus", {"status": status, "reason": reason})
