@@ -14,14 +14,16 @@ import time
 
 import bpy
 import numpy as np
-from bpy.props import BoolProperty, EnumProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
 from .. import operators as library
 from ..operators.jobs.background_job import BackgroundJob, preview_stages
 from ..operators.jobs.frame_jobs import RUNNING, CompressiveJob
 from .. import solvers
 from ..solvers.io import image_io
+from ..solvers.temporal import DEFAULT_RADIUS
 from . import preferences, results
+from .steady_job import RUNNING as STEADY_RUNNING, SteadyJob, steady_pattern
 from .properties import METHOD_ITEMS
 
 TIMER_SECONDS = 0.1
@@ -334,5 +336,82 @@ class CVR_OT_recover_image(bpy.types.Operator):
         layout.prop(self, "method")
 
 
+class CVR_OT_steady_animation(bpy.types.Operator):
+    """Recover each frame of the scene's animation, rendered in full, with its neighbours along their motion
+    (the Vector pass where the frames have one): a steadier sequence, written beside the renders"""
+
+    bl_idname = "cvr.steady_animation"
+    bl_label = "Steady Rendered Animation"
+    bl_options = {"REGISTER"}
+
+    radius: IntProperty(name="Frames Each Side", default=DEFAULT_RADIUS, min=1, max=4,
+                        description="Neighbours on each side a frame is recovered with")
+    folder: StringProperty(name="Output Folder", subtype="DIR_PATH", default="",
+                           description="Where the steadied frames go (empty: a folder 'steady' beside the renders); "
+                           "frames there already are kept")
+
+    def make_job(self, context) -> SteadyJob:
+        scene = context.scene
+        numbers = range(scene.frame_start, scene.frame_end + 1, max(1, scene.frame_step))
+        frames = [(n, scene.render.frame_path(frame=n)) for n in numbers]
+        rendered = [(n, path) for n, path in frames if os.path.isfile(path)]
+        if len(rendered) < 2:
+            raise ValueError(f"{len(rendered)} of the animation's {len(frames)} frames are rendered at "
+                             f"{os.path.dirname(frames[0][1])}: render the animation first (Render > Render "
+                             "Animation)")
+        first_number, first = rendered[0]
+        output = steady_pattern(first, first_number, bpy.path.abspath(self.folder) if self.folder else None)
+        return SteadyJob([path for _, path in rendered], output, self.radius)
+
+    def execute(self, context):
+        try:
+            job = self.make_job(context).run()
+        except (ValueError, OSError) as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        self.report({"ERROR"} if job.error or job.failed else {"INFO"}, job.summary())
+        return {"CANCELLED"} if job.error else {"FINISHED"}
+
+    def invoke(self, context, event):
+        if context.window is None or bpy.app.background:  # no event loop to drive a modal operator
+            return self.execute(context)
+        if not self.begin(context):
+            return {"CANCELLED"}
+        context.window_manager.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def begin(self, context) -> bool:
+        """Start the job in its thread (and the timer where there is a window); False after reporting why not."""
+        try:
+            self._job = self.make_job(context).start()
+        except (ValueError, OSError) as error:
+            self.report({"ERROR"}, str(error))
+            return False
+        self._timer = None
+        if context.window is not None:
+            self._timer = context.window_manager.event_timer_add(TIMER_SECONDS, window=context.window)
+        context.window_manager.progress_begin(0, 100)
+        return True
+
+    def modal(self, context, event):
+        job = self._job
+        if event.type == "ESC":
+            job.cancel()
+        elif event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        context.window_manager.progress_update(int(100 * job.progress))
+        if context.workspace is not None:
+            context.workspace.status_text_set(f"Steady: {job.status}, Esc to stop after the frame under way")
+        if job.step() == STEADY_RUNNING:
+            return {"RUNNING_MODAL"}
+        if self._timer is not None:
+            context.window_manager.event_timer_remove(self._timer)
+        context.window_manager.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+        self.report({"WARNING"} if job.error or job.failed else {"INFO"}, job.summary())
+        return {"CANCELLED"} if job.error else {"FINISHED"}
+
+
 classes = (CVR_OT_render_compressive, CVR_OT_render_compressive_animation, CVR_OT_show_result,
-           CVR_OT_recover_image)
+           CVR_OT_recover_image, CVR_OT_steady_animation)

@@ -106,7 +106,7 @@ def _check_frame_fits(scene, args, distribution: str) -> None:
 def command_render(args, method_options: dict) -> None:
     from .. import operators
     from ..operators.advice import choose_denoise, choose_guides
-    from ..operators.temporal import choose_temporal, shot_starts, still_shot, usual_step
+    from ..operators.temporal import choose_temporal, shot_starts, still_shot, usual_step, window_neighbours
 
     scene = _open_blend(args.scene)
     args.output = blend_relative(args.output)
@@ -160,26 +160,37 @@ def command_render(args, method_options: dict) -> None:
                                              **({"phase": number} if radius else {}))
         operators.save_sparse(target, sparse, settings)
 
+    paths = {number: solvers.io.image_io.frame_path(args.output, number) for number in frames}
+    breaks = {number for i, number in enumerate(frames) if number in cuts
+              or (i and animation.index(number) != animation.index(frames[i - 1]) + 1)}
+    neighbours = set()
+    if radius and not args.sparse_only and not args.overwrite:  # a resumed render: the windows of the frames
+        neighbours = window_neighbours(frames, [n for n in frames if not paths[n].exists()], radius, breaks)
+
     def frames_to_write():
-        """``(number, path, CompressiveFrame)`` for each frame recovered here; None for one skipped (a gap
-        in the temporal window) or one whose samples only were written."""
-        previous = []
+        """``(number, path, CompressiveFrame)`` for each frame recovered here (path None: a written frame whose
+        samples are rendered again for its neighbours' windows only); None for one skipped (a gap in the
+        temporal window) or one whose samples only were written."""
         for number in frames:
-            path = solvers.io.image_io.frame_path(args.output, number)
+            path = paths[number]
             path.parent.mkdir(parents=True, exist_ok=True)  # as Blender does for its render output
-            if number in cuts or (previous and animation.index(number) != animation.index(previous[-1]) + 1):
+            if number in breaks:
                 yield number, path, None  # a new shot, or frames of the animation not asked for here
-            previous[:] = [number]
             if path.exists() and not args.overwrite:
                 damage = _damage(path) if args.sparse_only else None
-                if damage is None:
-                    print(f"frame {number}: {path} exists, skipped (--overwrite to render it again)"
-                          + ("; its neighbours are recovered without it" if radius else ""), flush=True)
+                if number in neighbours:
+                    print(f"frame {number}: {path} exists, kept; its samples are rendered again for the windows "
+                          "of the frames next to it, which are not written yet", flush=True)
+                    path = None
+                elif damage is None:
+                    print(f"frame {number}: {path} exists, skipped (--overwrite to render it again)", flush=True)
                     if args.progress_lines:
                         print(f"Skipping existing frame {number}", flush=True)
                     yield number, path, None
                     continue
-                print(f"frame {number}: the existing file cannot be used ({damage}); rendering it again", flush=True)
+                else:
+                    print(f"frame {number}: the existing file cannot be used ({damage}); rendering it again",
+                          flush=True)
             scene.frame_set(number)
             phase = {"phase": number} if radius else {}
             try:
@@ -201,7 +212,7 @@ def command_render(args, method_options: dict) -> None:
                                                      **phase)
             except (operators.RenderCancelled, operators.SparseRenderError, OSError) as error:
                 raise RenderCommandError(f"frame {number}: {error}") from None
-            if args.keep_sparse is not None:
+            if args.keep_sparse is not None and path is not None:
                 save_sparse(args.keep_sparse / operators.sparse_path(path).name, frame.sparse, number)
             yield number, path, frame
 
@@ -248,7 +259,8 @@ def _write_temporal(rendered, radius: int, write, still: bool = False, step: int
     for number, result in temporal_stream_passes(items(), radius=radius, motion=no_motion if still else None,
                                                  step=step):
         path, frame = waiting.pop(number)
-        write(number, path, frame, result.image, result.seconds, result.note)
+        if path is not None:  # None: a neighbour only, written before
+            write(number, path, frame, result.image, result.seconds, result.note)
 
 
 def temporal_type(text):

@@ -7,7 +7,7 @@ import bpy
 from .. import operators as library
 from . import results
 from .operators import (CVR_OT_recover_image, CVR_OT_render_compressive, CVR_OT_render_compressive_animation,
-                        CVR_OT_show_result)
+                        CVR_OT_show_result, CVR_OT_steady_animation)
 
 RESULT_VIEWS = (("recovered", "IMAGE_RGB"), ("sparse", "IMAGE_ALPHA"), ("error", "IMAGE_ZDEPTH"))
 
@@ -75,6 +75,7 @@ class RENDER_PT_compressive(CompressivePanel, bpy.types.Panel):
         row.operator(CVR_OT_render_compressive_animation.bl_idname, text="Animation", icon="RENDER_ANIMATION")
         draw_result(layout, context.scene)
         layout.operator(CVR_OT_recover_image.bl_idname, icon="IMAGE_DATA")
+        layout.operator(CVR_OT_steady_animation.bl_idname, icon="RENDER_ANIMATION")
 
 
 def draw_result(layout, scene) -> None:

@@ -61,6 +61,20 @@ def usual_step(frames) -> int:
     return max(sorted(set(steps)), key=steps.count) if steps else 1
 
 
+def window_neighbours(frames, todo, radius: int, breaks) -> set:
+    """The frames of ``frames`` outside ``todo`` that the window of a frame in ``todo`` holds: up to ``radius``
+    frames away in ``frames`` with no break between (``breaks``: the frames that start a shot or follow a jump).
+    A resumed render needs their samples again for the frames it writes to equal an uninterrupted run's."""
+    frames, todo = list(frames), set(todo)
+    shot, shots = 0, {}
+    for number in frames:
+        shot += number in breaks
+        shots[number] = shot
+    at = {number: i for i, number in enumerate(frames)}
+    return {n for n in frames if n not in todo
+            and any(shots[m] == shots[n] and abs(at[m] - at[n]) <= radius for m in todo)}
+
+
 def shot_starts(scene, frames) -> set:
     """The frames of ``frames`` where a new shot starts: a camera marker switches the camera there, or the
     frames asked for jump (``1-10,50-60``: 50 starts a shot of its own)."""

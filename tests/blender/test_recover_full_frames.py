@@ -95,3 +95,70 @@ def test_a_frame_of_another_size_fails_with_the_frames_whose_window_holds_it(ani
     assert "frame_0005.exr: its size or passes are not those of the frames before it" in result.stderr
     assert [p.name for p in sorted(tmp_path.glob("out_*.exr"))] == ["out_0001.exr", "out_0002.exr"]
     assert result.stderr.count("frame_0005.exr, cannot be read") == 2  # frames 3 and 4 wait for it
+
+
+def steady_operator(**properties):
+    """An instance of the panel's Steady Rendered Animation (Blender makes operator instances only when it runs
+    them), its reports collected."""
+    from cvr.cvr_addon.operators import CVR_OT_steady_animation
+
+    reports = []
+    namespace = {name: value for name, value in vars(CVR_OT_steady_animation).items() if callable(value)}
+    namespace["report"] = lambda self, kind, text: reports.append((sorted(kind)[0], text))
+    operator = type("SteadyOperator", (), namespace)()
+    for name, value in properties.items():
+        setattr(operator, name, value)
+    return operator, reports
+
+
+def scene_rendering_to(folder):
+    """A scene whose output is ``folder/frame_####.exr`` (multilayer EXR) over frames 1-5, as rendered above."""
+    scene = bpy.data.scenes.new("steady")
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):  # Blender 5.0 and later
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    scene.render.filepath = str(folder / "frame_####")
+    scene.frame_start, scene.frame_end = FRAMES[0], FRAMES[-1]
+    return scene
+
+
+def test_the_panels_steady_animation_writes_what_cvr_recover_does_and_leaves_the_renders(animation, tmp_path):
+    import time
+    import types
+
+    from cvr.cvr_addon.steady_job import SteadyJob, steady_pattern
+    from cvr.operators.errors import RecoveryCancelled
+
+    noisy, _ = animation
+    renders = {path: path.read_bytes() for path in noisy}
+    scene = scene_rendering_to(noisy[0].parent)
+    context = types.SimpleNamespace(scene=scene, window=None, window_manager=bpy.context.window_manager,
+                                    workspace=None)
+    operator, reports = steady_operator(radius=2, folder=str(tmp_path / "panel"))
+    assert operator.begin(context)
+    state, start = {"RUNNING_MODAL"}, time.monotonic()
+    while state == {"RUNNING_MODAL"} and time.monotonic() - start < 300:
+        state = operator.modal(context, types.SimpleNamespace(type="TIMER", value="PRESS"))
+        time.sleep(0.05)
+    assert state == {"FINISHED"}, reports
+    assert reports == [("INFO", f"Steady: 5 frame(s) written to {tmp_path / 'panel'}")]
+    cli = cvr("recover", *noisy, "--temporal", "2", "-o", tmp_path / "cli" / "frame_####.exr")
+    assert cli.returncode == 0, cli.stderr
+    for n in FRAMES:
+        panel = image_io.read_image(tmp_path / "panel" / f"frame_{n:04d}.exr")[0]
+        assert np.abs(panel - image_io.read_image(tmp_path / "cli" / f"frame_{n:04d}.exr")[0]).max() < 1e-6
+    assert {path: path.read_bytes() for path in noisy} == renders, "the renders are only read"
+    again, reports = steady_operator(radius=2, folder=str(tmp_path / "panel"))
+    assert again.execute(context) == {"FINISHED"}
+    assert "0 frame(s) written, 5 done already" in reports[0][1]
+    # by default beside the renders; Esc stops before the next frame; nothing rendered yet is one line
+    assert steady_pattern(noisy[0], 1) == noisy[0].parent / "steady" / "frame_####.exr"
+    cancelled = SteadyJob(noisy, tmp_path / "cancelled" / "frame_####.exr", 2)
+    cancelled.cancel()
+    assert isinstance(cancelled.run().error, RecoveryCancelled)
+    assert len(list((tmp_path / "cancelled").glob("*.exr"))) <= 1
+    scene.render.filepath = str(tmp_path / "nothing" / "frame_####")
+    empty, reports = steady_operator(radius=2, folder="")
+    assert empty.execute(context) == {"CANCELLED"}
+    assert reports[0][0] == "ERROR" and "0 of the animation's 5 frames are rendered" in reports[0][1]

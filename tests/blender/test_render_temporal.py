@@ -99,6 +99,29 @@ def test_sparse_files_recovered_in_two_farm_chunks_equal_the_one_step_render(sti
     assert "temporal: the frame alone" in gap.stdout  # frame 1: its only neighbours were beyond the gap
 
 
+def test_a_resumed_render_renders_the_samples_of_the_windows_again_and_equals_an_uninterrupted_one(still, tmp_path):
+    blend, _ = still
+    whole = cvr("render", blend, "-o", tmp_path / "w_####.exr", "--frames", "1-4")
+    assert whole.returncode == 0, whole.stderr
+    for n in (1, 2, 4):  # as if the run had died while frame 3's window was open
+        (tmp_path / f"r_{n:04d}.exr").write_bytes((tmp_path / f"w_{n:04d}.exr").read_bytes())
+    kept = {n: (tmp_path / f"r_{n:04d}.exr").stat().st_mtime_ns for n in (1, 2, 4)}
+    resumed = cvr("render", blend, "-o", tmp_path / "r_####.exr", "--frames", "1-4")
+    assert resumed.returncode == 0, resumed.stderr
+    assert resumed.stdout.count("exists, kept; its samples are rendered again") == 3, resumed.stdout
+    assert {n: (tmp_path / f"r_{n:04d}.exr").stat().st_mtime_ns for n in (1, 2, 4)} == kept  # not written again
+    assert "note: temporal: 3 neighbouring frames" in resumed.stdout
+    assert np.abs(image_io.read_image(tmp_path / "r_0003.exr")[0]
+                  - image_io.read_image(tmp_path / "w_0003.exr")[0]).max() < 1e-5
+    # frames 1 and 2 written, 3 and 4 not: frame 1 is out of every unwritten frame's window (radius 2)
+    for n in (3, 4):
+        (tmp_path / f"r_{n:04d}.exr").unlink()
+    again = cvr("render", blend, "-o", tmp_path / "r_####.exr", "--frames", "1-4", "--temporal", "1")
+    assert again.returncode == 0, again.stderr
+    assert "frame 1: " in again.stdout and "r_0001.exr exists, skipped" in again.stdout
+    assert "r_0002.exr exists, kept" in again.stdout
+
+
 def test_a_camera_marker_starts_a_new_shot(tmp_path):
     blend = save_volume(tmp_path / "cut.blend", cut_at=3)
     result = cvr("render", blend, "-o", tmp_path / "c_####.exr", "--frames", "1-4")
