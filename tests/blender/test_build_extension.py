@@ -184,7 +184,8 @@ def test_installed_extension_in_blender(extension_zip, tmp_path):
     assert facts["panel_states"] == 7 * 4 * 2  # methods x back-ends x two settings states
     assert ("prop", "perceptual") in [tuple(c) for c in facts["panel_props"]]
     assert set(facts["panel_operators"]) == {"cvr.render_compressive", "cvr.render_compressive_animation",
-                                             "cvr.recover_image", "cvr.show_result"}
+                                             "cvr.recover_image", "cvr.show_result", "cvr.steady_animation"}
+    assert "frames are rendered at" in facts["steady_without_renders"]  # registered, and says what to do first
     assert any("CUDA" in label for label in facts["panel_labels"])  # says why the sparse camera is unavailable
 
     for round_ in (0, 1):

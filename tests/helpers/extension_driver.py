@@ -203,6 +203,15 @@ def main(zip_path, out_dir):
         facts["recover_image_without_mask"] = "no error"
     except RuntimeError as error:
         facts["recover_image_without_mask"] = str(error)
+    render, output = bpy.context.scene.render, bpy.context.scene.render.filepath
+    render.filepath = os.path.join(out_dir, "never-rendered", "frame_####")
+    try:
+        bpy.ops.cvr.steady_animation()
+        facts["steady_without_renders"] = "no error"
+    except RuntimeError as error:
+        facts["steady_without_renders"] = str(error)
+    finally:
+        render.filepath = output
 
     # every panel draws in every state
     ui = sys.modules[ADDON + ".cvr_addon.ui"]
