@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import re
 import time
+import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -157,3 +159,69 @@ def test_settings_follow_the_scene_panel_as_flamencos_add_on_evaluates_them(farm
         bpy.utils.unregister_class(properties.CompressiveSettings)
     # without the extension the defaults apply
     assert eval(by_key["method"]["eval"], {"C": bpy.context}) == "auto"
+
+
+def render_in_full(folder, frames):
+    """The checker floor under a trucking camera, rendered in full by Blender as an artist would (multilayer
+    EXRs with the Vector pass, motion blur off): the scene, its frame files."""
+    import bpy
+
+    from blender_scenes import diffuse_checker_scene
+
+    scene = diffuse_checker_scene(width=64, height=36, samples=4)
+    scene.camera.keyframe_insert("location", frame=frames[0])
+    scene.camera.location.x += 0.6
+    scene.camera.keyframe_insert("location", frame=frames[-1])
+    scene.frame_start, scene.frame_end = frames[0], frames[-1]
+    scene.view_layers[0].use_pass_z = scene.view_layers[0].use_pass_vector = True
+    scene.render.use_motion_blur = False
+    image = scene.render.image_settings
+    if hasattr(image, "media_type"):  # Blender 5.0 and later
+        image.media_type = "MULTI_LAYER_IMAGE"
+    image.file_format, image.color_depth = "OPEN_EXR_MULTILAYER", "32"
+    scene.render.filepath = str(folder / "frame_")
+    assert "FINISHED" in bpy.ops.render.render(animation=True, scene=scene.name)
+    return scene, [Path(scene.render.frame_path(frame=n)) for n in frames]
+
+
+def test_steady_recovers_full_renders_in_chunks_as_one_local_run_does(farm, tmp_path):
+    import bpy
+
+    frames = list(range(1, 7))
+    scene, rendered = render_in_full(farm.shared / "full", frames)
+    renders = {path: path.read_bytes() for path in rendered}
+    job_type = {s["key"]: s for s in farm.call("GET", "/jobs/type/compressive-steady")["settings"]}
+    pattern = eval(job_type["input"]["eval"], {"C": types.SimpleNamespace(scene=scene), "abspath": bpy.path.abspath})
+    assert pattern == str(farm.shared / "full" / "frame_####.exr")  # the scene's output path, as the add-on sends it
+    good = {"frames": "1-6", "chunk_size": 3, "radius": 2, "input": pattern,
+            "addon_module": "bl_ext.user_default.compressive_rendering"}
+    for change, words in [({"radius": 0}, 'setting "radius" must be a whole number from 1 to 4'),
+                          ({"input": str(farm.shared / "full" / "frame.exr")}, 'setting "input" must have #'),
+                          ({"output": pattern}, 'names the rendered frames themselves'),
+                          ({"input": None}, 'setting "input" is missing')]:
+        with pytest.raises(FlamencoError, match=re.escape(words)):
+            farm.check({k: v for k, v in {**good, **change}.items() if v is not None}, job_type="compressive-steady")
+    job = farm.submit(good, job_type="compressive-steady")
+    assert farm.wait(job)["status"] == "completed", [(t["name"], t["status"]) for t in farm.tasks(job)]
+    tasks = farm.tasks(job)
+    assert [t["name"] for t in tasks] == ["steady-1-3", "steady-4-6"]
+    for task, around in zip(tasks, ([4, 5], [2, 3])):  # the frames of the other chunk that the windows reach
+        args = task["commands"][0]["parameters"]["args"]
+        assert [int(p[-8:-4]) for p in args[args.index("--neighbours") + 1:]] == around
+        assert task["steps_total"] == task["steps_completed"] == 3
+    steady = farm.shared / "full" / "steady"
+    assert sorted(p.name for p in steady.glob("*.exr")) == [p.name for p in rendered]
+    local = cvr("recover", *rendered, "--temporal", "2", "-o", tmp_path / "frame_####.exr")
+    assert local.returncode == 0, local.stderr
+    assert local.stdout.count("motion from the Vector pass") == len(frames)
+    for path in rendered:
+        farm_frame = image_io.read_image(steady / path.name)[0]
+        assert np.abs(farm_frame - image_io.read_image(tmp_path / path.name)[0]).max() < 1e-5
+    assert {path: path.read_bytes() for path in rendered} == renders, "the renders are only read"
+    # a requeue redoes only what is missing
+    (steady / rendered[4].name).unlink()
+    before = {p.name: p.stat().st_mtime_ns for p in steady.glob("*.exr")}
+    farm.requeue(job, "frame 5 lost")
+    assert farm.wait(job)["status"] == "completed"
+    after = {p.name: p.stat().st_mtime_ns for p in steady.glob("*.exr")}
+    assert {name for name in after if before.get(name) != after[name]} == {rendered[4].name}

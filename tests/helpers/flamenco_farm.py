@@ -82,7 +82,8 @@ class Farm:
         # a copy: the Manager looks for scripts/ beside its own (resolved) executable
         shutil.copy(BINARIES / "flamenco-manager", manager / "flamenco-manager")
         (manager / "flamenco-manager").chmod(0o755)
-        shutil.copy(ROOT / "flamenco" / "compressive_render.js", manager / "scripts")
+        for script in (ROOT / "flamenco").glob("*.js"):
+            shutil.copy(script, manager / "scripts")
         blender = write_wrapper(self.folder)
         (manager / "flamenco-manager.yaml").write_text(f"""_meta:
   version: 3
@@ -217,17 +218,17 @@ restart_exit_code: 0
                 pass
             raise FlamencoError(f"{method} {path}: {error.code} {text}") from None
 
-    def job(self, settings: dict, name="test job") -> dict:
-        etag = self.call("GET", f"/jobs/type/{JOB_TYPE}")["etag"]
-        return {"name": name, "type": JOB_TYPE, "type_etag": etag, "priority": 50, "settings": settings,
+    def job(self, settings: dict, name="test job", job_type=JOB_TYPE) -> dict:
+        etag = self.call("GET", f"/jobs/type/{job_type}")["etag"]
+        return {"name": name, "type": job_type, "type_etag": etag, "priority": 50, "settings": settings,
                 "metadata": {}, "submitter_platform": "linux", "initial_status": "queued"}
 
-    def check(self, settings: dict) -> None:
+    def check(self, settings: dict, job_type=JOB_TYPE) -> None:
         """Compile the job without queueing it; FlamencoError with the job type's message if it refuses."""
-        self.call("POST", "/jobs/check", self.job(settings))
+        self.call("POST", "/jobs/check", self.job(settings, job_type=job_type))
 
-    def submit(self, settings: dict, name="test job") -> str:
-        return self.call("POST", "/jobs", self.job(settings, name))["id"]
+    def submit(self, settings: dict, name="test job", job_type=JOB_TYPE) -> str:
+        return self.call("POST", "/jobs", self.job(settings, name, job_type))["id"]
 
     def tasks(self, job_id: str) -> list[dict]:
         summaries = self.call("GET", f"/jobs/{job_id}/tasks")["tasks"]
