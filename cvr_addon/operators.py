@@ -52,7 +52,20 @@ def recovery_options(context, settings) -> dict:
     return options
 
 
-class _CompressiveRender:
+class _TimerDriven:
+    """An operator whose job a timer steps (``begin``, then ``modal``); without an event loop (scripts,
+    ``--background``) it runs the job to its end (``execute``)."""
+
+    def invoke(self, context, event):
+        if context.window is None or bpy.app.background:  # no event loop to drive a modal operator
+            return self.execute(context)
+        if not self.begin(context):
+            return {"CANCELLED"}
+        context.window_manager.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+
+class _CompressiveRender(_TimerDriven):
     """Shared by the still and the animation operator: a job (background or in-process), stepped by a timer."""
 
     bl_options = {"REGISTER"}
@@ -145,14 +158,6 @@ class _CompressiveRender:
             return {"CANCELLED"}
         self.report({"INFO"}, self.summary(context, job))
         return {"FINISHED"}
-
-    def invoke(self, context, event):
-        if context.window is None or bpy.app.background:  # no event loop to drive a modal operator
-            return self.execute(context)
-        if not self.begin(context):
-            return {"CANCELLED"}
-        context.window_manager.modal_handler_add(self)
-        return {"RUNNING_MODAL"}
 
     def begin(self, context) -> bool:
         """Start the job (and its timer where there is a window); False after reporting an error.
@@ -336,7 +341,7 @@ class CVR_OT_recover_image(bpy.types.Operator):
         layout.prop(self, "method")
 
 
-class CVR_OT_steady_animation(bpy.types.Operator):
+class CVR_OT_steady_animation(_TimerDriven, bpy.types.Operator):
     """Recover each frame of the scene's animation, rendered in full, with its neighbours along their motion
     (the Vector pass where the frames have one): a steadier sequence, written beside the renders"""
 
@@ -371,14 +376,6 @@ class CVR_OT_steady_animation(bpy.types.Operator):
             return {"CANCELLED"}
         self.report({"ERROR"} if job.error or job.failed else {"INFO"}, job.summary())
         return {"CANCELLED"} if job.error else {"FINISHED"}
-
-    def invoke(self, context, event):
-        if context.window is None or bpy.app.background:  # no event loop to drive a modal operator
-            return self.execute(context)
-        if not self.begin(context):
-            return {"CANCELLED"}
-        context.window_manager.modal_handler_add(self)
-        return {"RUNNING_MODAL"}
 
     def begin(self, context) -> bool:
         """Start the job in its thread (and the timer where there is a window); False after reporting why not."""

@@ -6,7 +6,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blender_scenes import diffuse_checker_scene  # noqa: E402
+from blender_scenes import render_checker_animation_in_full  # noqa: E402
 from commands import cvr  # noqa: E402
 from cvr import solvers  # noqa: E402
 from cvr.solvers.io import image_io  # noqa: E402
@@ -15,24 +15,8 @@ FRAMES = range(1, 6)
 
 
 def render_animation(folder, samples, *, vector=True):
-    """The checker floor under a camera that trucks across it, rendered by Blender itself as the artist would:
-    frames 1-5 as 32-bit multilayer EXRs (Combined, Depth and, with ``vector``, Vector), motion blur off."""
-    scene = diffuse_checker_scene(width=64, height=36, samples=samples)
-    camera = scene.camera
-    camera.keyframe_insert("location", frame=1)
-    camera.location.x += 0.5
-    camera.keyframe_insert("location", frame=5)
-    scene.frame_start, scene.frame_end = FRAMES[0], FRAMES[-1]
-    layer = scene.view_layers[0]
-    layer.use_pass_z, layer.use_pass_vector = True, vector
-    scene.render.use_motion_blur = False
-    settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):  # Blender 5.0 and later
-        settings.media_type = "MULTI_LAYER_IMAGE"
-    settings.file_format, settings.color_depth = "OPEN_EXR_MULTILAYER", "32"
-    scene.render.filepath = str(folder / "frame_####")
-    assert "FINISHED" in bpy.ops.render.render(animation=True, scene=scene.name)
-    return [folder / f"frame_{n:04d}.exr" for n in FRAMES]
+    """Frames 1-5 of the checker floor under a trucking camera, as Blender renders them."""
+    return render_checker_animation_in_full(folder, list(FRAMES), samples, vector=vector)[1]
 
 
 @pytest.fixture(scope="module")

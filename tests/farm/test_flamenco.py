@@ -9,7 +9,6 @@ from __future__ import annotations
 import re
 import time
 import types
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -161,34 +160,13 @@ def test_settings_follow_the_scene_panel_as_flamencos_add_on_evaluates_them(farm
     assert eval(by_key["method"]["eval"], {"C": bpy.context}) == "auto"
 
 
-def render_in_full(folder, frames):
-    """The checker floor under a trucking camera, rendered in full by Blender as an artist would (multilayer
-    EXRs with the Vector pass, motion blur off): the scene, its frame files."""
-    import bpy
-
-    from blender_scenes import diffuse_checker_scene
-
-    scene = diffuse_checker_scene(width=64, height=36, samples=4)
-    scene.camera.keyframe_insert("location", frame=frames[0])
-    scene.camera.location.x += 0.6
-    scene.camera.keyframe_insert("location", frame=frames[-1])
-    scene.frame_start, scene.frame_end = frames[0], frames[-1]
-    scene.view_layers[0].use_pass_z = scene.view_layers[0].use_pass_vector = True
-    scene.render.use_motion_blur = False
-    image = scene.render.image_settings
-    if hasattr(image, "media_type"):  # Blender 5.0 and later
-        image.media_type = "MULTI_LAYER_IMAGE"
-    image.file_format, image.color_depth = "OPEN_EXR_MULTILAYER", "32"
-    scene.render.filepath = str(folder / "frame_")
-    assert "FINISHED" in bpy.ops.render.render(animation=True, scene=scene.name)
-    return scene, [Path(scene.render.frame_path(frame=n)) for n in frames]
-
-
 def test_steady_recovers_full_renders_in_chunks_as_one_local_run_does(farm, tmp_path):
     import bpy
 
+    from blender_scenes import render_checker_animation_in_full
+
     frames = list(range(1, 7))
-    scene, rendered = render_in_full(farm.shared / "full", frames)
+    scene, rendered = render_checker_animation_in_full(farm.shared / "full", frames, samples=4, truck=0.6)
     renders = {path: path.read_bytes() for path in rendered}
     job_type = {s["key"]: s for s in farm.call("GET", "/jobs/type/compressive-steady")["settings"]}
     pattern = eval(job_type["input"]["eval"], {"C": types.SimpleNamespace(scene=scene), "abspath": bpy.path.abspath})

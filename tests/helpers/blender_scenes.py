@@ -143,6 +143,32 @@ def save_moving_camera_blend(path, width=40, height=30, samples=8):
     return path
 
 
+def render_checker_animation_in_full(folder, frames, samples, *, vector=True, truck=0.5):
+    """The checker floor under a camera that trucks ``truck`` across it over ``frames``, rendered by Blender
+    itself as an artist would: 32-bit multilayer EXRs (Combined, Depth and, with ``vector``, Vector), motion
+    blur off. The scene and its frame files."""
+    from pathlib import Path
+
+    import bpy
+
+    scene = diffuse_checker_scene(width=64, height=36, samples=samples)
+    camera = scene.camera
+    camera.keyframe_insert("location", frame=frames[0])
+    camera.location.x += truck
+    camera.keyframe_insert("location", frame=frames[-1])
+    scene.frame_start, scene.frame_end = frames[0], frames[-1]
+    layer = scene.view_layers[0]
+    layer.use_pass_z, layer.use_pass_vector = True, vector
+    scene.render.use_motion_blur = False
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):  # Blender 5.0 and later
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format, settings.color_depth = "OPEN_EXR_MULTILAYER", "32"
+    scene.render.filepath = str(Path(folder) / "frame_")
+    assert "FINISHED" in bpy.ops.render.render(animation=True, scene=scene.name)
+    return scene, [Path(scene.render.frame_path(frame=n)) for n in frames]
+
+
 def _value(v):
     if hasattr(v, "name") and hasattr(v, "bl_rna") and hasattr(v, "users"):
         return ("ID", type(v).__name__, v.name)
