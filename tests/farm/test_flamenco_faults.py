@@ -336,7 +336,8 @@ def finish_after_kill(farm, job, task, victim, killed_at):
         again = next(t for t in farm.tasks(job) if t["id"] == task["id"])
         assert again["worker"]["name"] != victim
     except BaseException:
-        farm.cancel(job, "the test failed")  # so it holds no Worker from the next case
+        if farm.call("GET", f"/jobs/{job}")["status"] not in ("completed", "failed", "canceled"):
+            farm.cancel(job, "the test failed")  # so it holds no Worker from the next case
         raise
     finally:
         farm.start_worker(victim)
