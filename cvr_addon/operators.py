@@ -23,7 +23,7 @@ from .. import solvers
 from ..solvers.io import image_io
 from ..solvers.temporal import DEFAULT_RADIUS
 from . import preferences, results
-from .steady_job import RUNNING as STEADY_RUNNING, SteadyJob, steady_pattern
+from .steady_job import SteadyJob, steady_pattern
 from .properties import METHOD_ITEMS
 
 TIMER_SECONDS = 0.1
@@ -399,7 +399,7 @@ class CVR_OT_steady_animation(_TimerDriven, bpy.types.Operator):
         context.window_manager.progress_update(int(100 * job.progress))
         if context.workspace is not None:
             context.workspace.status_text_set(f"Steady: {job.status}, Esc to stop after the frame under way")
-        if job.step() == STEADY_RUNNING:
+        if job.step() == RUNNING:
             return {"RUNNING_MODAL"}
         if self._timer is not None:
             context.window_manager.event_timer_remove(self._timer)

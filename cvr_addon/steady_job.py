@@ -13,9 +13,8 @@ import threading
 from pathlib import Path
 
 from ..operators.errors import RecoveryCancelled
+from ..operators.jobs.frame_jobs import FINISHED, RUNNING
 from .recover_window import recover_sequence_temporal
-
-RUNNING, FINISHED = "RUNNING", "FINISHED"
 
 
 def steady_pattern(first_frame, number: int, folder=None):
