@@ -114,6 +114,7 @@ def crossing_ball(width, height, samples, frames):
 CACHE = Path(__file__).resolve().parents[1] / ".cache" / "animation"
 #: frames rendered again with another seed to state the reference's own noise
 NOISE_FRAMES = 2
+STRIP_SCENE = "camera past a volume"
 
 SCENES = {"turning volume": turning_volume, "camera past a volume": trucking_volume,
           "room with a camera move": moving_room, "ball crossing a texture": crossing_ball}
@@ -376,13 +377,15 @@ def markdown(results, args) -> str:
         lines.append("")
     lines += ["### Targets (issue 29: at equal time per frame)", "",
               "| scene | temporal - (b), mean dB | flicker / (b) | uncovered RMS, temporal vs per frame | "
-              "time / (b) | defaults - (b), mean dB | defaults' flicker / (b) |", "|---|---|---|---|---|---|---|"]
+              "time / (b) | defaults - (b), mean dB | defaults' flicker / (b) | (b-t) - (b), mean dB "
+              "| (b-t)'s flicker / (b) | uncovered RMS, (b-t) vs (b) |", "|---|---|---|---|---|---|---|---|---|---|"]
     for name, entry in results.items():
         rows = entry["rows"]
-        t, p, d = rows["temporal"], rows["per frame"], rows["defaults"]
-        lines.append(f"| {name} | {t['mean'] - rows['b']['mean']:+.2f} | {t['flicker_ratio']:.2f} | "
+        t, p, d, bt, b = rows["temporal"], rows["per frame"], rows["defaults"], rows["b-t"], rows["b"]
+        lines.append(f"| {name} | {t['mean'] - b['mean']:+.2f} | {t['flicker_ratio']:.2f} | "
                      f"{t['uncovered']:.4f} vs {p['uncovered']:.4f} | {t['time_ratio']:.2f} | "
-                     f"{d['mean'] - rows['b']['mean']:+.2f} | {d['flicker_ratio']:.2f} |")
+                     f"{d['mean'] - b['mean']:+.2f} | {d['flicker_ratio']:.2f} | {bt['mean'] - b['mean']:+.2f} | "
+                     f"{bt['flicker_ratio']:.2f} | {bt['uncovered']:.4f} vs {b['uncovered']:.4f} |")
     return "\n".join(lines)
 
 
@@ -423,7 +426,7 @@ def main(argv=None):
         results[name] = dict(rows=measure(seq, seconds), date=f"{time.strftime('%Y-%m-%d %H:%M %Z')}",
                              command=run.command, blender=report.blender_version(), reused=reused)
         plot(figures / f"{stem}_{name.replace(' ', '_').replace(',', '')}.png", name, results[name]["rows"])
-        if name == "camera past a volume" or len(names) == 1:
+        if name == STRIP_SCENE:  # one strip per run size, the scene where the lattice's window is the default
             strip(figures / f"{stem}_strip.gif", seq)
         # each scene is kept as soon as it is measured: a long run stopped later loses only the scene under way
         store.write_text(json.dumps(dict(settings=settings(args), scenes=results), indent=1))

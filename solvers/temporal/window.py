@@ -6,7 +6,7 @@ frames' Vector pass on surfaces, the optical flow of :mod:`.motion` elsewhere) a
 
     x_t' = sum_s w_s x_s(p + f_ts(p)) / sum_s w_s,
     w_s(p) = e_s k_s(p) (c M_s(p + f_ts(p)) + u(p)),
-    k_s(p) = exp(-(d_s(p) / (tau + sigma(p)))^2) exp(-(|f_ts(p) + f_st(p + f_ts(p))| / rho)^2),
+    k_s(p) = exp(-(d_s(p) / (tau + sigma(p)))^2) exp(-(b_s(p) / beta)^2) exp(-(|f_ts(p) + f_st(p + f_ts(p))| / rho)^2),
     u(p) = 1 / (1 + (sigma(p) / sigma_0)^2).
 
 ``M_s`` warped is 1 where the neighbour rendered the pixel and 0 where it interpolated it (so a
@@ -19,11 +19,13 @@ back every 4 frames, so with ``r = 2`` each phase then counts once, instead of t
 edges twice, which changed from frame to frame (flicker). ``k_s`` rejects: ``d_s``
 is how far the warped neighbour's display values fall outside the range of the frame's own samples
 over the 5 x 5 neighbourhood (TAA's neighbourhood clamp, widened where those samples vary, since
-between samples that differ an interpolation cannot tell what lies), and a pixel that does not come back to
-itself along the flow there and back was hidden in one of the two frames (a disocclusion) or is
-tracked wrongly. A neighbour that agrees over too few of the frame's own rendered pixels (fast
-motion, a scene cut) ends the window on its side; a cut the caller names ends it too. The first and
-last frames use one side. Only colour channels are averaged; data passes (depth, normals, ids) stay
+between samples that differ an interpolation cannot tell what lies); ``b_s`` is how far the warped
+neighbour's local mean (5 x 5) lies from the frame's: on texture the range spans a shadow or a highlight
+that moved (the surface holds still, its shading does not), a change of the mean shows it while noise and
+missed texture average out; and a pixel that does not come back to itself along the flow there and back
+was hidden in one of the two frames (a disocclusion) or is tracked wrongly. A neighbour that agrees over
+too few of the frame's own rendered pixels (fast motion, a scene cut) ends the window on its side; a cut
+the caller names ends it too. The first and last frames use one side. Only colour channels are averaged; data passes (depth, normals, ids) stay
 the frame's own.
 """
 
@@ -55,6 +57,8 @@ STILL_MOTION = 0.25
 ROUND_TRIP = 0.5
 #: a neighbour whose colour is kept on less than this share of the frame's own rendered pixels ends the window
 AGREE_MIN = 0.5
+#: ``beta``: a change of the local mean (display units) at which a neighbour's colour is kept a third
+BETA = 0.05
 
 
 @dataclass
@@ -111,6 +115,20 @@ def _range(display: np.ndarray, own: np.ndarray):
 def _outside(values: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
     """``d``: how far ``values`` fall outside ``[low, high]``, the mean over the channels."""
     return (np.maximum(low - values, 0.0) + np.maximum(values - high, 0.0)).mean(axis=-1)
+
+
+def _mean_shift(warped: np.ndarray, display: np.ndarray, both: np.ndarray) -> np.ndarray:
+    """``b``: how far the warped neighbour's local mean lies from the frame's over the pixels both rendered
+    (``both``, 0 to 1) in each pixel's 5 x 5 neighbourhood, display values, the mean over the channels; 0 where
+    they share fewer than 3 there. Sample against sample, noise averages out and a shadow or a highlight that
+    moved does not; an interpolated value's local mean carries what it missed of the texture."""
+    from scipy import ndimage
+
+    size = (5, 5)
+    count = ndimage.uniform_filter(both, size) * 25.0
+    difference = ndimage.uniform_filter(both[..., None] * (warped - display), size + (1,)) * 25.0
+    shift = np.abs(difference / np.maximum(count, 1e-6)[..., None]).mean(axis=-1)
+    return np.where(count >= 3.0, shift, 0.0)
 
 
 def _spread(display: np.ndarray, own: np.ndarray) -> np.ndarray:
@@ -276,14 +294,17 @@ def temporal_frame(frames, masks, index: int, *, radius: int = DEFAULT_RADIUS, c
             # (a disocclusion) or is tracked wrongly
             round_trip = compose_flows(there, flow[1])
             consistent = np.exp(-(np.hypot(round_trip[0], round_trip[1]) / ROUND_TRIP) ** 2)
-            outside = _outside(display_values(neighbour), low, high)
-            keep = np.exp(-(outside / (TAU + spread)) ** 2) * inside(there) * consistent
+            warped = display_values(neighbour)
+            rendered = warp(np.asarray(masks[s], dtype=np.float32), there, channel_axis=None)
+            outside = _outside(warped, low, high)
+            shift = _mean_shift(warped, display, own * rendered)
+            keep = (np.exp(-(outside / (TAU + spread)) ** 2) * np.exp(-(shift / BETA) ** 2)
+                    * inside(there) * consistent)
             agreement = float(keep[own].mean()) if own.any() else float(keep.mean())
             if agreement < AGREE_MIN:
                 result.stops.append(f"frame {s - index:+d} agrees on {agreement:.0%} of the rendered pixels "
                                     "(fast motion or a cut)")
                 break
-            rendered = warp(np.asarray(masks[s], dtype=np.float32), there, channel_axis=None)
             edge = EDGE_WEIGHT if distance == radius else 1.0
             w = edge * keep * (interpolated + SAMPLE_WEIGHT * rendered)
             total += w[..., None] * neighbour

@@ -220,6 +220,37 @@ def test_a_disocclusion_is_rejected_no_stale_colour_on_the_uncovered_pixels():
         assert np.abs(result[t].image - truth[t])[uncovered].mean() <= own_error + 0.02
 
 
+def test_a_shadow_moving_over_a_still_texture_leaves_no_trail_in_whole_frames(monkeypatch):
+    # the floor holds still (no motion), its shading does not: on a fine checker the 5 x 5 range of the frame's
+    # own values spans the shadow, so only the change of the local mean tells the shadow of a neighbour from noise
+    from cvr.solvers.temporal import window
+
+    shape, step = (40, 64), 3
+    floor = np.clip(checker(shape, square=2) * 0.8 + 0.1, 0.0, 1.0)
+    rows, cols = np.indices(shape)
+    noise = np.random.default_rng(7)
+    truth, shade = [], []
+    for t in range(5):
+        shadow = np.hypot(rows - 20, cols - (14 + step * t)) < 7
+        truth.append(np.where(shadow[..., None], floor * 0.3, floor).astype(np.float32))
+        shade.append(shadow)
+    seen = [(x + noise.normal(0, 0.003, x.shape)).astype(np.float32) for x in truth]
+    whole = [np.ones(shape, dtype=bool)] * 5
+
+    def trail(result):
+        worst = 0.0
+        for t in range(1, 4):  # the pixels the shadow left or reaches in the next frame: lit in frame t
+            lit = (shade[t - 1] | shade[t + 1]) & ~shade[t]
+            worst = max(worst, float(np.abs(result[t].image - truth[t])[lit].mean()))
+        return worst
+
+    kept = trail(temporal_recover(seen, whole, radius=2, motion=still(shape)))
+    assert kept < 0.01, f"the lit floor shows the shadow of the frames beside it: mean error {kept:.3f}"
+    monkeypatch.setattr(window, "BETA", np.inf)
+    assert trail(temporal_recover(seen, whole, radius=2, motion=still(shape))) > 3 * kept + 0.02, \
+        "the neighbourhood range alone should have let the shadow through (the test shows nothing)"
+
+
 def test_first_and_last_frames_are_whole_and_use_the_side_they_have():
     shape = (24, 32)
     truth = [np.clip(smooth_texture(shape), 0.0, 1.0)] * 5
