@@ -1,6 +1,6 @@
 """Animations at equal time per frame: each frame alone, or recovered with its neighbours?
 
-    .venv/bin/python benchmarks/animation.py            # 4 scenes, 240x136, 8 frames
+    .venv/bin/python benchmarks/animation.py            # 7 scenes, 240x136, 8 frames
     .venv/bin/python benchmarks/animation.py --full     # 4 scenes, 960x540, 24 frames (hours: see below)
     .venv/bin/python benchmarks/animation.py --quick    # 2 scenes, 48x28, 4 frames: checks the script works
     options: --width W --height H --frames N --samples S --reference-factor K --scenes a,b --out PATH --fresh
@@ -13,7 +13,10 @@ windowed recovery is measured again without rendering (``--fresh`` renders every
 
 Four animated scenes: (i) a still camera on a turning volume, (ii) a camera trucking past the volume,
 (iii) the path-traced room with a camera move, (iv) a hard-edged ball crossing a textured floor
-(disocclusions). Each frame, at an equal ray budget (S samples per rendered pixel of a 2x2 lattice,
+(disocclusions); and, at the default size, three surface scenes that no constant was tuned on, to check the
+choices hold (a camera orbiting glossy balls, a metal ball rolling over a checker floor among others that
+reflect it, a camera trucking past rods a pixel or two thick). The surface scenes' lead of (b-t) over (b) is kept in operators/measured_advice.json for the reason
+``cvr render`` prints on surfaces. Each frame, at an equal ray budget (S samples per rendered pixel of a 2x2 lattice,
 S/4 per pixel of the full frame):
 
 - (a) the full frame at S/4 samples; (b) the same denoised by OpenImageDenoise;
@@ -58,6 +61,7 @@ from cvr.solvers.temporal.motion import estimate_flow, luminance, vector_flows, 
 
 sys.path.insert(0, str(Path(__file__).parent))
 
+import advice_scenes  # noqa: E402
 import paper_scenes  # noqa: E402
 import report  # noqa: E402
 
@@ -111,6 +115,38 @@ def crossing_ball(width, height, samples, frames):
     return scene
 
 
+def orbiting_glossy(width, height, samples, frames):
+    scene = advice_scenes.glossy(width, height, samples)
+    camera = scene.camera
+    x, z = camera.location.x, camera.rotation_euler.z
+    for frame in (1, frames):
+        camera.location.x = x + 0.05 * (frame - 1)
+        camera.rotation_euler.z = z + math.radians(0.4) * (frame - 1)
+        camera.keyframe_insert("location", frame=frame)
+        camera.keyframe_insert("rotation_euler", frame=frame)
+    return scene
+
+
+def rolling_metal(width, height, samples, frames):
+    scene = advice_scenes.metallic(width, height, samples)
+    ball = scene.objects["Gold"]
+    x = ball.location.x
+    for frame in (1, frames):
+        ball.location.x = x + 0.12 * (frame - 1)
+        ball.keyframe_insert("location", frame=frame)
+    return scene
+
+
+def trucking_rods(width, height, samples, frames):
+    scene = advice_scenes.fine_geometry(width, height, samples)
+    camera = scene.camera
+    x = camera.location.x
+    for frame in (1, frames):
+        camera.location.x = x + 0.03 * (frame - 1)
+        camera.keyframe_insert("location", frame=frame)
+    return scene
+
+
 CACHE = Path(__file__).resolve().parents[1] / ".cache" / "animation"
 #: frames rendered again with another seed to state the reference's own noise
 NOISE_FRAMES = 2
@@ -118,6 +154,12 @@ STRIP_SCENE = "camera past a volume"
 
 SCENES = {"turning volume": turning_volume, "camera past a volume": trucking_volume,
           "room with a camera move": moving_room, "ball crossing a texture": crossing_ball}
+#: scenes no constant of the windowed recovery was tuned on, to check that its choices hold elsewhere (at the
+#: default size; ``--full`` measures the four above unless ``--scenes`` names these)
+CHECK_SCENES = {"camera orbiting glossy balls": orbiting_glossy, "metal ball rolling over a checker": rolling_metal,
+                "camera past fine rods": trucking_rods}
+ALL_SCENES = {**SCENES, **CHECK_SCENES}
+SURFACE_SCENES = ("room with a camera move", "ball crossing a texture", *CHECK_SCENES)
 
 
 def flow_median(frames, motion=()):
@@ -218,7 +260,7 @@ def cached_frame(folder: Path | None, frame: int, render, fresh: bool) -> tuple[
 
 
 def render_scene(name, args, log):
-    scene = SCENES[name](args.width, args.height, args.samples, args.frames)
+    scene = ALL_SCENES[name](args.width, args.height, args.samples, args.frames)
     shape = (args.height, args.width)
     folder = None if args.quick else cache_folder(name, args)  # the quick check renders what it measures
     seq = {key: [] for key in ("reference", "reference, another seed", "b motion", "per frame motion") + SEQUENCES}
@@ -346,6 +388,22 @@ def load_results(path: Path, args) -> dict:
     return stored["scenes"] if stored.get("settings") == settings(args) else {}
 
 
+def expected_scenes(args) -> dict:
+    return SCENES if args.full or args.quick else ALL_SCENES
+
+
+def record_advice(results) -> None:
+    """The steady step's lead over the full render on the surface scenes measured, for the reason ``cvr render``
+    prints on surfaces (operators/measured_advice.json)."""
+    surfaces = [results[name]["rows"] for name in SURFACE_SCENES if name in results]
+    if len(surfaces) < 2:
+        return
+    leads = [rows["b-t"]["mean"] - rows["b"]["mean"] for rows in surfaces]
+    flickers = [rows["b-t"]["flicker_ratio"] for rows in surfaces]
+    advice.record({advice.STEADY_LEAD: [round(min(leads), 1), round(max(leads), 1)],
+                   advice.STEADY_FLICKER: [round(min(flickers), 2), round(max(flickers), 2)]})
+
+
 def markdown(results, args) -> str:
     lines = [f"{args.width}x{args.height}, {args.frames} frames per scene; S = {args.samples} samples per rendered "
              f"pixel of the 2x2 lattice, {max(1, args.samples // 4)} per pixel of the full frame (equal rays); "
@@ -356,7 +414,7 @@ def markdown(results, args) -> str:
              "seed; the PSNR between the two and the flicker of one measured against the other, against (b)'s "
              "(a noise-free sequence would score about that: flicker ratios near it are at the measure's floor).",
              ""]
-    missing = [name for name in SCENES if name not in results]
+    missing = [name for name in expected_scenes(args) if name not in results]
     if missing:
         lines += [f"Not measured at these settings yet: {', '.join(missing)}.", ""]
     for name, entry in results.items():
@@ -396,7 +454,8 @@ def main(argv=None):
     parser.add_argument("--frames", type=int, default=8)
     parser.add_argument("--samples", type=int, default=16)
     parser.add_argument("--reference-factor", type=int, default=8)
-    parser.add_argument("--scenes", help=f"some of: {', '.join(SCENES)} (default: all; with --quick, two)")
+    parser.add_argument("--scenes", help=f"some of: {', '.join(ALL_SCENES)} (default: all; with --full, the first "
+                        f"{len(SCENES)}; with --quick, two)")
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--full", action="store_true", help="960x540, 24 frames (the issue's size; hours here)")
     parser.add_argument("--fresh", action="store_true", help="render every frame anew, not from .cache/animation")
@@ -405,15 +464,15 @@ def main(argv=None):
     run = report.Report(__file__, "Animations: frames alone or with their neighbours, at equal time",
                         "Four animated scenes rendered every way at one ray budget per frame; PSNR, flicker, "
                         "disocclusions and time.", argv)
-    names = args.scenes.split(",") if args.scenes else list(SCENES)
+    if args.full:
+        args.width, args.height, args.frames = 960, 540, 24
+    names = args.scenes.split(",") if args.scenes else list(expected_scenes(args))
     if args.quick:
         args.width, args.height, args.frames, args.samples, args.reference_factor = 48, 28, 4, 4, 2
         names = names if args.scenes else ["camera past a volume", "ball crossing a texture"]
-    elif args.full:
-        args.width, args.height, args.frames = 960, 540, 24
-    unknown = [n for n in names if n not in SCENES]
+    unknown = [n for n in names if n not in ALL_SCENES]
     if unknown:
-        parser.error(f"unknown scenes {unknown}; choose from {list(SCENES)}")
+        parser.error(f"unknown scenes {unknown}; choose from {list(ALL_SCENES)}")
     stem = "animation_full" if args.full else "animation"
     out = report.output_path(args.out, args.quick, stem)
     figures = out.parent if args.quick else Path(__file__).resolve().parents[1] / "docs" / "evaluation"
@@ -430,8 +489,10 @@ def main(argv=None):
             strip(figures / f"{stem}_strip.gif", seq)
         # each scene is kept as soon as it is measured: a long run stopped later loses only the scene under way
         store.write_text(json.dumps(dict(settings=settings(args), scenes=results), indent=1))
-        results = {key: results[key] for key in SCENES if key in results}
+        results = {key: results[key] for key in ALL_SCENES if key in results}
         run.write(out, markdown(results, args))
+        if not args.quick and args.out is None:
+            record_advice(results)
     print()
     print(markdown(results, args))
 

@@ -27,10 +27,13 @@ DENOISE_MODES = ("auto", "on", "off")
 
 ON_VOLUMES = ("a volume scene: its samples render on a lattice, are denoised there and then recovered "
               "(on volumes: a denoised full render's quality in less time)")
-#: what benchmarks/advice.py measured, for the reasons printed (written by it; docs/benchmarks/advice.md)
+#: what the benchmarks measured, for the reasons printed: benchmarks/advice.py (docs/benchmarks/advice.md) and
+#: benchmarks/animation.py (docs/benchmarks/animation.md) each write their own keys (:func:`record`)
 MEASURED = Path(__file__).with_name("measured_advice.json")
 LATTICE_LEAD = "denoised lattice over the samples as rendered, surfaces (dB)"
 FULL_RENDER_LEAD = "full render with the denoiser over the defaults, surfaces (dB)"
+STEADY_LEAD = "animation rendered in full and steadied over the full render, surfaces (dB)"
+STEADY_FLICKER = "animation rendered in full and steadied, its flicker against the full render's, surfaces"
 
 
 def measured(key: str) -> tuple[float, float] | None:
@@ -42,7 +45,19 @@ def measured(key: str) -> tuple[float, float] | None:
         return None
 
 
-def _lead(span) -> str:
+def record(values: dict) -> None:
+    """Keep ``values`` (key -> ``[low, high]``) in :data:`MEASURED`, beside what the other benchmark wrote there."""
+    try:
+        stored = json.loads(MEASURED.read_text())
+    except (OSError, ValueError):
+        stored = {}
+    stored.update(values)
+    stored["source"] = ("benchmarks/advice.py (docs/benchmarks/advice.md) and benchmarks/animation.py "
+                        "(docs/benchmarks/animation.md), each regenerating its own figures")
+    MEASURED.write_text(json.dumps(stored, indent=2) + "\n")
+
+
+def lead_in_words(span) -> str:
     """A range of leads in dB as words: "1.3-12.3 dB better", "from 4.6 dB worse to 5.9 dB better"."""
     low, high = span
     if low >= 0:
@@ -56,9 +71,10 @@ def on_surfaces() -> str:
     """Why the samples of a surface scene are denoised on a lattice, and what to compare it with."""
     lattice, full = measured(LATTICE_LEAD), measured(FULL_RENDER_LEAD)
     return ("surfaces: of the compressive routes the denoised lattice recovers the best frame"
-            + (f" ({_lead(lattice)} than the samples as rendered on the advice scenes)" if lattice else "")
+            + (f" ({lead_in_words(lattice)} than the samples as rendered on the advice scenes)" if lattice else "")
             + "; for the best frame in the time, compare a full render with a quarter of the samples and "
-            "Cycles' denoiser" + (f", which was {_lead(full)} there (docs/benchmarks/advice.md)" if full else ""))
+            "Cycles' denoiser"
+            + (f", which was {lead_in_words(full)} there (docs/benchmarks/advice.md)" if full else ""))
 
 
 def _linked(material, socket: str) -> bool:

@@ -27,10 +27,18 @@ def parse_temporal(text) -> str | int:
     return radius
 
 
-ON_SURFACES = ("surfaces: a lattice that moves with the frame shimmers on texture and edges, and each frame alone "
-               "on the still's lattice (with the albedo guide where it helps) measured better on textured surfaces "
-               "(docs/benchmarks/animation.md); --temporal N recovers each frame with its neighbours along the "
-               "Vector pass instead")
+def on_surfaces() -> str:
+    """Why ``auto`` leaves the frames of a surface scene alone, and what steadies an animation of one."""
+    from .advice import STEADY_FLICKER, STEADY_LEAD, lead_in_words, measured
+
+    steady, flicker = measured(STEADY_LEAD), measured(STEADY_FLICKER)
+    return ("surfaces: a lattice that moves with the frame shimmers on texture and edges, and each frame alone on "
+            "the still's lattice (with the albedo guide where it helps) measured better on textured surfaces "
+            "(docs/benchmarks/animation.md); --temporal N recovers each frame with its neighbours along the Vector "
+            "pass instead. To steady an animation of surfaces, render it in full and recover it with "
+            "cvr recover --temporal 2 (the panel: Steady Rendered Animation)"
+            + (f", which was {lead_in_words(steady)} than the full render there at {flicker[0]:.2f}-{flicker[1]:.2f} "
+               "of its flicker" if steady and flicker else ""))
 
 
 def choose_temporal(mode, frames, scene=None) -> tuple[int, str]:
@@ -47,7 +55,7 @@ def choose_temporal(mode, frames, scene=None) -> tuple[int, str]:
     if len(frames) < MIN_FRAMES:
         return 0, f"{'one frame' if len(frames) == 1 else f'{len(frames)} frames'}: a still is recovered alone"
     if scene is not None and not is_volume_scene(scene):
-        return 0, ON_SURFACES
+        return 0, on_surfaces()
     return DEFAULT_RADIUS, (f"an animation of a volume: the lattice moves with the frame and each frame is recovered "
                             f"with up to {DEFAULT_RADIUS} frames on each side, warped onto it by their optical flow; "
                             "colour its own samples do not support (disocclusions, fast motion, a cut) is left "

@@ -164,6 +164,30 @@ def test_the_surface_reason_gives_the_margins_the_advice_benchmark_measured(tmp_
     assert "dB" not in advice.on_surfaces()  # without the measurements the reason stands without figures
 
 
+def test_temporal_auto_on_surfaces_points_to_the_steady_step_with_the_lead_the_animation_benchmark_measured(
+        tmp_path, monkeypatch):
+    from cvr.operators.temporal import choose_temporal
+
+    scene = glossy_balls_scene(32, 18, 1)
+    measured = json.loads(advice.MEASURED.read_text())
+    low, high = measured[advice.STEADY_LEAD]
+    assert low > -0.5  # steadying a full render did not cost a surface scene of the set its quality
+    radius, why = choose_temporal("auto", range(1, 9), scene)
+    assert radius == 0 and why.startswith("surfaces: ")
+    assert "cvr recover --temporal 2 (the panel: Steady Rendered Animation)" in why
+    flicker = measured[advice.STEADY_FLICKER]
+    assert f"{advice.lead_in_words([low, high])} than the full render there at {flicker[0]:.2f}-{flicker[1]:.2f}" in why
+    fake = tmp_path / "measured.json"
+    fake.write_text(json.dumps({advice.LATTICE_LEAD: [1.0, 2.0]}))
+    monkeypatch.setattr(advice, "MEASURED", fake)
+    assert "dB" not in choose_temporal("auto", range(1, 9), scene)[1]  # no figures without the measurements
+    advice.record({advice.STEADY_LEAD: [0.3, 1.5], advice.STEADY_FLICKER: [0.5, 0.75]})
+    stored = json.loads(fake.read_text())
+    assert stored[advice.LATTICE_LEAD] == [1.0, 2.0], "one benchmark's figures must not drop the other's"
+    assert "0.3-1.5 dB better than the full render there at 0.50-0.75 of its flicker" in \
+        choose_temporal("auto", range(1, 9), scene)[1]
+
+
 def test_auto_takes_the_better_compressive_route_on_a_surface_scene():
     """Glossy balls under an area lamp (no texture, no guide): the denoised lattice that --denoise auto picks
     against the samples as rendered, the same pixel count and samples, recovered by auto. (At 96x54 the half
