@@ -34,6 +34,7 @@ from ..solvers.io import image_io
 from ..solvers.masks import DISTRIBUTIONS
 from .render_commands import (RenderCommandError, add_progress_lines_flag, add_render_parsers, blender_time,
                               temporal_type as _temporal_type)
+from .watchdog import watching
 
 
 def _spline_weight(text: str):
@@ -297,9 +298,22 @@ def command_build_extension(args) -> None:
 # ---------------------------------------------------------------------------
 
 
+def _stall_limit(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seconds, got {text!r}") from None
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"seconds >= 0, got {text}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cvr", description="Compressive rendering: render a fraction of "
                                      "the pixels, recover the rest.")
+    parser.add_argument("--stall-limit", type=_stall_limit, default=0.0, metavar="SECONDS",
+                        help="end the command when this many seconds pass with no line written and no Cycles status "
+                        "update (a hung Blender on a farm: its task fails and can run again; default 0: off)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     mask = sub.add_parser("mask", help="write a pixel mask", description="Write a mask image: white pixels "
@@ -374,7 +388,8 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        args.run(args)
+        with watching(args.stall_limit):
+            args.run(args)
     except (CommandError, RenderCommandError, ValueError, TypeError, image_io.ImageIOError, OSError,
             RuntimeError) as error:
         message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__

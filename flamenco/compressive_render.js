@@ -32,6 +32,10 @@ function fromScene(expression, fallback, description) {
     };
 }
 
+// Seconds of silence after which a task's Blender counts as hung (cvr --stall-limit): long enough for a first
+// OptiX kernel compile or a large denoise, which report nothing while they run.
+const STALL_LIMIT_S = 1800;
+
 const JOB_TYPE = {
     label: "Compressive Render",
     description: "Render a fraction of each frame's pixels in Cycles, then recover the full frames",
@@ -68,6 +72,9 @@ const JOB_TYPE = {
           description: "Animations: recover each frame with up to N frames on each side (auto, off or N)" },
         { key: "samples", type: "int32", default: 0, propargs: { min: 0 }, visible: "submission",
           description: "Samples per pixel (0: the scene's)" },
+        { key: "stall_limit", type: "int32", default: STALL_LIMIT_S, propargs: { min: 0 }, visible: "submission",
+          description: "Seconds a task's Blender may go without a line of output or a Cycles status update " +
+                       "before it is ended and its task fails, to run again (a hung Blender; 0: never)" },
         { key: "addon_module", type: "string", required: true, default: "bl_ext.user_default.compressive_rendering",
           visible: "submission",
           description: "Python module of the extension on the workers (bl_ext.<repository>.compressive_rendering)" },
@@ -211,7 +218,7 @@ function checkedSettings(settings) {
         throw `setting "addon_module" must be a Python module name, got "${settings.addon_module}"`;
     }
     return Object.assign({}, settings, { fraction: fraction, chunk_size: chunk, samples: samples,
-                                         guide_samples: guideSamples });
+                                         stall_limit: checkedStallLimit(settings), guide_samples: guideSamples });
 }
 
 // Blender's float properties are float32: 0.3 arrives as 0.30000001192092896. Seven significant digits
@@ -220,10 +227,25 @@ function shortest(value) {
     return `${parseFloat(Number(value).toPrecision(7))}`;
 }
 
-// `--python-expr` runs the extension's batch entry; the arguments after `--` are cvr's.
+// `--python-expr` runs the extension's batch entry; the arguments after `--` are cvr's, after the stall limit
+// (`cvr --stall-limit`: Flamenco's own task timeout never ends a hung command under a live Worker).
 function cvrArguments(settings, cvrArgs) {
     const expression = `from ${settings.addon_module}.cvr_addon import batch; batch.main()`;
-    return ["--python-exit-code", "1", "--python-expr", expression, "--"].concat(cvrArgs);
+    const stall = settings.stall_limit > 0 ? ["--stall-limit", `${settings.stall_limit}`] : [];
+    return ["--python-exit-code", "1", "--python-expr", expression, "--"].concat(stall, cvrArgs);
+}
+
+// The stall limit in seconds: the default for jobs from before the setting existed, else a whole number >= 0.
+function checkedStallLimit(settings) {
+    const value = settings.stall_limit;
+    if (value === undefined || value === null || value === "") {
+        return STALL_LIMIT_S;
+    }
+    const seconds = Number(value);
+    if (!Number.isInteger(seconds) || seconds < 0) {
+        throw `setting "stall_limit" must be a whole number of seconds, at least 0, got ${value}`;
+    }
+    return seconds;
 }
 
 // Frames of a chunk as frameChunker writes them: "5", "1-10", "3,5-7".

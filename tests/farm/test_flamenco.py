@@ -42,6 +42,7 @@ def test_job_type_refuses_bad_settings(farm, tmp_path):
                           ({"guides": "maybe"}, 'setting "guides" must be one of'),
                           ({"guide_samples": 0}, 'setting "guide_samples" must be a whole number'),
                           ({"chunk_size": 0}, 'setting "chunk_size"'),
+                          ({"stall_limit": -5}, 'setting "stall_limit" must be a whole number of seconds'),
                           ({"addon_module": "bl_ext.x; import os"}, 'setting "addon_module" must be a Python module')]:
         bad = {k: v for k, v in {**good, **change}.items() if v is not None}
         with pytest.raises(FlamencoError, match=re.escape(words)):
@@ -65,6 +66,8 @@ def test_render_then_recover_on_the_farm_equals_a_local_render(farm, tmp_path):
         assert command["name"] == "blender-render" and command["parameters"]["exeArgs"] == "{blenderArgs}"
         args = command["parameters"]["args"]
         assert "--progress-lines" in args
+        cvr_args = args[args.index("--") + 1:]
+        assert cvr_args[:2] == ["--stall-limit", "1800"], cvr_args  # the job type's default, watched by cvr
         if task["name"].startswith("render"):
             assert args[args.index("--fraction") + 1] == "0.3"  # the float32 setting, in shortest form
             assert args[args.index("--animation") + 1] == "1-5"  # every chunk decides for the whole animation
@@ -176,7 +179,8 @@ def test_steady_recovers_full_renders_in_chunks_as_one_local_run_does(farm, tmp_
     for change, words in [({"radius": 0}, 'setting "radius" must be a whole number from 1 to 4'),
                           ({"input": str(farm.shared / "full" / "frame.exr")}, 'setting "input" must have #'),
                           ({"output": pattern}, 'names the rendered frames themselves'),
-                          ({"input": None}, 'setting "input" is missing')]:
+                          ({"input": None}, 'setting "input" is missing'),
+                          ({"stall_limit": 1.5}, 'setting "stall_limit" must be a whole number of seconds')]:
         with pytest.raises(FlamencoError, match=re.escape(words)):
             farm.check({k: v for k, v in {**good, **change}.items() if v is not None}, job_type="compressive-steady")
     job = farm.submit(good, job_type="compressive-steady")
@@ -186,6 +190,7 @@ def test_steady_recovers_full_renders_in_chunks_as_one_local_run_does(farm, tmp_
     for task, around in zip(tasks, ([4, 5], [2, 3])):  # the frames of the other chunk that the windows reach
         args = task["commands"][0]["parameters"]["args"]
         assert [int(p[-8:-4]) for p in args[args.index("--neighbours") + 1:]] == around
+        assert args[args.index("--") + 1: args.index("--") + 3] == ["--stall-limit", "1800"]
         assert task["steps_total"] == task["steps_completed"] == 3
     steady = farm.shared / "full" / "steady"
     assert sorted(p.name for p in steady.glob("*.exr")) == [p.name for p in rendered]

@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import time
 from collections import Counter
 from pathlib import Path
@@ -39,6 +40,8 @@ pytestmark = [pytest.mark.skipif(missing_binaries() is not None, reason=f"Flamen
 WORKERS = ("cvr-test-worker-1", "cvr-test-worker-2")
 #: the Worker timeout of the Manager here: above the longest silence of a healthy Worker between its calls
 WORKER_TIMEOUT_S = 20
+#: the stall limit of the hung-Blender case (cvr --stall-limit): above the longest silence of a healthy task here
+STALL_LIMIT_S = 20
 SMALL = dict(width=48, height=27, samples=2)  # frames that render in a tenth of a second
 MID = dict(width=320, height=180, samples=4)  # about half a second to render and half to recover
 
@@ -304,10 +307,8 @@ def chunk_frames(task_name: str) -> list[int]:
     return list(range(int(first), int(last) + 1))
 
 
-def kill_mid_task(farm, job, prefix, folder, suffix):
-    """Kill the Worker running a ``prefix`` task once some, not all, of its frames are in ``folder``.
-
-    Returns the task, the Worker killed, the time of the kill and the files of that task's frames then."""
+def half_done(farm, job, prefix, folder, suffix) -> dict:
+    """The first ``prefix`` task of ``job`` seen running with some of its frames in ``folder``."""
     def under_way():
         for task in farm.tasks(job):
             if task["name"].startswith(prefix) and task["status"] == "active":
@@ -316,15 +317,27 @@ def kill_mid_task(farm, job, prefix, folder, suffix):
                     return task
         return None
 
-    task = wait_for(under_way, f"a {prefix} task half done")
+    return wait_for(under_way, f"a {prefix} task half done")
+
+
+def frames_done(task, folder, suffix) -> dict:
+    """The files of ``task``'s frames in ``folder`` now, with their mtimes; some must still be missing."""
+    files = {n: folder / f"{n:06d}{suffix}" for n in chunk_frames(task["name"])}
+    done = {path: path.stat().st_mtime_ns for path in files.values() if path.exists()}
+    assert len(done) < len(files), "the task finished before the fault: make its frames slower"
+    return done
+
+
+def kill_mid_task(farm, job, prefix, folder, suffix):
+    """Kill the Worker running a ``prefix`` task once some, not all, of its frames are in ``folder``.
+
+    Returns the task, the Worker killed, the time of the kill and the files of that task's frames then."""
+    task = half_done(farm, job, prefix, folder, suffix)
     victim = task["worker"]["name"]
     killed = farm.kill_worker(victim)
     killed_at = time.monotonic()
     assert len(killed) >= 2  # the Worker and the Blender it ran
-    files = {n: folder / f"{n:06d}{suffix}" for n in chunk_frames(task["name"])}
-    done = {path: path.stat().st_mtime_ns for path in files.values() if path.exists()}
-    assert len(done) < len(files), "the task finished before the kill: make its frames slower"
-    return task, victim, killed_at, done
+    return task, victim, killed_at, frames_done(task, folder, suffix)
 
 
 def finish_after_kill(farm, job, task, victim, killed_at):
@@ -383,6 +396,70 @@ def test_a_worker_killed_mid_task_loses_no_frame_and_redoes_none(farm, mid, pref
     assert not left_behind(out)
     print(f"Worker killed mid-{prefix.rstrip('-')}: {len(done)} of the task's frames kept; the job finished "
           f"{seconds:.0f} s after the kill")
+
+
+def alive(pid: int) -> bool:
+    """``pid`` is a process not yet reaped and not a zombie."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+def test_a_hung_blender_is_ended_by_the_stall_limit_and_a_requeue_finishes_with_no_frame_lost_or_redone(
+        farm, mid, ledger):
+    """SIGSTOP to the Blender of a render task halfway through: its Worker lives on and asks the Manager every
+    few seconds whether it may go on, which Flamenco counts as the task's sign of life, so its task timeout
+    never ends it and the job would wait for ever. cvr's watchdog (the job's stall limit) ends it: the task
+    fails as any failed task does (on a job of four tasks the Manager fails the job), and a requeue finishes
+    the job with the frames done before the hang kept."""
+    from cvr.cvr_addon.watchdog import MARK
+
+    out = farm.shared / "hung"
+    start = time.monotonic()
+    job = farm.submit(job_settings(mid.blend, out, "1-16", 8, stall_limit=STALL_LIMIT_S))
+    folder, suffix = out / "sparse", ".sparse.exr"
+    task = half_done(farm, job, "render-", folder, suffix)
+    worker = task["worker"]["name"]
+    commands = farm.commands_of(worker)
+    frozen = [pid for pid, line in commands.items() if MARK not in line]
+    watchdogs = [pid for pid, line in commands.items() if MARK in line]
+    for pid in frozen:
+        os.kill(pid, signal.SIGSTOP)
+    hung_at = time.monotonic()
+    done = frames_done(task, folder, suffix)
+    try:
+        assert frozen and len(watchdogs) == 1, f"the Worker's task runs {commands}"
+        assert farm.wait(job, timeout=STALL_LIMIT_S + 120)["status"] == "failed", farm.state_of(job)
+        ended = time.monotonic() - hung_at
+        wait_for(lambda: not any(alive(pid) for pid in frozen + watchdogs), "the frozen Blender and its watchdog "
+                 "ended", timeout=60, every=0.5)
+        log = farm.task_log(task["id"])
+        assert f"cvr: no sign of progress for {STALL_LIMIT_S} s (--stall-limit)" in log, log[-3000:]
+        farm.requeue(job, "the hung Worker's Blender was ended")
+        assert farm.wait(job, timeout=600)["status"] == "completed", farm.state_of(job)
+    except BaseException:
+        if farm.call("GET", f"/jobs/{job}")["status"] not in ("completed", "failed", "canceled"):
+            farm.cancel(job, "the test failed")
+        raise
+    finally:
+        for pid in frozen:  # a failed case leaves no stopped process behind
+            for sig in (signal.SIGKILL, signal.SIGCONT):
+                try:
+                    os.kill(pid, sig)
+                except ProcessLookupError:
+                    pass
+    logs = logs_of(farm, job)
+    lost = mid.lost(out)
+    record(ledger, f"a Blender frozen mid-render (SIGSTOP, its Worker alive; stall limit {STALL_LIMIT_S} s; the job "
+           "failed, then requeued)", "mid 1-16 by 8", 16, lost, logs, time.monotonic() - start)
+    assert not lost
+    assert STALL_LIMIT_S <= ended < STALL_LIMIT_S + 60, f"the job failed {ended:.0f} s after the hang"
+    assert {path: path.stat().st_mtime_ns for path in done} == done  # no finished frame written again
+    assert max(renders(logs).values()) == 1 and max(recoveries(logs).values()) == 1
+    assert not left_behind(out)
+    print(f"Blender frozen mid-render on {worker}: the job failed {ended:.0f} s after the hang; requeued, it "
+          f"finished with {len(done)} of the task's frames kept")
 
 
 @pytest.fixture(scope="module")

@@ -164,6 +164,16 @@ restart_exit_code: 0
         process.wait()
         return victims
 
+    def commands_of(self, name: str) -> dict[int, str]:
+        """The processes the Worker ``name`` runs for its task, id -> command line (Blender and its children)."""
+        found = {}
+        for pid in descendants(self.workers[name].pid):
+            try:
+                found[pid] = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            except OSError:
+                pass  # ended meanwhile
+        return found
+
     def small_disk(self) -> Path:
         """The small disk as its Worker sees it (``shared/small-disk`` in the Worker's mount namespace)."""
         (process,) = self.workers.values()  # unshare and sh exec the Worker: the same process, in the namespace
