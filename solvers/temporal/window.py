@@ -25,8 +25,8 @@ that moved (the surface holds still, its shading does not), a change of the mean
 missed texture average out; and a pixel that does not come back to itself along the flow there and back
 was hidden in one of the two frames (a disocclusion) or is tracked wrongly. A neighbour that agrees over
 too few of the frame's own rendered pixels (fast motion, a scene cut) ends the window on its side; a cut
-the caller names ends it too. The first and last frames use one side. Only colour channels are averaged; data passes (depth, normals, ids) stay
-the frame's own.
+the caller names ends it too. The first and last frames use one side. Only colour channels are averaged;
+data passes (depth, normals, ids) stay the frame's own.
 """
 
 from __future__ import annotations
