@@ -15,9 +15,10 @@ Four animated scenes: (i) a still camera on a turning volume, (ii) a camera truc
 (iii) the path-traced room with a camera move, (iv) a hard-edged ball crossing a textured floor
 (disocclusions); and, at the default size, three surface scenes that no constant was tuned on, to check the
 choices hold (a camera orbiting glossy balls, a metal ball rolling over a checker floor among others that
-reflect it, a camera trucking past rods a pixel or two thick). The surface scenes' lead of (b-t) over (b) at the
-default size is kept in operators/measured_advice.json for the reason ``cvr render`` prints on surfaces. Each frame, at an
-equal ray budget (S samples per rendered pixel of a 2x2 lattice, S/4 per pixel of the full frame):
+reflect it, a camera trucking past rods a pixel or two thick). The surface scenes' lead of (b-t) over (b) at
+the default size is kept in operators/measured_advice.json for the reason ``cvr render`` prints on surfaces.
+Each frame, at an equal ray budget (S samples per rendered pixel of a 2x2 lattice, S/4 per pixel of the full
+frame):
 
 - (a) the full frame at S/4 samples; (b) the same denoised by OpenImageDenoise;
 - (b-t) (b) followed by the windowed recovery of ``solvers.temporal`` (every pixel "rendered"), what
