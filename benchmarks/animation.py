@@ -75,76 +75,57 @@ LABELS = {"a": "(a) full frame, S/4 samples", "b": "(b) full frame, S/4 samples 
           "defaults": "cvr render --frames at its defaults"}
 
 
+def keyed(obj, frames, *, dx=0.0, turn_degrees=0.0) -> None:
+    """Keys at frames 1 and ``frames``: ``obj`` moves ``dx`` along x and turns ``turn_degrees`` about z a frame."""
+    x, z = obj.location.x, obj.rotation_euler.z
+    for frame in (1, frames):
+        if dx:
+            obj.location.x = x + dx * (frame - 1)
+            obj.keyframe_insert("location", frame=frame)
+        if turn_degrees:
+            obj.rotation_euler.z = z + math.radians(turn_degrees) * (frame - 1)
+            obj.keyframe_insert("rotation_euler", frame=frame)
+
+
 def turning_volume(width, height, samples, frames):
     scene = paper_scenes.smooth_volume(width, height, samples)
-    cloud = next(o for o in scene.objects if o.type == "MESH")
-    for frame in (1, frames):
-        cloud.rotation_euler.z = math.radians(2.0 * (frame - 1))
-        cloud.keyframe_insert("rotation_euler", frame=frame)
+    keyed(next(o for o in scene.objects if o.type == "MESH"), frames, turn_degrees=2.0)
     return scene
 
 
 def trucking_volume(width, height, samples, frames):
     scene = paper_scenes.smooth_volume(width, height, samples)
-    camera = scene.camera
-    start = camera.location.x
-    for frame in (1, frames):
-        camera.location.x = start + 0.04 * (frame - 1)
-        camera.keyframe_insert("location", frame=frame)
+    keyed(scene.camera, frames, dx=0.04)
     return scene
 
 
 def moving_room(width, height, samples, frames):
     scene = paper_scenes.path_traced(width, height, samples)
-    camera = scene.camera
-    x, z = camera.location.x, camera.rotation_euler.z
-    for frame in (1, frames):
-        camera.location.x = x + 0.03 * (frame - 1)
-        camera.rotation_euler.z = z + math.radians(0.3) * (frame - 1)
-        camera.keyframe_insert("location", frame=frame)
-        camera.keyframe_insert("rotation_euler", frame=frame)
+    keyed(scene.camera, frames, dx=0.03, turn_degrees=0.3)
     return scene
 
 
 def crossing_ball(width, height, samples, frames):
     scene = paper_scenes.diffuse_texture(width, height, samples)
-    ball = next(o for o in scene.objects if o.type == "MESH" and "Ball" in o.name)
-    x = ball.location.x
-    for frame in (1, frames):
-        ball.location.x = x + 0.15 * (frame - 1)
-        ball.keyframe_insert("location", frame=frame)
+    keyed(next(o for o in scene.objects if o.type == "MESH" and "Ball" in o.name), frames, dx=0.15)
     return scene
 
 
 def orbiting_glossy(width, height, samples, frames):
     scene = advice_scenes.glossy(width, height, samples)
-    camera = scene.camera
-    x, z = camera.location.x, camera.rotation_euler.z
-    for frame in (1, frames):
-        camera.location.x = x + 0.05 * (frame - 1)
-        camera.rotation_euler.z = z + math.radians(0.4) * (frame - 1)
-        camera.keyframe_insert("location", frame=frame)
-        camera.keyframe_insert("rotation_euler", frame=frame)
+    keyed(scene.camera, frames, dx=0.05, turn_degrees=0.4)
     return scene
 
 
 def rolling_metal(width, height, samples, frames):
     scene = advice_scenes.metallic(width, height, samples)
-    ball = scene.objects["Gold"]
-    x = ball.location.x
-    for frame in (1, frames):
-        ball.location.x = x + 0.12 * (frame - 1)
-        ball.keyframe_insert("location", frame=frame)
+    keyed(scene.objects["Gold"], frames, dx=0.12)
     return scene
 
 
 def trucking_rods(width, height, samples, frames):
     scene = advice_scenes.fine_geometry(width, height, samples)
-    camera = scene.camera
-    x = camera.location.x
-    for frame in (1, frames):
-        camera.location.x = x + 0.03 * (frame - 1)
-        camera.keyframe_insert("location", frame=frame)
+    keyed(scene.camera, frames, dx=0.03)
     return scene
 
 
