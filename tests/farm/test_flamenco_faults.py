@@ -340,6 +340,12 @@ def kill_mid_task(farm, job, prefix, folder, suffix):
     return task, victim, killed_at, frames_done(task, folder, suffix)
 
 
+def cancel_if_running(farm, job) -> None:
+    """Cancel ``job`` of a failed case while it still runs, so it holds no Worker from the next case."""
+    if farm.call("GET", f"/jobs/{job}")["status"] not in ("completed", "failed", "canceled"):
+        farm.cancel(job, "the test failed")
+
+
 def finish_after_kill(farm, job, task, victim, killed_at):
     """Wait for the job; the killed task must have been finished by the other Worker. Start the victim again
     (after a failure too: the cases after this one need both Workers)."""
@@ -349,8 +355,7 @@ def finish_after_kill(farm, job, task, victim, killed_at):
         again = next(t for t in farm.tasks(job) if t["id"] == task["id"])
         assert again["worker"]["name"] != victim
     except BaseException:
-        if farm.call("GET", f"/jobs/{job}")["status"] not in ("completed", "failed", "canceled"):
-            farm.cancel(job, "the test failed")  # so it holds no Worker from the next case
+        cancel_if_running(farm, job)
         raise
     finally:
         farm.start_worker(victim)
@@ -439,8 +444,7 @@ def test_a_hung_blender_is_ended_by_the_stall_limit_and_a_requeue_finishes_with_
         farm.requeue(job, "the hung Worker's Blender was ended")
         assert farm.wait(job, timeout=600)["status"] == "completed", farm.state_of(job)
     except BaseException:
-        if farm.call("GET", f"/jobs/{job}")["status"] not in ("completed", "failed", "canceled"):
-            farm.cancel(job, "the test failed")
+        cancel_if_running(farm, job)
         raise
     finally:
         for pid in frozen:  # a failed case leaves no stopped process behind
