@@ -34,7 +34,7 @@ from ..solvers.io import image_io
 from ..solvers.masks import DISTRIBUTIONS
 from .render_commands import (RenderCommandError, add_progress_lines_flag, add_render_parsers, blender_time,
                               temporal_type as _temporal_type)
-from .watchdog import watching
+from .watchdog import watched
 
 
 def _spline_weight(text: str):
@@ -308,12 +308,26 @@ def _stall_limit(text: str) -> float:
     return value
 
 
+def _retries(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"a whole number >= 0, got {text}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cvr", description="Compressive rendering: render a fraction of "
                                      "the pixels, recover the rest.")
     parser.add_argument("--stall-limit", type=_stall_limit, default=0.0, metavar="SECONDS",
                         help="end the command when this many seconds pass with no line written and no Cycles status "
-                        "update (a hung Blender on a farm: its task fails and can run again; default 0: off)")
+                        "update (a hung Blender on a farm), and run it again; the command runs in a process of its "
+                        "own that this one watches (default 0: off)")
+    parser.add_argument("--stall-retries", type=_retries, default=1, metavar="N",
+                        help="with --stall-limit: how many times a stalled command runs again before it fails with "
+                        "status 124 (default 1)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     mask = sub.add_parser("mask", help="write a pixel mask", description="Write a mask image: white pixels "
@@ -388,8 +402,17 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        with watching(args.stall_limit):
-            args.run(args)
+        return watched(lambda: run_command(args), args.stall_limit, args.stall_retries,
+                       arguments=sys.argv[1:] if argv is None else argv)
+    except ValueError as error:  # the stall limit's own arguments
+        print(f"cvr: error: {error}", file=sys.stderr)
+        return 2
+
+
+def run_command(args) -> int:
+    """The parsed command, run here; its exit status, with a failure told in one line."""
+    try:
+        args.run(args)
     except (CommandError, RenderCommandError, ValueError, TypeError, image_io.ImageIOError, OSError,
             RuntimeError) as error:
         message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__

@@ -1,110 +1,276 @@
-"""A watchdog outside Blender: a command that shows no sign of progress for too long is ended.
+"""The stall limit: a command that shows no sign of progress for too long is ended and run again.
 
-On a farm a Blender that hangs (a driver that stops answering, a deadlock) must fail its task, so that
-the Manager gives the task out again. Flamenco does not see it: its Worker asks the Manager every few
-seconds whether it may go on running the task, and each ask counts as the task's sign of life (Flamenco
-3.9, ``MayWorkerRun``), so its task timeout catches a Worker that stopped calling, never a hung command
-under a live Worker; the task stays active for ever.
+On a farm a Blender that hangs (a driver that stops answering, a deadlock) must not hold its task for
+ever. Flamenco does not see it: its Worker asks the Manager every few seconds whether it may go on running
+the task, and each ask counts as the task's sign of life (Flamenco 3.9, ``MayWorkerRun``), so its task
+timeout catches a Worker that stopped calling, never a hung command under a live Worker. Nor may the task
+simply fail: on a small farm the Manager then fails the whole job (3.9 finds "no more workers left" on two
+Workers), and someone must requeue it.
 
-The watchdog is a small process of its own (a thread would freeze with Blender). The command sends it a
-byte on every sign of progress: each line it writes, and each status update of Cycles while a frame
-renders (``bpy.app.handlers.render_stats``). When ``limit`` seconds pass without one it says so on
-stderr, which the Worker keeps in the task's log, and ends the command with SIGKILL; the command then
-exits with a failure like any other. It ends itself when the command does.
+So with ``cvr --stall-limit SECONDS`` the command runs in a process of its own, started with this process's
+command line (Blender's, on a farm), and this one watches it: it holds no scene (a Blender that opened a
+.blend for the command lets go of it first; the child opens it again) and cannot hang with it. The child's
+output passes through the watcher, each chunk a sign of progress, and so is each Cycles status update of a
+frame being rendered (``bpy.app.handlers.render_stats``: the child touches a file the watcher reads). When
+``limit`` seconds pass with none, the watcher says so on stderr, which the Worker keeps in the task's log,
+ends the child and its processes (SIGKILL), and starts it again, ``retries`` times at most: ``cvr render``
+and ``cvr recover`` skip the frames already written, so a passing hang costs the limit and a restart. When the
+retries are spent it exits with status 124 and the task fails. A child whose watcher is gone ends itself.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import subprocess
 import sys
+import tempfile
+import threading
+import time
 
-#: what the watchdog runs: the command's process id, the limit in seconds, the pipe it reads
-_WATCH = """
-import os, select, signal, sys
-parent, limit, pipe = int(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])
-while True:
-    ready, _, _ = select.select([pipe], [], [], limit)
-    if ready:
-        if not os.read(pipe, 65536):
-            sys.exit(0)  # the command ended
-        continue
-    sys.stderr.write(f"cvr: no sign of progress for {limit:g} s (--stall-limit): the command is ended so that "
-                     "its task fails and can run again\\n")
-    sys.stderr.flush()
+#: the environment variable that tells the watched command (the child) where its beat file is
+BEAT_FILE = "CVR_STALL_BEAT_FILE"
+#: the environment variable that gives the child its watcher's process id
+WATCHER = "CVR_STALL_WATCHER"
+#: the exit status of a command ended by the stall limit with its retries spent (as ``timeout`` has it)
+STALLED = 124
+#: how often the watcher looks at the child, and the child at its watcher (seconds)
+POLL_S = 0.5
+
+
+def watched(work, limit: float | None, retries: int = 1, *, arguments=None) -> int:
+    """``work()``'s exit status, run under the stall limit: with ``limit`` seconds (None or 0: no limit, ``work``
+    runs here), in a child process that is ended and run again ``retries`` times when it goes that long without
+    a sign of progress (the module's docstring). ``arguments``: the command's own arguments, which must end this
+    process's command line, since the child runs that again; ``work`` runs only in the child."""
+    if os.environ.get(BEAT_FILE):
+        with beating():
+            return work()
+    if not limit:
+        return work()
+    if limit < 0:
+        raise ValueError(f"--stall-limit takes seconds >= 0, got {limit:g}")
+    if int(retries) != retries or retries < 0:
+        raise ValueError(f"--stall-retries takes a whole number >= 0, got {retries}")
+    if arguments is not None and list(arguments) != sys.argv[len(sys.argv) - len(arguments):]:
+        raise ValueError("--stall-limit runs the command again in a process of its own, so it takes a command "
+                         "started from its own command line (cvr ..., or blender ... -- ...), not a call from a script")
+    command = own_command_line()
+    _let_go_of_the_scene()
+    for attempt in range(int(retries) + 1):
+        code = _run_once(command, float(limit))
+        if code is not None:
+            return code
+        if attempt < retries:
+            _say(f"cvr: no sign of progress for {limit:g} s (--stall-limit): the command was ended and runs again "
+                 f"(retry {attempt + 1} of {int(retries)})")
+        else:
+            stalls = f"; it stalled {attempt + 1} times" if attempt else ""
+            _say(f"cvr: no sign of progress for {limit:g} s (--stall-limit): the command was ended{stalls}, so it "
+                 f"fails (status {STALLED}) and its task can run again")
+    return STALLED
+
+
+def own_command_line() -> list[str]:
+    """The command line that started this process: Blender's (``bpy.app.binary_path`` and ``sys.argv``) inside a
+    Blender executable, else Python's (``sys.orig_argv``)."""
+    bpy = sys.modules.get("bpy")
+    binary = getattr(getattr(bpy, "app", None), "binary_path", "") if bpy is not None else ""
+    if binary:
+        return [binary, *sys.argv[1:]]
+    return [sys.executable, *sys.orig_argv[1:]]
+
+
+#: the kinds of data a scene holds that the watching Blender frees (where the release has them)
+_SCENE_DATA = ("objects", "collections", "meshes", "curves", "volumes", "pointclouds", "hair_curves", "grease_pencils",
+               "images", "materials", "node_groups", "textures", "worlds", "lights", "cameras", "particles", "lattices",
+               "metaballs", "armatures", "actions", "movieclips", "sounds", "cache_files", "fonts")
+
+
+def _let_go_of_the_scene() -> None:
+    """Free what a Blender loaded for the command (in memory only; nothing is saved): the child opens the .blend
+    again, and a farm node should not hold a large scene twice. Scenes, screens and the window manager stay,
+    since Blender needs them."""
+    bpy = sys.modules.get("bpy")
+    if bpy is None or not getattr(bpy.data, "filepath", ""):
+        return
+    blocks = [block for kind in _SCENE_DATA for block in getattr(bpy.data, kind, ())]
     try:
-        os.kill(parent, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
-    sys.exit(0)
-"""
-
-#: the name the watchdog's process carries in its arguments (what a process list shows)
-MARK = "cvr-watchdog"
+        bpy.data.batch_remove(blocks)
+    except (RuntimeError, TypeError, ReferenceError) as error:  # the child still runs; this one holds more memory
+        _say(f"cvr: warning: the watching Blender keeps the scene in memory ({error})")
 
 
-class _Beating:
-    """A text stream that passes everything on to ``stream`` and beats on each write."""
+def _say(line: str) -> None:
+    """A line on stderr, written straight to it so that it stays in order with the child's output."""
+    _write_all(2, (line + "\n").encode())
 
-    def __init__(self, stream, beat):
-        self._stream, self._beat = stream, beat
 
-    def write(self, text):
-        self._beat()
-        return self._stream.write(text)
+def _write_all(fd: int, data: bytes) -> None:
+    while data:
+        try:
+            data = data[os.write(fd, data):]
+        except InterruptedError:
+            continue
+        except OSError:
+            return  # the reader has gone (a closed terminal): the command goes on
 
-    def __getattr__(self, name):
-        return getattr(self._stream, name)
+
+def _run_once(command, limit: float) -> int | None:
+    """Run ``command`` once under the watch; its exit status, or None when it was ended for a stall."""
+    handle, beat_file = tempfile.mkstemp(prefix="cvr-beat-")
+    os.close(handle)
+    env = {**os.environ, BEAT_FILE: beat_file, WATCHER: str(os.getpid()), "PYTHONUNBUFFERED": "1"}
+    child = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             env=env)
+    last = [time.monotonic()]
+
+    def forward(pipe, fd):
+        while True:
+            chunk = os.read(pipe.fileno(), 65536)
+            if not chunk:
+                return
+            last[0] = time.monotonic()
+            _write_all(fd, chunk)
+
+    readers = [threading.Thread(target=forward, args=(pipe, fd), daemon=True)
+               for pipe, fd in ((child.stdout, 1), (child.stderr, 2))]
+    for reader in readers:
+        reader.start()
+    previous = _pass_on_termination(child)
+    try:
+        while True:
+            try:
+                code = child.wait(timeout=POLL_S)
+                break
+            except subprocess.TimeoutExpired:
+                pass
+            try:
+                beaten = time.time() - os.stat(beat_file).st_mtime
+            except OSError:
+                beaten = float("inf")
+            if min(time.monotonic() - last[0], beaten) > limit:
+                _end(child)
+                code = None
+                break
+    except KeyboardInterrupt:  # Ctrl-C reached the child too (one process group): let it finish its lines
+        try:
+            child.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            _end(child)
+        code = 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+        for reader in readers:
+            reader.join(timeout=5)  # a grandchild still holding the pipes must not hold the watcher
+        with contextlib.suppress(OSError):
+            os.remove(beat_file)
+    return code
+
+
+def _pass_on_termination(child):
+    """While the child runs, SIGTERM to the watcher (a cancelled task) goes on to the child; the former handler."""
+    if not hasattr(signal, "SIGTERM") or threading.current_thread() is not threading.main_thread():
+        return None
+
+    def terminate(signum, frame):
+        with contextlib.suppress(OSError):
+            child.terminate()
+
+    return signal.signal(signal.SIGTERM, terminate)
+
+
+def _descendants(pid: int) -> list[int]:
+    """The processes under ``pid`` (Linux's /proc; elsewhere none are found)."""
+    parents = {}
+    try:
+        entries = os.listdir("/proc")
+    except OSError:
+        return []
+    for entry in entries:
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat", "rb") as stat:
+                    parents[int(entry)] = int(stat.read().rsplit(b")", 1)[1].split()[1])
+            except (OSError, ValueError, IndexError):
+                pass
+    found, frontier = [], [pid]
+    while frontier:
+        frontier = [p for p, parent in parents.items() if parent in frontier]
+        found.extend(frontier)
+    return found
+
+
+def _end(child) -> None:
+    """SIGKILL to the child and every process under it (a frozen process cannot be asked to stop)."""
+    for pid in _descendants(child.pid):
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
+    with contextlib.suppress(OSError):
+        child.kill()
+    child.wait()
 
 
 def _render_stats_handlers():
-    try:
-        import bpy
-    except ImportError:
-        return None
+    bpy = sys.modules.get("bpy")
+    if bpy is None:
+        try:
+            import bpy
+        except ImportError:
+            return None
     return bpy.app.handlers.render_stats
 
 
+def _follow_the_watcher(watcher: int) -> None:
+    """End this child when its watcher is gone (a watcher killed outright cannot end it): at once on Linux
+    (PR_SET_PDEATHSIG), within :data:`POLL_S` elsewhere on POSIX (a process whose parent dies gets another)."""
+    if os.name != "posix":
+        return
+    with contextlib.suppress(OSError, AttributeError):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    if os.getppid() != watcher:
+        os._exit(STALLED)
+
+    def follow():
+        while os.getppid() == watcher:
+            time.sleep(POLL_S)
+        os._exit(STALLED)
+
+    threading.Thread(target=follow, daemon=True, name="cvr-follow-the-watcher").start()
+
+
 @contextlib.contextmanager
-def watching(limit: float | None):
-    """While the block runs, end this process if ``limit`` seconds (None or 0: no watchdog) pass without a
-    line written to stdout or stderr or a Cycles status update."""
-    if not limit:
-        yield None
+def beating():
+    """In the watched child: each Cycles status update touches the beat file (once a second at most). The
+    variables are taken out of the environment, so that the child's own processes are not taken for it."""
+    beat_file = os.environ.pop(BEAT_FILE, None)
+    watcher = os.environ.pop(WATCHER, None)
+    if not beat_file:
+        yield
         return
-    if limit < 0:
-        raise ValueError(f"--stall-limit takes seconds >= 0, got {limit:g}")
-    if not sys.executable or not os.path.isfile(sys.executable):
-        print(f"cvr: warning: no Python executable to run the watchdog ({sys.executable!r}); --stall-limit is "
-              "not watched", file=sys.stderr)
-        yield None
-        return
-    read, write = os.pipe()
-    os.set_blocking(write, False)
-    watchdog = subprocess.Popen([sys.executable, "-I", "-c", _WATCH, str(os.getpid()), str(float(limit)), str(read),
-                                 MARK], pass_fds=(read,), stdin=subprocess.DEVNULL)
-    os.close(read)
+    if watcher and watcher.isdigit():
+        _follow_the_watcher(int(watcher))
+    for stream in (sys.stdout, sys.stderr):  # a pipe now: each line must reach the watcher as it is written
+        with contextlib.suppress(AttributeError, ValueError):
+            stream.reconfigure(line_buffering=True)
+    touched = [0.0]
 
     def beat(*_):
-        try:
-            os.write(write, b".")
-        except (BlockingIOError, OSError):
-            pass  # the pipe is full of beats the watchdog has not read yet, or it has ended
+        now = time.monotonic()
+        if now - touched[0] >= 1.0:
+            touched[0] = now
+            with contextlib.suppress(OSError):
+                os.utime(beat_file)
 
-    streams = sys.stdout, sys.stderr
-    sys.stdout, sys.stderr = _Beating(sys.stdout, beat), _Beating(sys.stderr, beat)
     handlers = _render_stats_handlers()
     if handlers is not None:
         handlers.append(beat)
     try:
-        yield watchdog
+        yield
     finally:
         if handlers is not None and beat in handlers:
             handlers.remove(beat)  # left registered, it hangs Blender 4.5 at exit
-        sys.stdout, sys.stderr = streams
-        os.close(write)
-        try:
-            watchdog.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            watchdog.kill()

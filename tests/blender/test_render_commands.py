@@ -138,3 +138,24 @@ def test_a_damaged_sparse_file_is_rendered_again_on_resume_and_whole_ones_are_ke
     assert {path: path.stat().st_mtime_ns for path in kept} == kept
     redone = solvers.read_sparse(files[1])  # whole again: the same samples as the first time
     assert np.array_equal(redone.pixels, whole.pixels) and np.array_equal(redone.mask, whole.mask)
+
+
+def test_the_watching_blender_lets_go_of_the_scene_it_opened_and_leaves_the_file_alone(blend):
+    """Under ``--stall-limit`` the command runs in a Blender of its own, which opens the .blend again: the one
+    watching it frees what it loaded, so a farm node does not hold a large scene twice."""
+    import subprocess
+    import sys
+
+    before = (digest(blend), blend.stat().st_mtime_ns)
+    code = ("import bpy\nfrom cvr.cvr_addon import watchdog\n"
+            f"bpy.ops.wm.open_mainfile(filepath={str(blend)!r}, load_ui=False)\n"
+            "loaded = len(bpy.data.objects), len(bpy.data.meshes) + len(bpy.data.cameras)\n"
+            "watchdog._let_go_of_the_scene()\n"
+            "print((loaded, (len(bpy.data.objects), len(bpy.data.meshes) + len(bpy.data.cameras)), len(bpy.data.scenes)))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    loaded, left, scenes = eval(done.stdout.strip().splitlines()[-1])
+    assert loaded[0] > 0 and loaded[1] > 0
+    assert left == (0, 0) and scenes >= 1
+    assert "keeps the scene in memory" not in done.stderr
+    assert (digest(blend), blend.stat().st_mtime_ns) == before

@@ -403,45 +403,50 @@ def test_a_worker_killed_mid_task_loses_no_frame_and_redoes_none(farm, mid, pref
           f"{seconds:.0f} s after the kill")
 
 
+def _stat(pid: int) -> list[str]:
+    return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+
+
 def alive(pid: int) -> bool:
     """``pid`` is a process not yet reaped and not a zombie."""
     try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+        return _stat(pid)[0] != "Z"
     except (OSError, IndexError):
         return False
 
 
-def test_a_hung_blender_is_ended_by_the_stall_limit_and_a_requeue_finishes_with_no_frame_lost_or_redone(
+def watcher_and_command(farm, worker) -> tuple[int, list[int]]:
+    """The watching process of ``worker``'s task (``cvr --stall-limit``: the command the Worker started) and the
+    processes of the command it watches (a Blender started with the same command line, and its children)."""
+    commands = farm.commands_of(worker)
+    top = [pid for pid in commands if int(_stat(pid)[1]) not in commands]
+    assert len(top) == 1 and len(commands) > 1, f"the Worker's task runs {commands}"
+    return top[0], [pid for pid in commands if pid != top[0]]
+
+
+def test_a_hung_blender_is_ended_by_the_stall_limit_and_run_again_and_the_job_finishes_with_no_frame_lost_or_redone(
         farm, mid, ledger):
     """SIGSTOP to the Blender of a render task halfway through: its Worker lives on and asks the Manager every
     few seconds whether it may go on, which Flamenco counts as the task's sign of life, so its task timeout
-    never ends it and the job would wait for ever. cvr's watchdog (the job's stall limit) ends it: the task
-    fails as any failed task does (on a job of four tasks the Manager fails the job), and a requeue finishes
-    the job with the frames done before the hang kept."""
-    from cvr.cvr_addon.watchdog import MARK
-
+    never ends it and the job would wait for ever; and a task that failed would fail the job (Flamenco 3.9 finds
+    no Worker left for it on this two-Worker farm). cvr's watcher (the job's stall limit) ends the frozen
+    Blender after the limit and runs the command again, which skips the frames done: the job completes with no
+    requeue, on the same Worker."""
     out = farm.shared / "hung"
     start = time.monotonic()
     job = farm.submit(job_settings(mid.blend, out, "1-16", 8, stall_limit=STALL_LIMIT_S))
     folder, suffix = out / "sparse", ".sparse.exr"
     task = half_done(farm, job, "render-", folder, suffix)
     worker = task["worker"]["name"]
-    commands = farm.commands_of(worker)
-    frozen = [pid for pid, line in commands.items() if MARK not in line]
-    watchdogs = [pid for pid, line in commands.items() if MARK in line]
+    _, frozen = watcher_and_command(farm, worker)
     for pid in frozen:
         os.kill(pid, signal.SIGSTOP)
     hung_at = time.monotonic()
     done = frames_done(task, folder, suffix)
     try:
-        assert frozen and len(watchdogs) == 1, f"the Worker's task runs {commands}"
-        assert farm.wait(job, timeout=STALL_LIMIT_S + 120)["status"] == "failed", farm.state_of(job)
+        wait_for(lambda: not any(alive(pid) for pid in frozen), "the frozen Blender ended",
+                 timeout=STALL_LIMIT_S + 60, every=0.5)
         ended = time.monotonic() - hung_at
-        wait_for(lambda: not any(alive(pid) for pid in frozen + watchdogs), "the frozen Blender and its watchdog "
-                 "ended", timeout=60, every=0.5)
-        log = farm.task_log(task["id"])
-        assert f"cvr: no sign of progress for {STALL_LIMIT_S} s (--stall-limit)" in log, log[-3000:]
-        farm.requeue(job, "the hung Worker's Blender was ended")
         assert farm.wait(job, timeout=600)["status"] == "completed", farm.state_of(job)
     except BaseException:
         cancel_if_running(farm, job)
@@ -455,15 +460,19 @@ def test_a_hung_blender_is_ended_by_the_stall_limit_and_a_requeue_finishes_with_
                     pass
     logs = logs_of(farm, job)
     lost = mid.lost(out)
-    record(ledger, f"a Blender frozen mid-render (SIGSTOP, its Worker alive; stall limit {STALL_LIMIT_S} s; the job "
-           "failed, then requeued)", "mid 1-16 by 8", 16, lost, logs, time.monotonic() - start)
+    record(ledger, f"a Blender frozen mid-render (SIGSTOP, its Worker alive; stall limit {STALL_LIMIT_S} s: ended "
+           "and run again in its task)", "mid 1-16 by 8", 16, lost, logs, time.monotonic() - start)
     assert not lost
-    assert STALL_LIMIT_S <= ended < STALL_LIMIT_S + 60, f"the job failed {ended:.0f} s after the hang"
+    log = logs[task["name"]]
+    assert (f"cvr: no sign of progress for {STALL_LIMIT_S} s (--stall-limit): the command was ended and runs again "
+            "(retry 1 of 1)") in log, log[-3000:]
+    assert runs(logs)[task["name"]] == 1, "the task ran once, on its Worker: no requeue, no other Worker"
+    assert STALL_LIMIT_S <= ended < STALL_LIMIT_S + 30, f"the frozen Blender ended {ended:.0f} s after the hang"
     assert {path: path.stat().st_mtime_ns for path in done} == done  # no finished frame written again
     assert max(renders(logs).values()) == 1 and max(recoveries(logs).values()) == 1
     assert not left_behind(out)
-    print(f"Blender frozen mid-render on {worker}: the job failed {ended:.0f} s after the hang; requeued, it "
-          f"finished with {len(done)} of the task's frames kept")
+    print(f"Blender frozen mid-render on {worker}: ended {ended:.0f} s after the hang and run again; the job "
+          f"finished with {len(done)} of the task's frames kept, no requeue")
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,7 @@
-"""The stall limit (cvr_addon.watchdog): a command silent for too long is ended; one that keeps talking is not."""
+"""The stall limit (cvr_addon.watchdog): a command silent for too long is ended and run again; one that keeps
+talking, or whose Cycles render keeps reporting, is not; a watcher killed outright leaves no command behind."""
 
+import os
 import signal
 import subprocess
 import sys
@@ -10,75 +12,148 @@ from pathlib import Path
 import pytest
 
 from commands import cvr
-from cvr.cvr_addon.watchdog import MARK, watching
-
+from cvr.cvr_addon.watchdog import STALLED, watched
 
 #: the stall limit of these cases: ten times the gap between the lines of a command that keeps talking, so a
 #: busy machine does not end it
 LIMIT = 5.0
+#: how long a process may take to be gone after its end was seen
+POLL = 1.0
 
 
-def run_watched(body: str, limit: float, timeout: float = 60):
-    """``body`` run under ``watching(limit)`` in a Python of its own; the finished process and its seconds."""
-    script = "import sys, time\nfrom cvr.cvr_addon.watchdog import watching\nwith watching(%r):\n%s\n" \
-             "print('finished', flush=True)\n" % (limit, textwrap.indent(textwrap.dedent(body), "    "))
+def script(folder: Path, body: str, limit: float = LIMIT, retries: int = 1) -> Path:
+    """A Python script whose ``work()`` runs ``body`` under ``watched(work, limit, retries)``."""
+    path = folder / "command.py"
+    path.write_text("import os, sys, time\nfrom pathlib import Path\nfrom cvr.cvr_addon.watchdog import watched\n\n"
+                    "def work():\n%s\n    return 0\n\nsys.exit(watched(work, %r, %r))\n"
+                    % (textwrap.indent(textwrap.dedent(body), "    "), limit, retries))
+    return path
+
+
+def run(path: Path, timeout: float = 90):
     start = time.monotonic()
-    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=timeout)
+    done = subprocess.run([sys.executable, str(path)], capture_output=True, text=True, timeout=timeout,
+                          cwd=path.parent)
     return done, time.monotonic() - start
 
 
-def watchdogs_running() -> list[int]:
+def processes_running(path: Path) -> list[int]:
+    """The processes whose command line names ``path``."""
     found = []
     for entry in Path("/proc").iterdir():
         try:
-            if entry.name.isdigit() and MARK.encode() in (entry / "cmdline").read_bytes():
+            if entry.name.isdigit() and str(path).encode() in (entry / "cmdline").read_bytes():
                 found.append(int(entry.name))
         except OSError:
             pass
     return found
 
 
-def test_a_command_that_stops_talking_is_ended_with_a_line_saying_why():
-    before = set(watchdogs_running())
-    done, seconds = run_watched("""
-        for i in range(4):
+def test_a_command_that_stalls_each_time_is_ended_after_its_retries_with_lines_saying_why(tmp_path):
+    path = script(tmp_path, """
+        for i in range(3):
             print("frame", i, flush=True)
             time.sleep(0.5)
         time.sleep(120)  # hung
-    """, limit=LIMIT)
-    assert done.returncode == -signal.SIGKILL, (done.returncode, done.stderr)
-    assert done.stdout.count("frame ") == 4 and "finished" not in done.stdout
-    assert f"cvr: no sign of progress for {LIMIT:g} s (--stall-limit)" in done.stderr
-    assert LIMIT + 1.5 < seconds < 60, "ended on the limit, counted from the last line"
-    time.sleep(0.5)
-    assert set(watchdogs_running()) <= before, "the watchdog ends with the command it ended"
+    """, retries=1)
+    done, seconds = run(path)
+    assert done.returncode == STALLED, (done.returncode, done.stderr)
+    assert done.stdout.count("frame 0") == 2 and done.stdout.count("frame ") == 6, "both runs' lines came through"
+    assert f"cvr: no sign of progress for {LIMIT:g} s (--stall-limit): the command was ended and runs again " \
+           "(retry 1 of 1)" in done.stderr
+    assert "it stalled 2 times, so it fails (status 124)" in done.stderr
+    assert 2 * LIMIT < seconds < 80, "each run ended on the limit, counted from its last line"
+    time.sleep(POLL)
+    assert processes_running(path) == [], "no stalled run is left behind"
 
 
-def test_a_command_that_keeps_talking_longer_than_the_limit_runs_to_its_end_and_leaves_no_watchdog():
-    before = set(watchdogs_running())
-    done, seconds = run_watched("""
+def test_a_command_that_stalls_once_runs_again_and_finishes(tmp_path):
+    path = script(tmp_path, """
+        marker = Path("ran-once")
+        print("start", flush=True)
+        if not marker.exists():
+            marker.touch()
+            time.sleep(120)  # hung the first time only
+        print("done", flush=True)
+        return 3
+    """, retries=2)
+    done, seconds = run(path)
+    assert done.returncode == 3, done.stderr  # the second run's own status
+    assert done.stdout.split() == ["start", "start", "done"]
+    assert "(retry 1 of 2)" in done.stderr and "retry 2" not in done.stderr
+    assert LIMIT < seconds < 60
+
+
+def test_a_command_that_keeps_talking_longer_than_the_limit_runs_to_its_end(tmp_path):
+    path = script(tmp_path, """
         for i in range(20):
             print("line", i, file=sys.stderr if i % 2 else sys.stdout, flush=True)  # either stream is a sign
             time.sleep(0.5)
-    """, limit=LIMIT)
+    """)
+    done, seconds = run(path)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.strip().endswith("finished") and seconds > 2 * LIMIT
+    assert done.stdout.split("\n")[:2] == ["line 0", "line 2"] and "line 19" in done.stderr
+    assert seconds > 2 * LIMIT and "no sign of progress" not in done.stderr
+
+
+def test_a_silent_render_that_reports_its_status_runs_to_its_end(tmp_path):
+    """Cycles' status updates (``render_stats``) are signs of progress: called here as Cycles calls them, with no
+    line written for longer than the limit."""
+    pytest.importorskip("bpy")
+    path = script(tmp_path, """
+        import bpy
+        for i in range(24):
+            for handler in list(bpy.app.handlers.render_stats):
+                handler("Fra:1 | Sample 1/16")
+            time.sleep(0.5)
+        print("rendered", flush=True)
+    """)
+    done, seconds = run(path)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().endswith("rendered") and seconds > 2 * LIMIT
     assert "no sign of progress" not in done.stderr
-    time.sleep(0.5)
-    assert set(watchdogs_running()) <= before
 
 
-def test_without_a_limit_no_watchdog_runs():
-    with watching(0) as watchdog:
-        assert watchdog is None
+def test_a_watcher_killed_outright_takes_its_command_with_it(tmp_path):
+    path = script(tmp_path, """
+        while True:
+            print("working", flush=True)
+            time.sleep(0.2)
+    """, limit=60)
+    watcher = subprocess.Popen([sys.executable, str(path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 30
+        while len(processes_running(path)) < 2:  # the watcher and its command
+            assert time.monotonic() < deadline, "the command did not start"
+            time.sleep(0.1)
+        watcher.kill()
+        watcher.wait()
+        deadline = time.monotonic() + 10
+        while processes_running(path):
+            assert time.monotonic() < deadline, f"the command outlived its watcher: {processes_running(path)}"
+            time.sleep(0.1)
+    finally:
+        for pid in processes_running(path):
+            os.kill(pid, signal.SIGKILL)
+
+
+def test_without_a_limit_the_work_runs_here_and_a_script_call_with_one_is_refused():
+    assert watched(lambda: 7, 0) == 7
     with pytest.raises(ValueError, match="seconds >= 0"):
-        with watching(-1):
-            pass
+        watched(lambda: 0, -1)
+    with pytest.raises(ValueError, match="not a call from a script"):
+        watched(lambda: 0, 5, arguments=["--stall-limit", "5", "mask", "--no-such-command-line"])
 
 
-def test_the_cvr_command_takes_the_stall_limit_before_its_command(tmp_path):
-    result = cvr("--stall-limit", "30", "mask", "--size", "8x6", "--fraction", 0.5, "-o", tmp_path / "m.png")
+def test_the_cvr_command_takes_the_stall_limit_and_retries_before_its_command(tmp_path):
+    result = cvr("--stall-limit", "30", "--stall-retries", "2", "mask", "--size", "8x6", "--fraction", 0.5,
+                 "-o", tmp_path / "m.png")
     assert result.returncode == 0, result.stderr
-    assert (tmp_path / "m.png").is_file()
+    assert (tmp_path / "m.png").is_file() and "24 of 48 pixels" in result.stdout  # the child's output came through
     bad = cvr("--stall-limit", "soon", "mask", "--size", "8x6", "--fraction", 0.5, "-o", tmp_path / "n.png")
     assert bad.returncode == 2 and "--stall-limit: seconds, got 'soon'" in bad.stderr
+    bad = cvr("--stall-limit", "30", "--stall-retries", "-1", "mask", "--size", "8x6", "--fraction", 0.5,
+              "-o", tmp_path / "n.png")
+    assert bad.returncode == 2 and "--stall-retries: a whole number >= 0, got -1" in bad.stderr
+    failed = cvr("--stall-limit", "30", "mask", "--size", "8x6", "--fraction", 2, "-o", tmp_path / "n.png")
+    assert failed.returncode == 2 and "fraction" in failed.stderr  # the child's failure is the command's
