@@ -407,6 +407,9 @@ def main(argv=None) -> int:
     except ValueError as error:  # the stall limit's own arguments
         print(f"cvr: error: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C while the watcher starts the command
+        print(f"cvr {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 def run_command(args) -> int:
