@@ -35,7 +35,8 @@ The reference is S x K samples per pixel, denoised (so its own noise does not co
 Measured: mean and worst-frame display PSNR (and linear), flicker (the mean absolute change of the
 display-value error from one frame to the next, ``benchmarks/temporal.py``'s measure on display values) and
 its ratio to (b)'s, the error where the ball uncovers the floor (iv: pixels whose reference changes by
-more than 0.1 from the previous frame), and the seconds per frame. Writes docs/benchmarks/animation.md,
+more than 0.1 from the previous frame), the seconds per frame, and what a better choice of each frame's window
+could gain (the rule against an oracle that picks 0, 1 or 2 frames a side for each frame from the reference). Writes docs/benchmarks/animation.md,
 per-frame PSNR plots docs/evaluation/animation_*.png and a strip of (b) beside temporal,
 docs/evaluation/animation_strip.gif (with --quick: bench_out/; with --full: animation_full*). The reference's own
 noise is stated: the first two frames are rendered again with another seed, and the table gives the PSNR between
@@ -274,9 +275,11 @@ def render_scene(name, args, log):
         if seq[source + " motion"]:  # surfaces: along the Vector pass, as cvr render and cvr recover follow it
             frames = [np.concatenate([x, m], axis=-1) for x, m in zip(frames, seq[source + " motion"])]
             motion = dict(colour=[0, 1, 2], vectors=[3, 4, 5, 6], depth=7)
-        results = temporal_recover(frames, [mask_of(t) for t in range(args.frames)], **motion)
+        masks = [mask_of(t) for t in range(args.frames)]
+        results = temporal_recover(frames, masks, **motion)
         seq[key] = [r.image[..., :3] for r in results]
         seconds[key] = [s + r.seconds for s, r in zip(seconds[source], results)]
+        seq[f"{key}, radius 1"] = [r.image[..., :3] for r in temporal_recover(frames, masks, radius=1, **motion)]
     if not seq["defaults"]:
         seq["defaults"], seconds["defaults"] = seq["temporal"], seconds["temporal"]
     start = time.perf_counter()
@@ -313,10 +316,31 @@ def reference_noise(seq) -> dict:
                 flicker_ratio=flicker(again, ref[:len(again)]) / base if base else float("nan"))
 
 
+#: the windowed routes, and the frames each recovers with its neighbours
+WINDOWED = {"temporal": "per frame", "b-t": "b"}
+
+
+def window_choice(seq, ref) -> dict:
+    """What choosing each frame's window better could gain: the mean display PSNR of each windowed route with its
+    rule (up to 2 frames a side, a side ending where a neighbour disagrees), with 1 frame a side, with none (the
+    frames it starts from), and with the best of the three for each frame, picked with the reference (an oracle:
+    no choice made from the frames' own samples, held out or not, can do better)."""
+    out = {}
+    for key, source in WINDOWED.items():
+        radii = {0: seq[source], 1: seq[f"{key}, radius 1"], 2: seq[key]}
+        per_frame = {r: [solvers.display_psnr(a, x) for a, x in zip(ref, images)] for r, images in radii.items()}
+        best = [max(scores) for scores in zip(*per_frame.values())]
+        picks = [max(per_frame, key=lambda r: per_frame[r][t]) for t in range(len(ref))]
+        out[key] = dict(alone=float(np.mean(per_frame[0])), one=float(np.mean(per_frame[1])),
+                        rule=float(np.mean(per_frame[2])), oracle=float(np.mean(best)),
+                        picks=[picks.count(r) for r in (0, 1, 2)])
+    return out
+
+
 def measure(seq, seconds):
     ref = seq["reference"]
     base_flicker, base_seconds = flicker(seq["b"], ref), float(np.mean(seconds["b"]))
-    rows = {"reference noise": reference_noise(seq)}
+    rows = {"reference noise": reference_noise(seq), "window": window_choice(seq, ref)}
     for name in SEQUENCES:
         display = [solvers.display_psnr(r, x) for r, x in zip(ref, seq[name])]
         linear = [solvers.psnr(r, x, data_range=float(r.max())) for r, x in zip(ref, seq[name])]
@@ -426,6 +450,20 @@ def markdown(results, args) -> str:
                      f"{t['uncovered']:.4f} vs {p['uncovered']:.4f} | {t['time_ratio']:.2f} | "
                      f"{d['mean'] - b['mean']:+.2f} | {d['flicker_ratio']:.2f} | {bt['mean'] - b['mean']:+.2f} | "
                      f"{bt['flicker_ratio']:.2f} | {bt['uncovered']:.4f} vs {b['uncovered']:.4f} |")
+    chosen = {name: entry["rows"]["window"] for name, entry in results.items() if "window" in entry["rows"]}
+    if chosen:
+        lines += ["", "### The window: the rule against the best radius for each frame", "",
+                  "Mean display PSNR (dB) of each windowed route with its rule (up to 2 frames a side, a side ending "
+                  "where a neighbour disagrees on too many of the frame's samples), with 1 frame a side, with none, "
+                  "and with the best of the three for each frame, picked with the reference: an oracle, so what "
+                  "any choice of the window from the frames' own samples (held out or not) could gain at most.", "",
+                  "| scene | route | none | 1 a side | rule | oracle | oracle - rule | frames the oracle gives "
+                  "0 / 1 / 2 |", "|---|---|---|---|---|---|---|---|"]
+        for name, window in chosen.items():
+            for key, row in window.items():
+                lines.append(f"| {name} | {key} | {row['alone']:.2f} | {row['one']:.2f} | {row['rule']:.2f} | "
+                             f"{row['oracle']:.2f} | {row['oracle'] - row['rule']:+.2f} | "
+                             f"{' / '.join(map(str, row['picks']))} |")
     return "\n".join(lines)
 
 

@@ -186,6 +186,12 @@ def test_animation_quick(tmp_path):
     assert "(b-t) (b) + windowed recovery" in text and "cvr render --frames at its defaults" in text
     assert (tmp_path / "animation_strip.gif").read_bytes()[:6] in (b"GIF87a", b"GIF89a")
     assert len(re.findall(r"Reference noise: \d+\.\d\d dB between two seeds", text)) == 2
+    windows = re.findall(r"^\| (.+?) \| (temporal|b-t) \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \| \+[\d.]+ \| "
+                         r"(\d+) / (\d+) / (\d+) \|$", text, re.M)
+    assert {(scene, route) for scene, route, *_ in windows} == {
+        (scene, route) for scene in ("camera past a volume", "ball crossing a texture") for route in ("temporal", "b-t")}
+    for *_, none, one, rule, oracle, r0, r1, r2 in windows:  # the oracle picks the best of the three each frame
+        assert float(oracle) >= max(map(float, (none, one, rule))) - 0.005 and int(r0) + int(r1) + int(r2) == 4
     # a scene at a time: the one measured again is replaced, the other is kept with the run that measured it
     again = quick("animation.py", tmp_path / "animation.md", "--scenes", "ball crossing a texture", timeout=600)
     first = shlex.join(["--quick", "--out", str(tmp_path / "animation.md")]) + "`"
