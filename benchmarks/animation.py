@@ -38,9 +38,10 @@ its ratio to (b)'s, the error where the ball uncovers the floor (iv: pixels whos
 more than 0.1 from the previous frame), the seconds per frame, and what a better choice of each frame's window
 could gain (the rule against an oracle that picks 0, 1 or 2 frames a side for each frame from the reference).
 Writes docs/benchmarks/animation.md, per-frame PSNR plots docs/evaluation/animation_*.png and a strip of (b)
-beside temporal, docs/evaluation/animation_strip.gif (with --quick: bench_out/; with --full: animation_full*). The reference's own
-noise is stated: the first two frames are rendered again with another seed, and the table gives the PSNR between
-the two references and the flicker of one measured against the other (what a perfect sequence would score).
+beside temporal, docs/evaluation/animation_strip.gif (with --quick: bench_out/; with --full: animation_full*). The
+reference's own noise is stated: the first two frames are rendered again with another seed, and the table gives
+the PSNR between the two references and the flicker of one measured against the other (what a perfect sequence
+would score).
 """
 
 from __future__ import annotations

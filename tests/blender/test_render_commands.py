@@ -151,7 +151,8 @@ def test_the_watching_blender_lets_go_of_the_scene_it_opened_and_leaves_the_file
             f"bpy.ops.wm.open_mainfile(filepath={str(blend)!r}, load_ui=False)\n"
             "loaded = len(bpy.data.objects), len(bpy.data.meshes) + len(bpy.data.cameras)\n"
             "watchdog._let_go_of_the_scene()\n"
-            "print((loaded, (len(bpy.data.objects), len(bpy.data.meshes) + len(bpy.data.cameras)), len(bpy.data.scenes)))")
+            "left = len(bpy.data.objects), len(bpy.data.meshes) + len(bpy.data.cameras)\n"
+            "print((loaded, left, len(bpy.data.scenes)))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     loaded, left, scenes = eval(done.stdout.strip().splitlines()[-1])
