@@ -415,13 +415,13 @@ def alive(pid: int) -> bool:
         return False
 
 
-def watcher_and_command(farm, worker) -> tuple[int, list[int]]:
-    """The watching process of ``worker``'s task (``cvr --stall-limit``: the command the Worker started) and the
-    processes of the command it watches (a Blender started with the same command line, and its children)."""
+def watched_command(farm, worker) -> list[int]:
+    """The processes of the command that ``worker``'s task watches (``cvr --stall-limit``: under the command the
+    Worker started, a Blender started with the same command line, and its children)."""
     commands = farm.commands_of(worker)
     top = [pid for pid in commands if int(_stat(pid)[1]) not in commands]
     assert len(top) == 1 and len(commands) > 1, f"the Worker's task runs {commands}"
-    return top[0], [pid for pid in commands if pid != top[0]]
+    return [pid for pid in commands if pid != top[0]]
 
 
 def test_a_hung_blender_is_ended_by_the_stall_limit_and_run_again_and_the_job_finishes_with_no_frame_lost_or_redone(
@@ -438,7 +438,7 @@ def test_a_hung_blender_is_ended_by_the_stall_limit_and_run_again_and_the_job_fi
     folder, suffix = out / "sparse", ".sparse.exr"
     task = half_done(farm, job, "render-", folder, suffix)
     worker = task["worker"]["name"]
-    _, frozen = watcher_and_command(farm, worker)
+    frozen = watched_command(farm, worker)
     for pid in frozen:
         os.kill(pid, signal.SIGSTOP)
     hung_at = time.monotonic()
