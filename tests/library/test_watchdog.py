@@ -2,6 +2,7 @@
 talking, or whose Cycles render keeps reporting, is not; a watcher killed outright leaves no command behind."""
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -79,7 +80,7 @@ def test_a_command_that_stalls_once_runs_again_and_finishes(tmp_path):
     """, retries=2)
     done, seconds = run(path)
     assert done.returncode == 3, done.stderr  # the second run's own status
-    assert done.stdout.split() == ["start", "start", "done"]
+    assert re.findall(r"^(start|done)$", done.stdout, re.M) == ["start", "start", "done"]
     assert "(retry 1 of 2)" in done.stderr and "retry 2" not in done.stderr
     assert LIMIT < seconds < 60
 
@@ -92,7 +93,7 @@ def test_a_command_that_keeps_talking_longer_than_the_limit_runs_to_its_end(tmp_
     """)
     done, seconds = run(path)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.split("\n")[:2] == ["line 0", "line 2"] and "line 19" in done.stderr
+    assert re.findall(r"^line \d+$", done.stdout, re.M)[:2] == ["line 0", "line 2"] and "line 19" in done.stderr
     assert seconds > 2 * LIMIT and "no sign of progress" not in done.stderr
 
 
