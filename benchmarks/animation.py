@@ -321,15 +321,16 @@ def reference_noise(seq) -> dict:
 WINDOWED = {"temporal": "per frame", "b-t": "b"}
 
 
-def window_choice(seq, ref) -> dict:
+def window_choice(seq, ref, rows) -> dict:
     """What choosing each frame's window better could gain: the mean display PSNR of each windowed route with its
     rule (up to 2 frames a side, a side ending where a neighbour disagrees), with 1 frame a side, with none (the
     frames it starts from), and with the best of the three for each frame, picked with the reference (an oracle:
-    no choice made from the frames' own samples, held out or not, can do better)."""
+    no choice made from the frames' own samples, held out or not, can do better). ``rows``: the sequences'
+    measures, whose per-frame PSNR give radii 0 and 2."""
     out = {}
     for key, source in WINDOWED.items():
-        radii = {0: seq[source], 1: seq[f"{key}, radius 1"], 2: seq[key]}
-        per_frame = {r: [solvers.display_psnr(a, x) for a, x in zip(ref, images)] for r, images in radii.items()}
+        one = [solvers.display_psnr(a, x) for a, x in zip(ref, seq[f"{key}, radius 1"])]
+        per_frame = {0: rows[source]["per_frame"], 1: one, 2: rows[key]["per_frame"]}
         best = [max(scores) for scores in zip(*per_frame.values())]
         picks = [max(per_frame, key=lambda r: per_frame[r][t]) for t in range(len(ref))]
         out[key] = dict(alone=float(np.mean(per_frame[0])), one=float(np.mean(per_frame[1])),
@@ -341,7 +342,7 @@ def window_choice(seq, ref) -> dict:
 def measure(seq, seconds):
     ref = seq["reference"]
     base_flicker, base_seconds = flicker(seq["b"], ref), float(np.mean(seconds["b"]))
-    rows = {"reference noise": reference_noise(seq), "window": window_choice(seq, ref)}
+    rows = {"reference noise": reference_noise(seq)}
     for name in SEQUENCES:
         display = [solvers.display_psnr(r, x) for r, x in zip(ref, seq[name])]
         linear = [solvers.psnr(r, x, data_range=float(r.max())) for r, x in zip(ref, seq[name])]
@@ -350,6 +351,7 @@ def measure(seq, seconds):
                           flicker=value, flicker_ratio=value / base_flicker if base_flicker else float("nan"),
                           uncovered=uncovered_error(seq[name], ref), seconds=float(np.mean(seconds[name])),
                           time_ratio=float(np.mean(seconds[name])) / base_seconds, per_frame=display)
+    rows["window"] = window_choice(seq, ref, rows)
     return rows
 
 

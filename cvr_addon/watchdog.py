@@ -214,12 +214,10 @@ def _end(child) -> None:
 
 
 def _render_stats_handlers():
-    bpy = sys.modules.get("bpy")
-    if bpy is None:
-        try:
-            import bpy
-        except ImportError:
-            return None
+    try:
+        import bpy
+    except ImportError:
+        return None
     return bpy.app.handlers.render_stats
 
 
