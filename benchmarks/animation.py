@@ -29,7 +29,9 @@ frame):
 - temporal: the same recovered with its neighbours (``--temporal 2``; on surfaces along the lattice's Vector
   pass, which a frame rendered for its window has);
 - defaults: what ``cvr render --frames`` does unasked: the temporal route on volumes; on surfaces each frame
-  alone on the still's lattice, with the albedo guide where the frame asks for it.
+  alone on the still's lattice, with the albedo guide where the frame asks for it;
+- temporal at S/2 and S/4: the temporal route at half and a quarter of the rays (fewer samples per rendered
+  pixel), to see what its lead is worth in time: (b)'s quality at a fraction of its time.
 
 The reference is S x K samples per pixel, denoised (so its own noise does not count as flicker).
 Measured: mean and worst-frame display PSNR (and linear), flicker (the mean absolute change of the
@@ -69,12 +71,16 @@ import paper_scenes  # noqa: E402
 import report  # noqa: E402
 
 FRACTION = 0.25
-SEQUENCES = ("a", "b", "b-t", "s", "per frame", "temporal", "defaults")
+#: the temporal lattice at fewer rays than (b)'s: what its lead buys in time ("(b)'s quality in less time")
+FEWER_RAYS = {"temporal, S/2": 2, "temporal, S/4": 4}
+SEQUENCES = ("a", "b", "b-t", "s", "per frame", "temporal", "defaults", *FEWER_RAYS)
 LABELS = {"a": "(a) full frame, S/4 samples", "b": "(b) full frame, S/4 samples + OIDN",
           "b-t": "(b-t) (b) + windowed recovery", "s": "(s) (b), 3-frame median along the motion",
           "per frame": "lattice moving with the frame, each frame alone",
           "temporal": "lattice moving with the frame, with its neighbours (--temporal 2)",
-          "defaults": "cvr render --frames at its defaults"}
+          "defaults": "cvr render --frames at its defaults",
+          **{key: f"lattice with its neighbours at S/{divisor} samples (1/{divisor} of the rays)"
+             for key, divisor in FEWER_RAYS.items()}}
 
 
 def keyed(obj, frames, *, dx=0.0, turn_degrees=0.0) -> None:
@@ -167,8 +173,9 @@ def cache_folder(name, args) -> Path:
     import bpy
 
     version = "-".join(str(v) for v in bpy.app.version)
+    # "-artist": renders of the scenes as an artist's (no denoising passes stored), timed anew
     return CACHE / (f"{name.replace(' ', '_')}-{args.width}x{args.height}-{args.frames}f-s{args.samples}"
-                    f"-k{args.reference_factor}-blender{version}")
+                    f"-k{args.reference_factor}-blender{version}-artist")
 
 
 def render_frame(scene, frame, args, log) -> dict:
@@ -187,7 +194,7 @@ def render_frame(scene, frame, args, log) -> dict:
         finally:
             scene.cycles.seed = seed
         images["reference, another seed"] = solvers.combined_rgb(again.pixels, again.channels)
-    surfaces = not advice.is_volume_scene(scene)
+    surfaces = surfaces_of(scene)
     layer = scene.view_layers[0]
     layer.use_pass_vector = layer.use_pass_z = surfaces  # an artist's full render for the window, on surfaces
     b = operators.render_sparse(scene, 1.0, backend="mask", samples=quarter)
@@ -215,6 +222,26 @@ def render_frame(scene, frame, args, log) -> dict:
     return {"images": images, "seconds": seconds}
 
 
+def render_fewer_rays(scene, frame, args) -> dict:
+    """The frame's moving lattice at fewer samples (:data:`FEWER_RAYS`), each recovered alone: ``{"images":
+    {"<key> alone": image}, "seconds": {key: seconds}}`` (kept apart in the cache, so frames rendered before
+    these rows existed are not rendered again)."""
+    scene.frame_set(frame)
+    images, seconds = {}, {}
+    for key, divisor in FEWER_RAYS.items():
+        lattice = operators.render_compressive(scene, fraction=FRACTION, distribution="grid", denoise=True,
+                                               samples=max(1, args.samples // divisor), phase=frame)
+        images[f"{key} alone"] = solvers.combined_rgb(lattice.recovered, lattice.channels)
+        if surfaces_of(scene):
+            images[f"{key} alone motion"] = motion_of(lattice.recovered, lattice.channels)
+        seconds[key] = lattice.render_seconds + lattice.recovery_seconds
+    return {"images": images, "seconds": seconds}
+
+
+def surfaces_of(scene) -> bool:
+    return not advice.is_volume_scene(scene)
+
+
 def motion_of(pixels, channels) -> np.ndarray:
     """``(H, W, 5)``: the Vector pass (X, Y, Z, W) and the Depth of a render that has them."""
     vectors, depth = motion_channels(channels)
@@ -223,12 +250,12 @@ def motion_of(pixels, channels) -> np.ndarray:
     return pixels[..., vectors + [depth]]
 
 
-def cached_frame(folder: Path | None, frame: int, render, fresh: bool) -> tuple[dict, bool]:
-    """Frame ``frame``'s renders from ``folder`` (``True``), or ``render()`` stored there (``False``); no
-    ``folder``: rendered, not stored."""
+def cached_frame(folder: Path | None, frame: int, render, fresh: bool, part: str = "") -> tuple[dict, bool]:
+    """Frame ``frame``'s renders (those of ``part``) from ``folder`` (``True``), or ``render()`` stored there
+    (``False``); no ``folder``: rendered, not stored."""
     if folder is None:
         return render(), False
-    path = folder / f"frame_{frame:04d}.npz"
+    path = folder / f"frame_{frame:04d}{'-' + part if part else ''}.npz"
     if path.exists() and not fresh:
         with np.load(path) as stored:
             images = {key[len("image "):]: stored[key] for key in stored.files if key.startswith("image ")}
@@ -245,41 +272,50 @@ def cached_frame(folder: Path | None, frame: int, render, fresh: bool) -> tuple[
 
 def render_scene(name, args, log):
     scene = ALL_SCENES[name](args.width, args.height, args.samples, args.frames)
+    # as an artist's scene: paper_scenes stores Cycles' denoising passes for benchmarks/paper.py, and the lattice
+    # route would recover them too (at 960x540, two thirds of a frame's recovery time)
+    for layer in scene.view_layers:
+        layer.cycles.denoising_store_passes = False
     shape = (args.height, args.width)
     folder = None if args.quick else cache_folder(name, args)  # the quick check renders what it measures
     seq = {key: [] for key in ("reference", "reference, another seed", "b motion", "per frame motion") + SEQUENCES}
     seconds = {key: [] for key in SEQUENCES}
     rendered, reused, loaded = [], 0, False
 
-    def render(frame):
+    def render(frame, how=render_frame):
         nonlocal loaded
         if not loaded:  # the first render of a process loads the scene: not timed
             operators.render_sparse(scene, FRACTION, samples=1)
             loaded = True
-        return render_frame(scene, frame, args, log)
+        return how(scene, frame, args) if how is render_fewer_rays else how(scene, frame, args, log)
 
     for frame in range(1, args.frames + 1):
         made, from_cache = cached_frame(folder, frame, lambda: render(frame), args.fresh)
+        fewer, _ = cached_frame(folder, frame, lambda: render(frame, render_fewer_rays), args.fresh, "fewer-rays")
         reused += from_cache
-        for key, image in made["images"].items():
+        for key, image in {**made["images"], **fewer["images"]}.items():
             if key == "mask":
                 rendered.append(image)
             else:
-                seq[key].append(image)
-        for key, value in made["seconds"].items():
+                seq.setdefault(key, []).append(image)
+        for key, value in {**made["seconds"], **fewer["seconds"]}.items():
             seconds[key].append(value)
     if reused:
         log(f"  {reused} of {args.frames} frames' renders from {folder}")
-    for key, source, mask_of in (("temporal", "per frame", lambda t: rendered[t]),
-                                 ("b-t", "b", lambda t: np.ones(shape, dtype=bool))):
+    lattice = lambda t: rendered[t]  # noqa: E731 (the same phase, so the same pixels, at every sample count)
+    routes = [("temporal", "per frame", lattice), ("b-t", "b", lambda t: np.ones(shape, dtype=bool)),
+              *((key, f"{key} alone", lattice) for key in FEWER_RAYS)]
+    for key, source, mask_of in routes:
         frames, motion = seq[source], {}
-        if seq[source + " motion"]:  # surfaces: along the Vector pass, as cvr render and cvr recover follow it
+        if seq.get(source + " motion"):  # surfaces: along the Vector pass, as cvr render and cvr recover follow it
             frames = [np.concatenate([x, m], axis=-1) for x, m in zip(frames, seq[source + " motion"])]
             motion = dict(colour=[0, 1, 2], vectors=[3, 4, 5, 6], depth=7)
         masks = [mask_of(t) for t in range(args.frames)]
         results = temporal_recover(frames, masks, **motion)
         seq[key] = [r.image[..., :3] for r in results]
-        seconds[key] = [s + r.seconds for s, r in zip(seconds[source], results)]
+        seconds[key] = [s + r.seconds for s, r in zip(seconds[source if key not in FEWER_RAYS else key], results)]
+        if key not in WINDOWED:
+            continue
         seq[f"{key}, radius 1"] = [r.image[..., :3] for r in temporal_recover(frames, masks, radius=1, **motion)]
     if not seq["defaults"]:
         seq["defaults"], seconds["defaults"] = seq["temporal"], seconds["temporal"]
@@ -430,13 +466,17 @@ def markdown(results, args) -> str:
         rows = entry["rows"]
         lines += [f"### {name}", "", f"_Measured {entry['date']} by `{entry['command']}` ({entry['blender']}); "
                   f"{entry['reused']} of {args.frames} frames' renders from the cache._", ""]
+        if not entry.get("artist_scene"):
+            lines += ["_Rendered before the scenes were set as an artist's: their view layer stored Cycles' "
+                      "denoising passes, which the lattice routes then recovered too, so their times against (b)'s "
+                      "are higher than an artist's scene gives (PSNR and flicker are the same)._", ""]
         noise = rows.get("reference noise") or {}
         if noise:
             lines += [f"Reference noise: {noise['psnr']:.2f} dB between two seeds; flicker of one against the other "
                       f"{noise['flicker_ratio']:.2f} of (b)'s.", ""]
         lines += ["| sequence | mean PSNR (dB) | worst frame | linear PSNR | flicker "
                   "| flicker / (b) | uncovered RMS | time / (b) |", "|---|---|---|---|---|---|---|---|"]
-        for key in SEQUENCES:
+        for key in (key for key in SEQUENCES if key in rows):  # a scene measured before a row existed lacks it
             row = rows[key]
             lines.append(f"| {LABELS[key]} | {row['mean']:.2f} | {row['worst']:.2f} | {row['linear']:.2f} | "
                          f"{row['flicker']:.5f} | {row['flicker_ratio']:.2f} | {row['uncovered']:.4f} | "
@@ -453,6 +493,19 @@ def markdown(results, args) -> str:
                      f"{t['uncovered']:.4f} vs {p['uncovered']:.4f} | {t['time_ratio']:.2f} | "
                      f"{d['mean'] - b['mean']:+.2f} | {d['flicker_ratio']:.2f} | {bt['mean'] - b['mean']:+.2f} | "
                      f"{bt['flicker_ratio']:.2f} | {bt['uncovered']:.4f} vs {b['uncovered']:.4f} |")
+    fewer = {name: entry["rows"] for name, entry in results.items() if all(k in entry["rows"] for k in FEWER_RAYS)}
+    if fewer:
+        lines += ["", "### Fewer rays: the temporal lattice's lead spent on time", "",
+                  "Mean display PSNR against (b)'s and seconds per frame against (b)'s, for the lattice moving with "
+                  "the frame recovered with its neighbours at S samples (the rays of (b)) and at fewer. The target on "
+                  "volumes: (b)'s quality in <= 0.5x its time.", "",
+                  "| scene | " + " | ".join(f"{label}: dB - (b), time / (b)" for label in
+                                           ("S", *(f"S/{d}" for d in FEWER_RAYS.values()))) + " |",
+                  "|---|" + "---|" * (1 + len(FEWER_RAYS))]
+        for name, rows in fewer.items():
+            cells = [f"{rows[key]['mean'] - rows['b']['mean']:+.2f}, {rows[key]['time_ratio']:.2f}"
+                     for key in ("temporal", *FEWER_RAYS)]
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
     chosen = {name: entry["rows"]["window"] for name, entry in results.items() if "window" in entry["rows"]}
     if chosen:
         lines += ["", "### The window: the rule against the best radius for each frame", "",
@@ -498,15 +551,18 @@ def main(argv=None):
         parser.error(f"unknown scenes {unknown}; choose from {list(ALL_SCENES)}")
     stem = "animation_full" if args.full else "animation"
     out = report.output_path(args.out, args.quick, stem)
-    figures = out.parent if args.quick else Path(__file__).resolve().parents[1] / "docs" / "evaluation"
+    # a run written elsewhere (--out) keeps its figures beside it, not over the docs' own
+    figures = out.parent if args.quick or args.out else Path(__file__).resolve().parents[1] / "docs" / "evaluation"
     figures.mkdir(parents=True, exist_ok=True)
+    out.parent.mkdir(parents=True, exist_ok=True)
     store = out.with_suffix(".json")
     results = load_results(store, args)
     for name in names:
         print(f"{name}:", flush=True)
         seq, seconds, reused = render_scene(name, args, lambda text: print(text, flush=True))
         results[name] = dict(rows=measure(seq, seconds), date=f"{time.strftime('%Y-%m-%d %H:%M %Z')}",
-                             command=run.command, blender=report.blender_version(), reused=reused)
+                             command=run.command, blender=report.blender_version(), reused=reused,
+                             artist_scene=True)
         plot(figures / f"{stem}_{name.replace(' ', '_').replace(',', '')}.png", name, results[name]["rows"])
         if name == STRIP_SCENE:  # one strip per run size, the scene where the lattice's window is the default
             strip(figures / f"{stem}_strip.gif", seq)

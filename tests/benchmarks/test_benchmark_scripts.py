@@ -192,6 +192,10 @@ def test_animation_quick(tmp_path):
         (scene, route) for scene in ("camera past a volume", "ball crossing a texture") for route in ("temporal", "b-t")}
     for *_, none, one, rule, oracle, r0, r1, r2 in windows:  # the oracle picks the best of the three each frame
         assert float(oracle) >= max(map(float, (none, one, rule))) - 0.005 and int(r0) + int(r1) + int(r2) == 4
+    fewer = re.findall(r"^\| (.+?) \| ([+-][\d.]+), ([\d.]+) \| ([+-][\d.]+), ([\d.]+) \| ([+-][\d.]+), ([\d.]+) \|$",
+                       text.split("### Fewer rays")[1], re.M)
+    assert [scene for scene, *_ in fewer] == ["camera past a volume", "ball crossing a texture"]
+    assert text.count("lattice with its neighbours at S/2 samples (1/2 of the rays)") == 2
     # a scene at a time: the one measured again is replaced, the other is kept with the run that measured it
     again = quick("animation.py", tmp_path / "animation.md", "--scenes", "ball crossing a texture", timeout=600)
     first = shlex.join(["--quick", "--out", str(tmp_path / "animation.md")]) + "`"
