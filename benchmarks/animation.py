@@ -222,7 +222,7 @@ def render_frame(scene, frame, args, log) -> dict:
     return {"images": images, "seconds": seconds}
 
 
-def render_fewer_rays(scene, frame, args) -> dict:
+def render_fewer_rays(scene, frame, args, log) -> dict:
     """The frame's moving lattice at fewer samples (:data:`FEWER_RAYS`), each recovered alone: ``{"images":
     {"<key> alone": image}, "seconds": {key: seconds}}`` (kept apart in the cache, so frames rendered before
     these rows existed are not rendered again)."""
@@ -235,6 +235,8 @@ def render_fewer_rays(scene, frame, args) -> dict:
         if surfaces_of(scene):
             images[f"{key} alone motion"] = motion_of(lattice.recovered, lattice.channels)
         seconds[key] = lattice.render_seconds + lattice.recovery_seconds
+    log(f"  frame {frame}: " + ", ".join(f"lattice at S/{divisor} {seconds[key]:.2f} s"
+                                         for key, divisor in FEWER_RAYS.items()))
     return {"images": images, "seconds": seconds}
 
 
@@ -273,7 +275,7 @@ def cached_frame(folder: Path | None, frame: int, render, fresh: bool, part: str
 def render_scene(name, args, log):
     scene = ALL_SCENES[name](args.width, args.height, args.samples, args.frames)
     # as an artist's scene: paper_scenes stores Cycles' denoising passes for benchmarks/paper.py, and the lattice
-    # route would recover them too (at 960x540, two thirds of a frame's recovery time)
+    # route would recover them too (at 960x540, most of a frame's recovery time)
     for layer in scene.view_layers:
         layer.cycles.denoising_store_passes = False
     shape = (args.height, args.width)
@@ -287,7 +289,7 @@ def render_scene(name, args, log):
         if not loaded:  # the first render of a process loads the scene: not timed
             operators.render_sparse(scene, FRACTION, samples=1)
             loaded = True
-        return how(scene, frame, args) if how is render_fewer_rays else how(scene, frame, args, log)
+        return how(scene, frame, args, log)
 
     for frame in range(1, args.frames + 1):
         made, from_cache = cached_frame(folder, frame, lambda: render(frame), args.fresh)
@@ -302,7 +304,7 @@ def render_scene(name, args, log):
             seconds[key].append(value)
     if reused:
         log(f"  {reused} of {args.frames} frames' renders from {folder}")
-    lattice = lambda t: rendered[t]  # noqa: E731 (the same phase, so the same pixels, at every sample count)
+    lattice = rendered.__getitem__  # the same phase, so the same pixels, at every sample count
     routes = [("temporal", "per frame", lattice), ("b-t", "b", lambda t: np.ones(shape, dtype=bool)),
               *((key, f"{key} alone", lattice) for key in FEWER_RAYS)]
     for key, source, mask_of in routes:
