@@ -205,13 +205,9 @@ def render_frame(scene, frame, args, log) -> dict:
         images["b motion"] = motion_of(b.pixels, b.channels)
     a = operators.render_sparse(scene, 1.0, backend="mask", samples=quarter)
     images["a"], seconds["a"] = solvers.combined_rgb(a.pixels, a.channels), a.seconds
-    lattice = operators.render_compressive(scene, fraction=FRACTION, distribution="grid", denoise=True,
-                                           samples=args.samples, phase=frame)
-    images["per frame"] = solvers.combined_rgb(lattice.recovered, lattice.channels)
+    lattice = moving_lattice(scene, frame, args.samples, "per frame", images)
     seconds["per frame"] = lattice.render_seconds + lattice.recovery_seconds
     images["mask"] = lattice.sparse.mask
-    if surfaces:  # the lattice of a frame rendered for its window has them on surfaces, as cvr render's
-        images["per frame motion"] = motion_of(lattice.recovered, lattice.channels)
     log(f"  frame {frame}: reference {ref.seconds:.1f} s, (b) {b.seconds:.2f} s, lattice "
         f"{lattice.render_seconds:.2f} + {lattice.recovery_seconds:.2f} s")
     if surfaces:
@@ -222,6 +218,18 @@ def render_frame(scene, frame, args, log) -> dict:
     return {"images": images, "seconds": seconds}
 
 
+def moving_lattice(scene, frame, samples, name, images):
+    """The frame's lattice, moving with the frame, at ``samples``, denoised and recovered alone: its colour (and, on
+    surfaces, the Vector and Depth passes a frame rendered for its window has, as cvr render's) into ``images``
+    under ``name`` (and ``"<name> motion"``); the render returned."""
+    lattice = operators.render_compressive(scene, fraction=FRACTION, distribution="grid", denoise=True,
+                                           samples=samples, phase=frame)
+    images[name] = solvers.combined_rgb(lattice.recovered, lattice.channels)
+    if surfaces_of(scene):
+        images[f"{name} motion"] = motion_of(lattice.recovered, lattice.channels)
+    return lattice
+
+
 def render_fewer_rays(scene, frame, args, log) -> dict:
     """The frame's moving lattice at fewer samples (:data:`FEWER_RAYS`), each recovered alone: ``{"images":
     {"<key> alone": image}, "seconds": {key: seconds}}`` (kept apart in the cache, so frames rendered before
@@ -229,11 +237,7 @@ def render_fewer_rays(scene, frame, args, log) -> dict:
     scene.frame_set(frame)
     images, seconds = {}, {}
     for key, divisor in FEWER_RAYS.items():
-        lattice = operators.render_compressive(scene, fraction=FRACTION, distribution="grid", denoise=True,
-                                               samples=max(1, args.samples // divisor), phase=frame)
-        images[f"{key} alone"] = solvers.combined_rgb(lattice.recovered, lattice.channels)
-        if surfaces_of(scene):
-            images[f"{key} alone motion"] = motion_of(lattice.recovered, lattice.channels)
+        lattice = moving_lattice(scene, frame, max(1, args.samples // divisor), f"{key} alone", images)
         seconds[key] = lattice.render_seconds + lattice.recovery_seconds
     log(f"  frame {frame}: " + ", ".join(f"lattice at S/{divisor} {seconds[key]:.2f} s"
                                          for key, divisor in FEWER_RAYS.items()))
@@ -305,9 +309,11 @@ def render_scene(name, args, log):
     if reused:
         log(f"  {reused} of {args.frames} frames' renders from {folder}")
     lattice = rendered.__getitem__  # the same phase, so the same pixels, at every sample count
-    routes = [("temporal", "per frame", lattice), ("b-t", "b", lambda t: np.ones(shape, dtype=bool)),
-              *((key, f"{key} alone", lattice) for key in FEWER_RAYS)]
-    for key, source, mask_of in routes:
+    # (route, the frames it starts from, their rendered pixels, the seconds those frames took)
+    routes = [("temporal", "per frame", lattice, "per frame"),
+              ("b-t", "b", lambda t: np.ones(shape, dtype=bool), "b"),
+              *((key, f"{key} alone", lattice, key) for key in FEWER_RAYS)]
+    for key, source, mask_of, timed in routes:
         frames, motion = seq[source], {}
         if seq.get(source + " motion"):  # surfaces: along the Vector pass, as cvr render and cvr recover follow it
             frames = [np.concatenate([x, m], axis=-1) for x, m in zip(frames, seq[source + " motion"])]
@@ -315,7 +321,7 @@ def render_scene(name, args, log):
         masks = [mask_of(t) for t in range(args.frames)]
         results = temporal_recover(frames, masks, **motion)
         seq[key] = [r.image[..., :3] for r in results]
-        seconds[key] = [s + r.seconds for s, r in zip(seconds[source if key not in FEWER_RAYS else key], results)]
+        seconds[key] = [s + r.seconds for s, r in zip(seconds[timed], results)]
         if key not in WINDOWED:
             continue
         seq[f"{key}, radius 1"] = [r.image[..., :3] for r in temporal_recover(frames, masks, radius=1, **motion)]
