@@ -321,11 +321,11 @@ def build_parser() -> argparse.ArgumentParser:
                                      "the pixels, recover the rest.")
     parser.add_argument("--stall-limit", type=_stall_limit, default=0.0, metavar="SECONDS",
                         help="end the command when this many seconds pass with no line written and no Cycles status "
-                        "update (a hung Blender on a farm), and run it again; the command runs in a process of its "
-                        "own that this one watches (default 0: off)")
+                        "update (a hung Blender on a farm), and run it again, as when it crashes; the command runs in "
+                        "a process of its own that this one watches (default 0: off)")
     parser.add_argument("--stall-retries", type=_retries, default=1, metavar="N",
-                        help="with --stall-limit: how many times a stalled command runs again before it fails with "
-                        "status 124 (default 1)")
+                        help="with --stall-limit: how many times a stalled or crashed command runs again before it "
+                        "fails (status 124 after a stall, 128 + the signal after a crash; default 1)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     mask = sub.add_parser("mask", help="write a pixel mask", description="Write a mask image: white pixels "

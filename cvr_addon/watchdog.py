@@ -4,8 +4,7 @@ On a farm a Blender that hangs (a driver that stops answering, a deadlock) must 
 ever. Flamenco does not see it: its Worker asks the Manager every few seconds whether it may go on running
 the task, and each ask counts as the task's sign of life (Flamenco 3.9, ``MayWorkerRun``), so its task
 timeout catches a Worker that stopped calling, never a hung command under a live Worker. Nor may the task
-simply fail: on a small farm the Manager then fails the whole job (3.9 finds "no more workers left" on two
-Workers), and someone must requeue it.
+simply fail: on two Workers the Manager then fails the whole job (below), and someone must requeue it.
 
 So with ``cvr --stall-limit SECONDS`` the command runs in a process of its own, started with this process's
 command line (Blender's, on a farm), and this one watches it: it holds no scene (a Blender that opened a
@@ -16,6 +15,14 @@ frame being rendered (``bpy.app.handlers.render_stats``: the child touches a fil
 ends the child and its processes (SIGKILL), and starts it again, ``retries`` times at most: ``cvr render``
 and ``cvr recover`` skip the frames already written, so a passing hang costs the limit and a restart. When the
 retries are spent it exits with status 124 and the task fails. A child whose watcher is gone ends itself.
+
+A Blender that crashes (a segfault, an abort, the kernel's out-of-memory killer) is run again the same way,
+from the same retries: a failed task would fail the job just as a hung one would. When a task fails, Flamenco
+3.9's Manager records the Worker as one that failed it, counts the Workers left to run it without those, and
+fails the job if at most one is left, as if the failing Worker were still among them (``onTaskFailed`` in
+``internal/manager/api_impl/worker_task_updates.go``): on two Workers the first failed task fails the job. A
+command that ends with an error of its own (bad input, a damaged file, a full disk) is
+not run again: it would fail the same way.
 """
 
 from __future__ import annotations
@@ -37,13 +44,20 @@ WATCHER = "CVR_STALL_WATCHER"
 STALLED = 124
 #: how often the watcher looks at the child, and the child at its watcher (seconds)
 POLL_S = 0.5
+#: the signals a crash ends a process with (SIGKILL: the out-of-memory killer), where the platform has them; a
+#: termination asked for (SIGTERM, SIGINT: a cancelled task, Ctrl-C) is not a crash
+CRASHES = {getattr(signal, name) for name in ("SIGSEGV", "SIGBUS", "SIGABRT", "SIGILL", "SIGFPE", "SIGKILL")
+           if hasattr(signal, name)}
+#: set once a termination was passed on to the child: whatever it then dies of is not a crash to run again for
+_ENDING = threading.Event()
 
 
 def watched(work, limit: float | None, retries: int = 1, *, arguments=None) -> int:
     """``work()``'s exit status, run under the stall limit: with ``limit`` seconds (None or 0: no limit, ``work``
-    runs here), in a child process that is ended and run again ``retries`` times when it goes that long without
-    a sign of progress (the module's docstring). ``arguments``: the command's own arguments, which must end this
-    process's command line, since the child runs that again; ``work`` runs only in the child."""
+    runs here), in a child process that is ended and run again ``retries`` times at most when it goes that long
+    without a sign of progress, or runs again when it crashes (the module's docstring). ``arguments``: the
+    command's own arguments, which must end this process's command line, since the child runs that again;
+    ``work`` runs only in the child."""
     if os.environ.get(BEAT_FILE):
         with beating():
             return work()
@@ -58,18 +72,31 @@ def watched(work, limit: float | None, retries: int = 1, *, arguments=None) -> i
                          "started from its own command line (cvr ..., or blender ... -- ...), not a call from a script")
     command = own_command_line()
     _let_go_of_the_scene()
+    failures = []
     for attempt in range(int(retries) + 1):
         code = _run_once(command, float(limit))
-        if code is not None:
-            return code
-        if attempt < retries:
-            _say(f"cvr: no sign of progress for {limit:g} s (--stall-limit): the command was ended and runs again "
-                 f"(retry {attempt + 1} of {int(retries)})")
+        if code is None:
+            what, status = f"no sign of progress for {limit:g} s (--stall-limit): the command was ended", STALLED
+        elif code < 0 and -code in CRASHES and not _ENDING.is_set():
+            name = signal.Signals(-code).name
+            what, status = f"the command died of {name} (a crash)", 128 - code  # a shell's status for a signal
         else:
-            stalls = f"; it stalled {attempt + 1} times" if attempt else ""
-            _say(f"cvr: no sign of progress for {limit:g} s (--stall-limit): the command was ended{stalls}, so it "
-                 f"fails (status {STALLED}) and its task can run again")
-    return STALLED
+            return code
+        failures.append("stalled" if code is None else "crashed")
+        if attempt < retries:
+            _say(f"cvr: {what} and runs again (retry {attempt + 1} of {int(retries)})")
+        else:
+            times = f"; it {_counted(failures)}" if attempt else ""
+            _say(f"cvr: {what}{times}, so it fails (status {status}) and its task can run again")
+    return status
+
+
+def _counted(failures: list[str]) -> str:
+    """``["stalled", "stalled"]`` -> ``"stalled 2 times"``; ``["stalled", "crashed"]`` -> ``"stalled 1 time and
+    crashed 1 time"``."""
+    kinds = dict.fromkeys(failures)
+    return " and ".join(f"{kind} {failures.count(kind)} time{'s' if failures.count(kind) > 1 else ''}"
+                        for kind in kinds)
 
 
 def own_command_line() -> list[str]:
@@ -176,6 +203,7 @@ def _pass_on_termination(child):
         return None
 
     def terminate(signum, frame):
+        _ENDING.set()
         with contextlib.suppress(OSError):
             child.terminate()
 

@@ -74,7 +74,7 @@ const JOB_TYPE = {
           description: "Samples per pixel (0: the scene's)" },
         { key: "stall_limit", type: "int32", default: STALL_LIMIT_S, propargs: { min: 0 }, visible: "submission",
           description: "Seconds a task's Blender may go without a line of output or a Cycles status update " +
-                       "before it is ended and run again; a second stall fails its task (a hung Blender; 0: never)" },
+                       "before it is ended and run again, as a crashed one is; a second stall or crash fails its task (0: never)" },
         { key: "addon_module", type: "string", required: true, default: "bl_ext.user_default.compressive_rendering",
           visible: "submission",
           description: "Python module of the extension on the workers (bl_ext.<repository>.compressive_rendering)" },
@@ -229,7 +229,8 @@ function shortest(value) {
 
 // `--python-expr` runs the extension's batch entry; the arguments after `--` are cvr's, after the stall limit
 // (`cvr --stall-limit`: Flamenco's own task timeout never ends a hung command under a live Worker, and a failed task
-// can fail the whole job, so cvr ends it and runs it again within the task).
+// fails the whole job on two Workers (Flamenco 3.9), so cvr ends a hung command, or sees a crashed one, and runs
+// it again within the task).
 function cvrArguments(settings, cvrArgs) {
     const expression = `from ${settings.addon_module}.cvr_addon import batch; batch.main()`;
     const stall = settings.stall_limit > 0 ? ["--stall-limit", `${settings.stall_limit}`] : [];

@@ -1,5 +1,6 @@
-"""The stall limit (cvr_addon.watchdog): a command silent for too long is ended and run again; one that keeps
-talking, or whose Cycles render keeps reporting, is not; a watcher killed outright leaves no command behind."""
+"""The stall limit (cvr_addon.watchdog): a command silent for too long is ended and run again, and so is one that
+crashes; one that keeps talking, or whose Cycles render keeps reporting, is not, nor one that fails with an error
+of its own or is cancelled; a watcher killed outright leaves no command behind."""
 
 import os
 import re
@@ -83,6 +84,80 @@ def test_a_command_that_stalls_once_runs_again_and_finishes(tmp_path):
     assert re.findall(r"^(start|done)$", done.stdout, re.M) == ["start", "start", "done"]
     assert "(retry 1 of 2)" in done.stderr and "retry 2" not in done.stderr
     assert LIMIT < seconds < 60
+
+
+def test_a_command_that_crashes_once_runs_again_and_finishes(tmp_path):
+    """SIGKILL, as the out-of-memory killer sends it: the command runs again, within the same retries."""
+    path = script(tmp_path, """
+        marker = Path("ran-once")
+        print("start", flush=True)
+        if not marker.exists():
+            marker.touch()
+            os.kill(os.getpid(), 9)  # a crash the first time only
+        print("done", flush=True)
+        return 3
+    """, limit=60)
+    done, seconds = run(path)
+    assert done.returncode == 3, done.stderr  # the second run's own status
+    assert re.findall(r"^(start|done)$", done.stdout, re.M) == ["start", "start", "done"]
+    assert "cvr: the command died of SIGKILL (a crash) and runs again (retry 1 of 1)" in done.stderr
+    assert seconds < 30, "a crash is run again at once, not after the stall limit"
+
+
+def test_a_command_that_crashes_each_time_fails_with_a_shells_status_after_its_retries(tmp_path):
+    path = script(tmp_path, """
+        print("start", flush=True)
+        os.abort()
+    """, limit=60, retries=2)
+    done, _ = run(path)
+    assert done.returncode == 128 + signal.SIGABRT, done.stderr
+    assert done.stdout.count("start") == 3
+    assert "the command died of SIGABRT (a crash); it crashed 3 times, so it fails (status 134)" in done.stderr
+
+
+def test_a_command_that_stalls_then_crashes_counts_both_against_its_retries(tmp_path):
+    path = script(tmp_path, """
+        marker = Path("ran-once")
+        print("start", flush=True)
+        if not marker.exists():
+            marker.touch()
+            time.sleep(120)  # hung the first time
+        os.abort()  # a crash the second
+    """)
+    done, _ = run(path)
+    assert done.returncode == 134, done.stderr
+    assert done.stdout.count("start") == 2
+    assert "it stalled 1 time and crashed 1 time, so it fails (status 134)" in done.stderr
+
+
+def test_a_command_that_fails_with_an_error_of_its_own_or_is_cancelled_is_not_run_again(tmp_path):
+    """An error status would come back the same (bad input, a damaged file); a SIGTERM to the watcher (a task
+    cancelled) goes on to the command, which then ends for good, whatever it ends with."""
+    path = script(tmp_path, """
+        print("start", flush=True)
+        sys.exit(2)
+    """, limit=60)
+    done, _ = run(path)
+    assert done.returncode == 2 and done.stdout.count("start") == 1 and "runs again" not in done.stderr
+
+    path = script(tmp_path, """
+        import signal
+        signal.signal(signal.SIGTERM, lambda *_: os.abort())  # a Blender that crashes as it is ended
+        print("start", flush=True)
+        time.sleep(120)
+    """, limit=60)
+    watcher = subprocess.Popen([sys.executable, str(path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert watcher.stdout.readline().strip() == "start"
+        watcher.send_signal(signal.SIGTERM)
+        out, err = watcher.communicate(timeout=30)
+    finally:
+        if watcher.poll() is None:
+            watcher.kill()
+    assert "start" not in out and "runs again" not in err, err  # one run: its line was read above
+    assert watcher.returncode != 0
+    time.sleep(POLL)
+    assert processes_running(path) == []
 
 
 def test_a_command_that_keeps_talking_longer_than_the_limit_runs_to_its_end(tmp_path):
