@@ -17,6 +17,7 @@ paused job while it damages files), so a fault's time lost is its seconds less a
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -473,6 +474,100 @@ def test_a_hung_blender_is_ended_by_the_stall_limit_and_run_again_and_the_job_fi
     assert not left_behind(out)
     print(f"Blender frozen mid-render on {worker}: ended {ended:.0f} s after the hang and run again; the job "
           f"finished with {len(done)} of the task's frames kept, no requeue")
+
+
+def test_a_crashed_blender_fails_the_job_on_two_workers_unless_the_stall_limit_runs_it_again(farm, mid, ledger):
+    """SIGKILL to the Blender of a render task halfway through (a crash; the out-of-memory killer sends the same),
+    its Worker alive. With no stall limit the task fails, and Flamenco 3.9 fails the whole job there: it takes the
+    Worker that failed away from those left to run the task twice, so on two Workers it finds none. With one, cvr's
+    watcher sees the crash and runs the command again within the task: the job completes with no requeue, and the
+    frames done before the crash are kept."""
+    for limit in (0, STALL_LIMIT_S):
+        out = farm.shared / f"crashed-{limit}"
+        start = time.monotonic()
+        job = farm.submit(job_settings(mid.blend, out, "1-16", 8, stall_limit=limit))
+        task = half_done(farm, job, "render-", out / "sparse", ".sparse.exr")
+        worker = task["worker"]["name"]
+        blender = watched_command(farm, worker) if limit else list(farm.commands_of(worker))
+        done = frames_done(task, out / "sparse", ".sparse.exr")
+        for pid in blender:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+        try:
+            final = farm.wait(job, timeout=600)
+        except BaseException:
+            cancel_if_running(farm, job)
+            raise
+        logs = logs_of(farm, job)
+        if not limit:
+            assert final["status"] == "failed", farm.state_of(job)
+            # the Manager's words in the task's log; the job's own reason says "too many tasks failed"
+            assert "Manager will fail the entire job as there are no more workers left" in logs[task["name"]]
+            farm.requeue(job, "after the crash")  # what an operator must do without the stall limit
+            assert farm.wait(job)["status"] == "completed"
+            logs = logs_of(farm, job)
+        else:
+            assert final["status"] == "completed", farm.state_of(job)
+            assert "cvr: the command died of SIGKILL (a crash) and runs again (retry 1 of 1)" in logs[task["name"]]
+            assert runs(logs)[task["name"]] == 1, "the task ran once, on its Worker: no requeue, no other Worker"
+        lost = mid.lost(out)
+        record(ledger, f"a Blender crashed mid-render (SIGKILL to it, its Worker alive; "
+               + ("no stall limit: the job failed, then requeued)" if not limit else
+                  f"stall limit {limit} s: run again in its task)"), "mid 1-16 by 8", 16, lost, logs,
+               time.monotonic() - start)
+        assert not lost
+        assert {path: path.stat().st_mtime_ns for path in done} == done  # no finished frame written again
+        assert max(renders(logs).values()) == 1 and max(recoveries(logs).values()) == 1
+        assert not left_behind(out)
+
+
+@pytest.fixture(scope="module")
+def three_worker_farm(tmp_path_factory):
+    pytest.importorskip("bpy")
+    farm = Farm(tmp_path_factory.mktemp("three"), workers=3)
+    try:
+        farm.start()
+        names = {farm.worker_name(n) for n in (1, 2, 3)}
+        wait_for(lambda: workers_awake(farm) == names, "three Workers signed on", timeout=60, every=0.2)
+        yield farm
+    finally:
+        farm.stop()
+
+
+def test_with_a_third_worker_known_even_asleep_a_failed_task_runs_again_on_another(three_worker_farm, mid, ledger):
+    """The same crash, no stall limit, on a Manager that knows three Workers, one of them stopped (offline): the
+    Manager counts it among those left, so it does not fail the job but gives the task to the other awake one,
+    which skips the frames done."""
+    farm = three_worker_farm
+    spare = farm.worker_name(3)
+    farm.workers[spare].send_signal(signal.SIGTERM)  # signs off: the Manager keeps it, offline
+    farm.workers[spare].wait(timeout=30)
+    wait_for(lambda: spare not in workers_awake(farm), "the third Worker offline", timeout=60, every=0.2)
+    blend = save_scene(farm.shared / "mid.blend", **MID)
+    out = farm.shared / "crashed"
+    start = time.monotonic()
+    job = farm.submit(job_settings(blend, out, "1-16", 8, stall_limit=0))
+    task = half_done(farm, job, "render-", out / "sparse", ".sparse.exr")
+    worker = task["worker"]["name"]
+    done = frames_done(task, out / "sparse", ".sparse.exr")
+    for pid in farm.commands_of(worker):
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+    try:
+        assert farm.wait(job, timeout=600)["status"] == "completed", farm.state_of(job)
+    except BaseException:
+        cancel_if_running(farm, job)
+        raise
+    logs = logs_of(farm, job)
+    lost = mid.lost(out)
+    record(ledger, "a Blender crashed mid-render, no stall limit, a third Worker known (offline): run again on "
+           "another Worker", "mid 1-16 by 8", 16, lost, logs, time.monotonic() - start)
+    assert not lost
+    again = next(t for t in farm.tasks(job) if t["id"] == task["id"])
+    assert again["worker"]["name"] not in (worker, spare) and runs(logs)[task["name"]] == 2
+    assert {path: path.stat().st_mtime_ns for path in done} == done  # no finished frame written again
+    assert max(renders(logs).values()) == 1 and max(recoveries(logs).values()) == 1
+    assert not left_behind(out)
 
 
 @pytest.fixture(scope="module")
