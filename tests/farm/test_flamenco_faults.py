@@ -476,23 +476,30 @@ def test_a_hung_blender_is_ended_by_the_stall_limit_and_run_again_and_the_job_fi
           f"finished with {len(done)} of the task's frames kept, no requeue")
 
 
+def crash_mid_render(farm, job, out, *, watched: bool):
+    """SIGKILL to the Blender of ``job``'s first render task once some, not all, of its frames are done (the
+    watched child under a stall limit); the task, its Worker and the files of its frames done then."""
+    task = half_done(farm, job, "render-", out / "sparse", ".sparse.exr")
+    worker = task["worker"]["name"]
+    blender = watched_command(farm, worker) if watched else list(farm.commands_of(worker))
+    done = frames_done(task, out / "sparse", ".sparse.exr")
+    for pid in blender:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+    return task, worker, done
+
+
 def test_a_crashed_blender_fails_the_job_on_two_workers_unless_the_stall_limit_runs_it_again(farm, mid, ledger):
     """SIGKILL to the Blender of a render task halfway through (a crash; the out-of-memory killer sends the same),
-    its Worker alive. With no stall limit the task fails, and Flamenco 3.9 fails the whole job there: it takes the
-    Worker that failed away from those left to run the task twice, so on two Workers it finds none. With one, cvr's
-    watcher sees the crash and runs the command again within the task: the job completes with no requeue, and the
-    frames done before the crash are kept."""
+    its Worker alive. With no stall limit the task fails, and Flamenco 3.9 fails the whole job there: it counts
+    the Workers left to run the task without the one that failed, and fails the job if at most one is left, so on
+    two Workers it fails it at once. With a limit, cvr's watcher sees the crash and runs the command again within
+    the task: the job completes with no requeue, and the frames done before the crash are kept."""
     for limit in (0, STALL_LIMIT_S):
         out = farm.shared / f"crashed-{limit}"
         start = time.monotonic()
         job = farm.submit(job_settings(mid.blend, out, "1-16", 8, stall_limit=limit))
-        task = half_done(farm, job, "render-", out / "sparse", ".sparse.exr")
-        worker = task["worker"]["name"]
-        blender = watched_command(farm, worker) if limit else list(farm.commands_of(worker))
-        done = frames_done(task, out / "sparse", ".sparse.exr")
-        for pid in blender:
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(pid, signal.SIGKILL)
+        task, _, done = crash_mid_render(farm, job, out, watched=bool(limit))
         try:
             final = farm.wait(job, timeout=600)
         except BaseException:
@@ -547,12 +554,7 @@ def test_with_a_third_worker_known_even_asleep_a_failed_task_runs_again_on_anoth
     out = farm.shared / "crashed"
     start = time.monotonic()
     job = farm.submit(job_settings(blend, out, "1-16", 8, stall_limit=0))
-    task = half_done(farm, job, "render-", out / "sparse", ".sparse.exr")
-    worker = task["worker"]["name"]
-    done = frames_done(task, out / "sparse", ".sparse.exr")
-    for pid in farm.commands_of(worker):
-        with contextlib.suppress(ProcessLookupError):
-            os.kill(pid, signal.SIGKILL)
+    task, worker, done = crash_mid_render(farm, job, out, watched=False)
     try:
         assert farm.wait(job, timeout=600)["status"] == "completed", farm.state_of(job)
     except BaseException:
