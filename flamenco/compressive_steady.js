@@ -39,7 +39,8 @@ const JOB_TYPE = {
                        "beside the rendered frames, the same file names)" },
         { key: "stall_limit", type: "int32", default: STALL_LIMIT_S, propargs: { min: 0 }, visible: "submission",
           description: "Seconds a task's Blender may go without a line of output or a Cycles status update " +
-                       "before it is ended and run again, as a crashed one is; a second stall or crash fails its task (0: never)" },
+                       "before it is ended and run again, as a crashed one is; a second stall or crash fails " +
+                       "its task (0: never)" },
         { key: "addon_module", type: "string", required: true, default: "bl_ext.user_default.compressive_rendering",
           visible: "submission",
           description: "Python module of the extension on the workers (bl_ext.<repository>.compressive_rendering)" },
