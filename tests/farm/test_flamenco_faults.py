@@ -7,7 +7,8 @@ temporary files left on the shared storage.
 
 One Manager serves the cases here, with the Worker timeout shortened. Its timeout checker starts five
 minutes after the Manager and then looks once a minute, so the cases that kill a Worker come last and their
-wait overlaps the others'. The full disk has a farm of its own, whose one Worker sees a small disk.
+wait overlaps the others'. The full disk has a farm of its own, whose one Worker sees a small disk, and so has
+the case of a third Worker.
 
 Each case also writes a row (fault, frames, frames lost, frames redone, seconds) to the file named by
 ``CVR_FARM_FAULTS_JSON`` when it is set: ``benchmarks/farm_faults.py`` runs this file that way and writes
@@ -541,7 +542,7 @@ def three_worker_farm(tmp_path_factory):
         farm.stop()
 
 
-def test_with_a_third_worker_known_even_asleep_a_failed_task_runs_again_on_another(three_worker_farm, mid, ledger):
+def test_with_a_third_worker_known_even_offline_a_failed_task_runs_again_on_another(three_worker_farm, mid, ledger):
     """The same crash, no stall limit, on a Manager that knows three Workers, one of them stopped (offline): the
     Manager counts it among those left, so it does not fail the job but gives the task to the other awake one,
     which skips the frames done."""
