@@ -148,7 +148,9 @@ def test_a_command_that_fails_with_an_error_of_its_own_or_is_cancelled_is_not_ru
     """, limit=60)
     watcher = subprocess.Popen([sys.executable, str(path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        assert watcher.stdout.readline().strip() == "start"
+        for line in watcher.stdout:  # Blender's own lines may come first (bpy imported beside the suite)
+            if line.strip() == "start":
+                break
         watcher.send_signal(signal.SIGTERM)
         out, err = watcher.communicate(timeout=30)
     finally:
