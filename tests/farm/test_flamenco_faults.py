@@ -188,8 +188,9 @@ def test_a_damaged_sparse_file_is_named_its_neighbours_wait_and_a_rerender_finis
     clean_start = time.monotonic()
     clean = farm.submit(job_settings(small.blend, farm.shared / "damaged-clean", "1-6", 6))
     assert farm.wait(clean)["status"] == "completed"
+    clean_seconds = time.monotonic() - clean_start
     record(ledger, "none", "small 1-6 by 6", 6, small.lost(farm.shared / "damaged-clean", range(1, 7)),
-           logs_of(farm, clean), time.monotonic() - clean_start)
+           logs_of(farm, clean), clean_seconds)
 
     out = farm.shared / "damaged"
     start = time.monotonic()
@@ -348,12 +349,12 @@ def cancel_if_running(farm, job) -> None:
         farm.cancel(job, "the test failed")
 
 
-def finish_after_kill(farm, job, task, victim, killed_at):
-    """Wait for the job; the killed task must have been finished by the other Worker. Start the victim again
-    (after a failure too: the cases after this one need both Workers)."""
+def finish_after_kill(farm, job, task, victim):
+    """Wait for the job, and return when it completed; the killed task must have been finished by the other
+    Worker. Start the victim again (after a failure too: the cases after this one need both Workers)."""
     try:
         assert farm.wait(job, timeout=600)["status"] == "completed"
-        seconds = time.monotonic() - killed_at
+        finished = time.monotonic()
         again = next(t for t in farm.tasks(job) if t["id"] == task["id"])
         assert again["worker"]["name"] != victim
     except BaseException:
@@ -362,7 +363,7 @@ def finish_after_kill(farm, job, task, victim, killed_at):
     finally:
         farm.start_worker(victim)
         wait_for(lambda: workers_awake(farm) == set(WORKERS), "the killed Worker back", timeout=120, every=0.5)
-    return seconds
+    return finished
 
 
 def test_the_clean_run_of_the_kill_cases(farm, mid, ledger):
@@ -370,8 +371,9 @@ def test_the_clean_run_of_the_kill_cases(farm, mid, ledger):
     start = time.monotonic()
     job = farm.submit(job_settings(mid.blend, out, "1-16", 8))
     assert farm.wait(job)["status"] == "completed"
-    lost = mid.lost(out)
-    record(ledger, "none", "mid 1-16 by 8", 16, lost, logs_of(farm, job), time.monotonic() - start)
+    seconds = time.monotonic() - start
+    lost = mid.lost(out)  # its first call renders the local run: not the job's time
+    record(ledger, "none", "mid 1-16 by 8", 16, lost, logs_of(farm, job), seconds)
     assert not lost
 
 
@@ -384,12 +386,12 @@ def test_a_worker_killed_mid_task_loses_no_frame_and_redoes_none(farm, mid, pref
     job = farm.submit(job_settings(mid.blend, out, "1-16", 8))
     folder, suffix = (out / "sparse", ".sparse.exr") if prefix == "render-" else (out, ".exr")
     task, victim, killed_at, done = kill_mid_task(farm, job, prefix, folder, suffix)
-    seconds = finish_after_kill(farm, job, task, victim, killed_at)
+    finished = finish_after_kill(farm, job, task, victim)
     logs = logs_of(farm, job)
     lost = mid.lost(out)
     record(ledger, f"a Worker killed mid-{prefix.rstrip('-').replace('recover', 'recovery')} (SIGKILL, its Blender "
            f"too; Manager age at the kill {killed_at - farm.started:.0f} s)", "mid 1-16 by 8", 16, lost, logs,
-           time.monotonic() - start)
+           finished - start)
     assert not lost
     assert frames_in(out / "preview", ".png") == list(range(1, 17))  # every frame's preview too
     assert {path: path.stat().st_mtime_ns for path in done} == done  # no finished frame written again
@@ -402,7 +404,7 @@ def test_a_worker_killed_mid_task_loses_no_frame_and_redoes_none(farm, mid, pref
         assert re.search(skipped, rerun), rerun[-3000:]
     assert not left_behind(out)
     print(f"Worker killed mid-{prefix.rstrip('-')}: {len(done)} of the task's frames kept; the job finished "
-          f"{seconds:.0f} s after the kill")
+          f"{finished - killed_at:.0f} s after the kill")
 
 
 def _stat(pid: int) -> list[str]:
@@ -450,6 +452,7 @@ def test_a_hung_blender_is_ended_by_the_stall_limit_and_run_again_and_the_job_fi
                  timeout=STALL_LIMIT_S + 60, every=0.5)
         ended = time.monotonic() - hung_at
         assert farm.wait(job, timeout=600)["status"] == "completed", farm.state_of(job)
+        seconds = time.monotonic() - start
     except BaseException:
         cancel_if_running(farm, job)
         raise
@@ -463,7 +466,7 @@ def test_a_hung_blender_is_ended_by_the_stall_limit_and_run_again_and_the_job_fi
     logs = logs_of(farm, job)
     lost = mid.lost(out)
     record(ledger, f"a Blender frozen mid-render (SIGSTOP, its Worker alive; stall limit {STALL_LIMIT_S} s: ended "
-           "and run again in its task)", "mid 1-16 by 8", 16, lost, logs, time.monotonic() - start)
+           "and run again in its task)", "mid 1-16 by 8", 16, lost, logs, seconds)
     assert not lost
     log = logs[task["name"]]
     assert (f"cvr: no sign of progress for {STALL_LIMIT_S} s (--stall-limit): the command was ended and runs again "
@@ -506,13 +509,16 @@ def test_a_crashed_blender_fails_the_job_on_two_workers_unless_the_stall_limit_r
         except BaseException:
             cancel_if_running(farm, job)
             raise
+        seconds = time.monotonic() - start
         logs = logs_of(farm, job)
         if not limit:
             assert final["status"] == "failed", farm.state_of(job)
             # the Manager's words in the task's log; the job's own reason says "too many tasks failed"
             assert "Manager will fail the entire job as there are no more workers left" in logs[task["name"]]
+            requeued = time.monotonic()
             farm.requeue(job, "after the crash")  # what an operator must do without the stall limit
             assert farm.wait(job)["status"] == "completed"
+            seconds += time.monotonic() - requeued  # the failed job waits for its operator: not counted
             logs = logs_of(farm, job)
         else:
             assert final["status"] == "completed", farm.state_of(job)
@@ -521,8 +527,7 @@ def test_a_crashed_blender_fails_the_job_on_two_workers_unless_the_stall_limit_r
         lost = mid.lost(out)
         record(ledger, f"a Blender crashed mid-render (SIGKILL to it, its Worker alive; "
                + ("no stall limit: the job failed, then requeued)" if not limit else
-                  f"stall limit {limit} s: run again in its task)"), "mid 1-16 by 8", 16, lost, logs,
-               time.monotonic() - start)
+                  f"stall limit {limit} s: run again in its task)"), "mid 1-16 by 8", 16, lost, logs, seconds)
         assert not lost
         assert {path: path.stat().st_mtime_ns for path in done} == done  # no finished frame written again
         assert max(renders(logs).values()) == 1 and max(recoveries(logs).values()) == 1
@@ -561,10 +566,11 @@ def test_with_a_third_worker_known_even_offline_a_failed_task_runs_again_on_anot
     except BaseException:
         cancel_if_running(farm, job)
         raise
+    seconds = time.monotonic() - start
     logs = logs_of(farm, job)
     lost = mid.lost(out)
     record(ledger, "a Blender crashed mid-render, no stall limit, a third Worker known (offline): run again on "
-           "another Worker", "mid 1-16 by 8", 16, lost, logs, time.monotonic() - start)
+           "another Worker", "mid 1-16 by 8", 16, lost, logs, seconds)
     assert not lost
     again = next(t for t in farm.tasks(job) if t["id"] == task["id"])
     assert again["worker"]["name"] not in (worker, spare) and runs(logs)[task["name"]] == 2
@@ -593,8 +599,9 @@ def test_a_full_shared_disk_fails_the_task_in_one_line_and_a_requeue_after_freei
     start = time.monotonic()
     clean = farm.submit(job_settings(blend, farm.shared / "clean", "1-8", 8))  # on the large disk
     assert farm.wait(clean)["status"] == "completed"
+    clean_seconds = time.monotonic() - start
     record(ledger, "none (one Worker)", "small 1-8 by 8", 8, small.lost(farm.shared / "clean", range(1, 9)),
-           logs_of(farm, clean), time.monotonic() - start)
+           logs_of(farm, clean), clean_seconds)
     disk = wait_for(lambda: farm.small_disk() if farm.small_disk().is_dir() else None, "the Worker's small disk",
                     timeout=30, every=0.1)
     out_inside = farm.shared / "small-disk" / "out"  # the path as the Worker sees it
