@@ -19,7 +19,7 @@ BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
 HELPERS = {"advice_scenes.py", "cycles_renders.py", "paper_scenes.py", "report.py"}
 #: every benchmark script, each checked by a test below
 SCRIPTS = {"adaptive.py", "advice.py", "equal_time.py", "farm_faults.py", "guides.py", "lattices.py", "paper.py",
-           "recovery.py", "render.py", "render_cost.py", "temporal.py", "animation.py"}
+           "recovery.py", "render.py", "render_cost.py", "temporal.py", "animation.py", "volume_motion.py"}
 
 
 def run(script, *args, timeout=300):
@@ -203,3 +203,17 @@ def test_animation_quick(tmp_path):
     kept, remeasured = again.split("### ball crossing a texture")
     assert "### camera past a volume" in kept and first in kept and second in remeasured.split("### Targets")[0]
     assert "| camera past a volume | " in again and "| ball crossing a texture | " in again
+
+
+def test_volume_motion_quick(tmp_path):
+    found = rows(quick("volume_motion.py", tmp_path / "motion.md"), "| ")
+    table = [row for row in found if row[1] in ("none", "estimated", "reprojected")]
+    assert [(row[0].lstrip("| "), row[1]) for row in table] == [
+        (scene, motion) for scene in ("turning volume", "camera past a volume")
+        for motion in ("none", "estimated", "reprojected")]
+    for row in table:
+        warp, window, flicker, seconds = float(row[2]), float(row[3]), float(row[5]), float(row[6])
+        assert 10 < warp < 100 and 10 < window < 100 and flicker > 0 and seconds >= 0
+    # the camera trucks past the volume: any motion found warps better than none
+    trucking = {row[1]: float(row[2]) for row in table if row[0].endswith("camera past a volume")}
+    assert trucking["reprojected"] > trucking["none"] and trucking["estimated"] > trucking["none"]
