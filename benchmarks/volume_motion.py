@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -62,41 +63,35 @@ def volume_object(scene):
     return next(o for o in scene.objects if o.type == "MESH" and o.active_material is not None)
 
 
-class depth_material:
-    """The volume's material swapped, while inside, for a copy that emits (view distance, 1, 0) at its density and
-    absorbs at it, the world black: a render then holds the volume's depth (red / green) and opacity (green)."""
+@contextmanager
+def depth_material(scene):
+    """While inside, the volume's material is a copy that emits (view distance, 1, 0) at its density and absorbs at
+    it, and the world is black: a render then holds the volume's depth (red / green) and opacity (green)."""
+    import bpy
 
-    def __init__(self, scene):
-        self.scene, self.obj = scene, volume_object(scene)
-
-    def __enter__(self):
-        import bpy
-
-        self.original = self.obj.active_material
-        copy = self.original.copy()
-        nodes, links = copy.node_tree.nodes, copy.node_tree.links
-        volume = next(n for n in nodes if n.bl_idname == "ShaderNodeVolumePrincipled")
-        volume.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)  # absorbs, scatters nothing
-        for link in list(volume.inputs["Emission Color"].links):
-            links.remove(link)
-        camera, combine = nodes.new("ShaderNodeCameraData"), nodes.new("ShaderNodeCombineXYZ")
-        links.new(camera.outputs["View Distance"], combine.inputs["X"])
-        combine.inputs["Y"].default_value, combine.inputs["Z"].default_value = 1.0, 0.0
-        links.new(combine.outputs["Vector"], volume.inputs["Emission Color"])
-        if not volume.inputs["Emission Strength"].links:
-            raise RuntimeError("the volume's emission strength is not its density: no depth pass from it")
-        self.copy = copy
-        self.obj.active_material = copy
-        background = self.scene.world.node_tree.nodes["Background"].inputs["Color"]
-        self.world = tuple(background.default_value)
-        background.default_value = (0.0, 0.0, 0.0, 1.0)
-        self.bpy = bpy
-        return self
-
-    def __exit__(self, *exc):
-        self.obj.active_material = self.original
-        self.scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = self.world
-        self.bpy.data.materials.remove(self.copy)
+    obj = volume_object(scene)
+    original = obj.active_material
+    if not next(n for n in original.node_tree.nodes
+                if n.bl_idname == "ShaderNodeVolumePrincipled").inputs["Emission Strength"].links:
+        raise RuntimeError("the volume's emission strength is not its density: no depth pass from it")
+    copy = original.copy()
+    nodes, links = copy.node_tree.nodes, copy.node_tree.links
+    volume = next(n for n in nodes if n.bl_idname == "ShaderNodeVolumePrincipled")
+    volume.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)  # absorbs, scatters nothing
+    for link in list(volume.inputs["Emission Color"].links):
+        links.remove(link)
+    camera, combine = nodes.new("ShaderNodeCameraData"), nodes.new("ShaderNodeCombineXYZ")
+    links.new(camera.outputs["View Distance"], combine.inputs["X"])
+    combine.inputs["Y"].default_value, combine.inputs["Z"].default_value = 1.0, 0.0
+    links.new(combine.outputs["Vector"], volume.inputs["Emission Color"])
+    background = scene.world.node_tree.nodes["Background"].inputs["Color"]
+    world = tuple(background.default_value)
+    obj.active_material, background.default_value = copy, (0.0, 0.0, 0.0, 1.0)
+    try:
+        yield
+    finally:
+        obj.active_material, background.default_value = original, world
+        bpy.data.materials.remove(copy)
 
 
 def render_depth(scene, frame, shape) -> tuple[np.ndarray, np.ndarray, float]:
