@@ -63,6 +63,10 @@ def volume_object(scene):
     return next(o for o in scene.objects if o.type == "MESH" and o.active_material is not None)
 
 
+def principled_volume(material):
+    return next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeVolumePrincipled")
+
+
 @contextmanager
 def depth_material(scene):
     """While inside, the volume's material is a copy that emits (view distance, 1, 0) at its density and absorbs at
@@ -71,12 +75,11 @@ def depth_material(scene):
 
     obj = volume_object(scene)
     original = obj.active_material
-    if not next(n for n in original.node_tree.nodes
-                if n.bl_idname == "ShaderNodeVolumePrincipled").inputs["Emission Strength"].links:
+    if not principled_volume(original).inputs["Emission Strength"].links:
         raise RuntimeError("the volume's emission strength is not its density: no depth pass from it")
     copy = original.copy()
     nodes, links = copy.node_tree.nodes, copy.node_tree.links
-    volume = next(n for n in nodes if n.bl_idname == "ShaderNodeVolumePrincipled")
+    volume = principled_volume(copy)
     volume.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)  # absorbs, scatters nothing
     for link in list(volume.inputs["Emission Color"].links):
         links.remove(link)
@@ -217,10 +220,11 @@ def measure_scene(name, args, log) -> dict:
             depths.append(frame_depth(depth, opacity, shape))
             depth_seconds.append(seconds + time.perf_counter() - start)
     flows = {key: {} for key in MOTIONS}
+    still = np.zeros((2, *shape), dtype=np.float32)  # one array for every pair: no motion
     flow_seconds = []
     for t in range(count - 1):
         for a, b in ((t, t + 1), (t + 1, t)):
-            flows["none"][a, b] = np.zeros((2, *shape), dtype=np.float32)
+            flows["none"][a, b] = still
             start = time.perf_counter()
             flows["estimated"][a, b] = estimate_flow(luminance(seq["per frame"][a]), luminance(seq["per frame"][b]))
             flow_seconds.append(time.perf_counter() - start)
